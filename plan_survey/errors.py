@@ -1,0 +1,58 @@
+"""Error types with the exit codes the CLI maps them to.
+
+Every error carries one readable line. The CLI prints ``str(error)`` and exits with
+``error.exit_code``; no traceback unless ``--debug``.
+"""
+from __future__ import annotations
+
+
+class PlanSurveyError(Exception):
+    """Base class: an error that the user can act on, with a CLI exit code."""
+
+    exit_code = 1
+
+    def __init__(self, message: str):
+        super().__init__(message)
+        self.message = message
+
+
+class InputError(PlanSurveyError):
+    """Bad input (file or parameter). Exit code 2.
+
+    ``source`` names the file or the parameter, ``feature_index`` the offending GeoJSON
+    feature (0-based) where there is one.
+    """
+
+    exit_code = 2
+
+    def __init__(self, source: str, problem: str, feature_index: int | None = None):
+        where = source if feature_index is None else f"{source}: feature {feature_index}"
+        super().__init__(f"{where}: {problem}")
+        self.source = source
+        self.problem = problem
+        self.feature_index = feature_index
+
+
+class CoverageNotCertified(PlanSurveyError):
+    """The vantage set could not be certified to see the whole area. Exit code 3."""
+
+    exit_code = 3
+
+    def __init__(self, uncovered_area_m2: float, fraction_seen: float):
+        super().__init__(
+            f"coverage not certified: {uncovered_area_m2:.3f} m² of the area is not seen "
+            f"(fraction seen {fraction_seen:.6f})"
+        )
+        self.uncovered_area_m2 = uncovered_area_m2
+        self.fraction_seen = fraction_seen
+
+
+class LinkError(PlanSurveyError):
+    """A MAVLink link or upload failed. Exit code 4. ``vehicle`` names the UAV/URL."""
+
+    exit_code = 4
+
+    def __init__(self, vehicle: str, reason: str):
+        super().__init__(f"{vehicle}: {reason}")
+        self.vehicle = vehicle
+        self.reason = reason

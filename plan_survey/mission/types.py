@@ -1,0 +1,161 @@
+"""Stage outputs of the pipeline, each the next stage's input.
+
+VantageSet ──certify──▶ CoverageCertificate; VantageSet + vehicle ──tours──▶ Tour(s) ──fleet──▶
+FleetPlan ──items──▶ Mission. Coordinates are in the terrain's local frame (x east, y north,
+metres); altitudes ``alt_m`` are above the ground beneath the point (AGL) unless a name says
+otherwise.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+
+class PlannerStatus(enum.Enum):
+    """What a planner achieved (after OMPL): never a silent guess."""
+
+    EXACT = "exact"              # meets every constraint it was asked to meet
+    APPROXIMATE = "approximate"  # feasible, but a stated constraint was relaxed or unproven
+    INFEASIBLE = "infeasible"    # no plan meeting the constraints was found
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class VantageSet:
+    """Camera vantage points: ``xy_m`` (n, 2) local frame, ``alt_m`` (n,) AGL.
+
+    ``footprint_radius_m`` (n,) is the flat-ground footprint radius R = alt·tan(α/2).
+    ``method`` names the generator; ``notes`` says what it did (search size, repairs).
+    """
+
+    xy_m: np.ndarray
+    alt_m: np.ndarray
+    footprint_radius_m: np.ndarray
+    method: str
+    status: PlannerStatus = PlannerStatus.EXACT
+    notes: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.xy_m)
+        assert self.xy_m.shape == (n, 2), self.xy_m.shape
+        assert self.alt_m.shape == (n,) and self.footprint_radius_m.shape == (n,)
+
+    def __len__(self) -> int:
+        return len(self.xy_m)
+
+    @property
+    def points_m(self) -> np.ndarray:
+        """(n, 3) array x, y, alt_m (AGL)."""
+        return np.column_stack([self.xy_m, self.alt_m])
+
+
+@dataclass(frozen=True)
+class CoverageCertificate:
+    """Independent proof of coverage: the fraction of the area seen, and what is not seen.
+
+    ``uncovered`` is a shapely geometry (exact method) or None; ``method`` names how it
+    was computed (``exact-disk-union`` on flat ground, ``raster-los`` with occlusions).
+    """
+
+    fraction_seen: float
+    uncovered_area_m2: float
+    area_m2: float
+    method: str
+    uncovered: object = None
+    resolution_m: Optional[float] = None
+
+    @property
+    def certified(self) -> bool:
+        return self.uncovered_area_m2 <= 0.0 and self.fraction_seen >= 1.0
+
+
+@dataclass(frozen=True)
+class TourWaypoint:
+    """One point the autopilot is sent to: local x/y (m), AGL altitude (m).
+
+    ``vantage_index`` is the vantage point this waypoint serves (None for a shaping point on
+    a curve); ``speed_m_s`` is the commanded speed from here on (None: unchanged).
+    """
+
+    x_m: float
+    y_m: float
+    alt_m: float
+    vantage_index: Optional[int] = None
+    speed_m_s: Optional[float] = None
+    acceptance_radius_m: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class Tour:
+    """A closed tour from home back to home.
+
+    ``path_m`` (k, 3) samples the flown path (x, y, alt AGL) densely enough to check it;
+    ``waypoints`` is what becomes NAV_WAYPOINTs; ``order`` the vantage indices in visit
+    order; ``length_m`` and ``time_s`` are the planner's estimates for the vehicle.
+    """
+
+    path_m: np.ndarray
+    waypoints: Sequence[TourWaypoint]
+    order: Sequence[int]
+    length_m: float
+    time_s: float
+    planner: str
+    status: PlannerStatus = PlannerStatus.EXACT
+    notes: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class FleetPlan:
+    """One tour per UAV. ``mode`` is ``single``, ``shared-loop``, ``partition`` or ``per-area``.
+
+    For ``shared-loop`` every tour is the same loop rotated; ``start_offsets_s[k]`` is UAV k's
+    time offset along the loop and ``revisit_period_s`` the longest gap between two views of
+    any vantage point.
+    """
+
+    tours: Sequence[Tour]
+    mode: str
+    start_offsets_s: Sequence[float] = ()
+    revisit_period_s: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """A MAVLink mission item as in MISSION_ITEM_INT, with lat/lon in degrees.
+
+    ``frame`` and ``command`` are MAVLink enum values; ``z_m`` is in the frame's reference
+    (relative to home for GLOBAL_RELATIVE_ALT_INT, AMSL for GLOBAL_INT).
+    """
+
+    seq: int
+    frame: int
+    command: int
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    lat_deg: float = 0.0
+    lon_deg: float = 0.0
+    z_m: float = 0.0
+    current: int = 0
+    autocontinue: int = 1
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A vehicle's mission: items (seq from 0, no home item), home, vehicle kind, speeds."""
+
+    uav_id: int
+    items: Sequence[MissionItem]
+    home_lat_deg: float
+    home_lon_deg: float
+    home_amsl_m: float
+    vehicle_kind: str
+    cruise_speed_m_s: float
+    hover_speed_m_s: float
+    alt_frame: str = "relative"

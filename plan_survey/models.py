@@ -1,0 +1,116 @@
+"""Parameter models (pydantic, keyword-only): camera, vehicles, safety limits.
+
+Units are in the names. Altitudes in ``Limits`` are above ground level (AGL).
+"""
+from __future__ import annotations
+
+import math
+from typing import Literal, Optional, Union
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+GRAVITY_M_S2 = 9.80665
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Camera(_Model):
+    """Downward-looking camera with a cone of full angle ``fov_deg`` (α in the thesis)."""
+
+    fov_deg: float = Field(60.0, gt=0.0, lt=180.0)
+
+    @property
+    def half_angle_tan(self) -> float:
+        """tan(α/2): footprint radius per metre of height (eq. 5.3)."""
+        return math.tan(math.radians(self.fov_deg) / 2.0)
+
+    def footprint_radius_m(self, height_m: float) -> float:
+        """Radius of the ground disk seen from ``height_m`` above flat ground: R = h·tan(α/2)."""
+        return height_m * self.half_angle_tan
+
+    def height_for_radius_m(self, radius_m: float) -> float:
+        """Inverse of :meth:`footprint_radius_m`."""
+        return radius_m / self.half_angle_tan
+
+
+class Multirotor(_Model):
+    """A multirotor that can stop and turn on the spot; limits of the point-mass model."""
+
+    kind: Literal["multirotor"] = "multirotor"
+    v_hor_m_s: float = Field(10.0, gt=0.0)
+    a_hor_m_s2: float = Field(2.0, gt=0.0)
+    v_ver_m_s: float = Field(3.0, gt=0.0)
+    a_ver_m_s2: float = Field(1.0, gt=0.0)
+
+    @property
+    def cruise_speed_m_s(self) -> float:
+        return self.v_hor_m_s
+
+
+class FixedWing(_Model):
+    """A fixed-wing UAV at constant ``speed_m_s`` with minimum turn radius ρ.
+
+    Give either ``turn_radius_m`` or ``bank_deg``; then ρ = v²/(g·tan φ).
+    """
+
+    kind: Literal["fixed-wing"] = "fixed-wing"
+    speed_m_s: float = Field(18.0, gt=0.0)
+    turn_radius_m: Optional[float] = Field(None, gt=0.0)
+    bank_deg: Optional[float] = Field(None, gt=0.0, lt=90.0)
+    v_ver_m_s: float = Field(3.0, gt=0.0)
+
+    @model_validator(mode="after")
+    def _one_radius_source(self) -> "FixedWing":
+        if self.turn_radius_m is not None and self.bank_deg is not None:
+            raise ValueError("give either turn_radius_m or bank_deg, not both")
+        return self
+
+    @property
+    def min_turn_radius_m(self) -> float:
+        """ρ in metres: given, or from the bank angle, or from a default 30° bank."""
+        if self.turn_radius_m is not None:
+            return self.turn_radius_m
+        bank = self.bank_deg if self.bank_deg is not None else 30.0
+        return self.speed_m_s**2 / (GRAVITY_M_S2 * math.tan(math.radians(bank)))
+
+    @property
+    def cruise_speed_m_s(self) -> float:
+        return self.speed_m_s
+
+
+Vehicle = Union[Multirotor, FixedWing]
+
+
+class Limits(_Model):
+    """Altitude band, neighbourhood radius and safety margins (eq. 5.2, 5.4).
+
+    ``min_alt_m``/``max_alt_m`` are AGL; ``altitude_m`` fixes the survey altitude (AGL).
+    ``delta_m`` is δ (a vantage point may be passed within δ), ``separation_m`` is c1
+    (waypoints and UAVs at least c1 apart), ``clearance_m`` is c2 (to terrain/obstacles).
+    """
+
+    min_alt_m: float = Field(20.0, gt=0.0)
+    max_alt_m: float = Field(120.0, gt=0.0)
+    altitude_m: Optional[float] = Field(None, gt=0.0)
+    delta_m: float = Field(2.0, gt=0.0)
+    separation_m: float = Field(5.0, gt=0.0)
+    clearance_m: float = Field(3.0, gt=0.0)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Limits":
+        if self.min_alt_m > self.max_alt_m:
+            raise ValueError(
+                f"min-alt {self.min_alt_m} m is above max-alt {self.max_alt_m} m"
+            )
+        if self.delta_m >= self.separation_m / 2.0:
+            raise ValueError(
+                f"delta {self.delta_m} m must be below half the separation "
+                f"({self.separation_m} m / 2), as c1 > 2δ requires"
+            )
+        if self.clearance_m <= self.delta_m:
+            raise ValueError(
+                f"clearance {self.clearance_m} m must exceed delta {self.delta_m} m (c2 > δ)"
+            )
+        return self
