@@ -1,0 +1,475 @@
+"""Read a terrain GeoJSON file (RFC 7946, WGS84 lon/lat) into a :class:`Terrain`.
+
+The contract (DESIGN.md): features by ``properties.role``
+
+- ``area``: Polygon or MultiPolygon to survey (the default role for polygons). A MultiPolygon
+  is split into its polygons; areas that overlap or touch are merged, so ``Terrain.areas``
+  are pairwise disjoint. Holes stay holes: they are not surveyed.
+- ``obstacle``: Polygon footprint G_i with ``height_m`` (metres above the ground, >= 0) and
+  an optional ``top`` (Polygon coordinates, or a Polygon geometry, of the top face E_i;
+  default the footprint). An obstacle must meet the outer boundary of some area (one
+  standing in a hole is fine: it still occludes).
+- ``no-fly``: Polygon or MultiPolygon where no waypoint or path may lie.
+- ``home``: a Point, the launch/return position; it may lie outside the area. Default: the
+  first area's centroid, or a point surely inside it when the centroid is not.
+
+Everything is projected into one :class:`LocalFrame` (UTM zone of the centre of all
+coordinates), metres east/north. Every problem raises :class:`InputError` naming the file,
+the 0-based feature index and the problem in one line; nothing is guessed silently.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Any, Optional, Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import LinearRing, Point, Polygon
+from shapely.geometry.polygon import orient
+from shapely.ops import unary_union
+
+from ..errors import InputError
+from ..terrain.frame import LocalFrame
+from ..terrain.model import Obstacle, Terrain
+
+#: areas above this need ``force=True`` (CLI ``--force``): a typo in the coordinates, or a
+#: job that should be tiled, is far more likely than a genuine single survey this large.
+MAX_AREA_KM2 = 2500.0
+
+ROLES = ("area", "obstacle", "no-fly", "home")
+_POLYGONAL = ("Polygon", "MultiPolygon")
+
+#: tolerance (m) for "the top face lies within its footprint": the round trip through
+#: lon/lat decimals moves shared vertices by far less than this.
+_TOP_TOLERANCE_M = 1e-3
+
+
+def load_terrain(path, *, force: bool = False, dem_path=None) -> Terrain:
+    """Read ``path`` (terrain GeoJSON) and, optionally, a DEM; return the Terrain.
+
+    ``force`` lifts the 2,500 km² area limit. ``dem_path`` is read by
+    :func:`plan_survey.io.dem.load_dem` in the terrain's local frame; without it the ground
+    is flat at 0 m AMSL. Raises :class:`InputError` for any bad input.
+    """
+    source = str(path)
+    data = _read_json(source)
+    terrain = terrain_from_geojson(data, source=source, force=force)
+    if dem_path is None:
+        return terrain
+    elevation, resolution_m = _load_dem(dem_path, terrain.frame)
+    return Terrain(
+        source=terrain.source,
+        frame=terrain.frame,
+        areas=terrain.areas,
+        home_xy_m=terrain.home_xy_m,
+        obstacles=terrain.obstacles,
+        no_fly=terrain.no_fly,
+        ground_amsl_m=terrain.ground_amsl_m,
+        elevation=elevation,
+        dem_resolution_m=resolution_m,
+    )
+
+
+# ----------------------------------------------------------------------------- file level
+
+
+def _read_json(source: str) -> Any:
+    if not os.path.exists(source):
+        raise InputError(source, "file not found")
+    if os.path.isdir(source):
+        raise InputError(source, "is a directory, not a GeoJSON file")
+    try:
+        with open(source, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise InputError(source, f"cannot read file: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")  # a BOM is common in files saved on Windows
+    except UnicodeDecodeError as exc:
+        raise InputError(source, f"not UTF-8 text (byte {exc.start}); GeoJSON is UTF-8") from None
+    if not text.strip():
+        raise InputError(source, "file is empty")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(
+            source, f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from None
+
+
+def _load_dem(dem_path, frame: LocalFrame):
+    """Thin bridge to the DEM reader (its own module owns formats, nodata and resampling)."""
+    try:
+        from . import dem as dem_module
+    except ImportError as exc:
+        raise InputError(
+            "--dem", f"DEM input is not available in this installation ({exc}); "
+            f"cannot read {dem_path}"
+        ) from None
+    result = dem_module.load_dem(dem_path, frame)
+    # accept (fn, resolution_m) or an object with .elevation / .resolution_m (or callable)
+    if isinstance(result, tuple) and len(result) == 2:
+        return result[0], (None if result[1] is None else float(result[1]))
+    elevation = getattr(result, "elevation", result)
+    resolution = getattr(result, "resolution_m", None)
+    if not callable(elevation):
+        raise TypeError("plan_survey.io.dem.load_dem must return an elevation function")
+    return elevation, (None if resolution is None else float(resolution))
+
+
+# -------------------------------------------------------------------------- document level
+
+
+def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = False) -> Terrain:
+    """Build a flat-ground Terrain from an already parsed GeoJSON object (see module doc)."""
+    features = _features(data, source)
+    parsed = [_parse_feature(f, i, source) for i, f in enumerate(features)]
+
+    areas_raw = [(i, polys) for i, role, polys, _ in parsed if role == "area"]
+    if not areas_raw:
+        raise InputError(
+            source, "no area to survey: add a Polygon feature (properties.role 'area' or no role)"
+        )
+    homes = [i for i, role, _, _ in parsed if role == "home"]
+    if len(homes) > 1:
+        raise InputError(
+            source, f"more than one home point (features {homes[0]} and {homes[1]})", homes[1]
+        )
+
+    frame = _frame_for(parsed)
+
+    def local_polygon(rings_deg, index: int, what: str) -> Polygon:
+        return _local_polygon(rings_deg, frame, source, index, what)
+
+    # areas ------------------------------------------------------------------------------
+    area_polys: list[tuple[int, Polygon]] = []
+    for index, polys in areas_raw:
+        for k, rings in enumerate(polys):
+            what = "area" if len(polys) == 1 else f"area polygon {k}"
+            area_polys.append((index, local_polygon(rings, index, what)))
+    total_km2 = sum(p.area for _, p in area_polys) / 1e6
+    if total_km2 > MAX_AREA_KM2 and not force:
+        largest = max(area_polys, key=lambda ip: ip[1].area)
+        raise InputError(
+            source,
+            f"area is {total_km2:,.1f} km², above the {MAX_AREA_KM2:,.0f} km² limit "
+            "(check the coordinates, or use --force to plan it anyway)",
+            largest[0] if largest[1].area / 1e6 > MAX_AREA_KM2 else None,
+        )
+    areas = _disjoint_areas([p for _, p in area_polys])
+
+    # no-fly zones -----------------------------------------------------------------------
+    no_fly: list[tuple[int, Polygon]] = []
+    for index, role, polys, _ in parsed:
+        if role == "no-fly":
+            for k, rings in enumerate(polys):
+                what = "no-fly zone" if len(polys) == 1 else f"no-fly polygon {k}"
+                no_fly.append((index, local_polygon(rings, index, what)))
+    _check_no_fly(no_fly, area_polys, areas, source)
+
+    # obstacles --------------------------------------------------------------------------
+    shells = unary_union([Polygon(a.exterior) for a in areas])
+    obstacles: list[Obstacle] = []
+    for index, role, polys, props in parsed:
+        if role != "obstacle":
+            continue
+        height_m = _obstacle_height(props, source, index)
+        top_rings = _top_rings(props, polys, source, index)
+        for k, rings in enumerate(polys):
+            what = "obstacle" if len(polys) == 1 else f"obstacle polygon {k}"
+            footprint = local_polygon(rings, index, what)
+            if not footprint.intersects(shells):
+                raise InputError(source, "obstacle lies outside every area", index)
+            top = footprint
+            if top_rings is not None:
+                top = local_polygon(top_rings, index, "obstacle top face")
+                if not footprint.buffer(_TOP_TOLERANCE_M).covers(top):
+                    raise InputError(
+                        source, "obstacle top face ('top') is not inside its footprint", index
+                    )
+            obstacles.append(
+                Obstacle(footprint=footprint, top=top, height_m=height_m, feature_index=index)
+            )
+
+    # home -------------------------------------------------------------------------------
+    if homes:
+        lon, lat = parsed[homes[0]][2]
+        x, y = frame.to_local(lon, lat)
+        home_xy = (float(x), float(y))
+    else:
+        first = area_polys[0][1]
+        c = first.centroid
+        if not first.contains(c):  # concave or holed: the centroid may lie outside
+            c = first.representative_point()
+        home_xy = (float(c.x), float(c.y))
+
+    return Terrain(
+        source=source,
+        frame=frame,
+        areas=tuple(areas),
+        home_xy_m=home_xy,
+        obstacles=tuple(obstacles),
+        no_fly=tuple(p for _, p in no_fly),
+    )
+
+
+def _features(data: Any, source: str) -> list:
+    if not isinstance(data, dict):
+        raise InputError(
+            source, f"not a GeoJSON FeatureCollection (top level is a JSON {_json_kind(data)})"
+        )
+    kind = data.get("type")
+    if kind != "FeatureCollection":
+        hint = "; wrap it in a FeatureCollection" if kind in ("Feature", *_POLYGONAL) else ""
+        raise InputError(
+            source, f"not a GeoJSON FeatureCollection (type is {kind!r}){hint}"
+        )
+    crs = data.get("crs")
+    if crs is not None:  # pre-RFC 7946 files may name another CRS; we only read lon/lat
+        name = str((crs.get("properties") or {}).get("name", "")) if isinstance(crs, dict) else ""
+        if not any(tag in name.upper() for tag in ("CRS84", "4326")):
+            raise InputError(
+                source, f"coordinates must be WGS84 lon/lat (RFC 7946); file declares crs {name!r}"
+            )
+    features = data.get("features")
+    if not isinstance(features, list):
+        raise InputError(source, "FeatureCollection has no 'features' list")
+    return features
+
+
+def _json_kind(value: Any) -> str:
+    return {list: "array", str: "string", bool: "boolean", type(None): "null"}.get(
+        type(value), "number"
+    )
+
+
+# --------------------------------------------------------------------------- feature level
+
+
+def _parse_feature(feature: Any, index: int, source: str):
+    """-> (index, role, payload, properties); payload is a list of polygons, each a list of
+    rings of (lon, lat) tuples, or (lon, lat) for home. Only structure and ranges here;
+    geometry validity is checked in the local frame."""
+    if not isinstance(feature, dict) or feature.get("type") != "Feature":
+        raise InputError(source, "not a GeoJSON Feature object", index)
+    props = feature.get("properties")
+    if props is None:
+        props = {}
+    if not isinstance(props, dict):
+        raise InputError(source, "'properties' must be an object", index)
+    geom = feature.get("geometry")
+    if not isinstance(geom, dict) or "type" not in geom:
+        raise InputError(source, "feature has no geometry", index)
+    gtype = geom.get("type")
+    role = props.get("role")
+    if role is None:
+        if gtype in _POLYGONAL:
+            role = "area"
+        else:
+            hint = " (use 'home' for the launch point)" if gtype == "Point" else ""
+            raise InputError(
+                source, f"{gtype} feature has no properties.role{hint}; "
+                f"roles are {', '.join(ROLES)}", index,
+            )
+    if role not in ROLES:
+        raise InputError(
+            source, f"unknown role {role!r}; expected one of {', '.join(ROLES)}", index
+        )
+    coords = geom.get("coordinates")
+    if role == "home":
+        if gtype != "Point":
+            raise InputError(source, f"home must be a Point, not a {gtype}", index)
+        lon, lat = _position(coords, source, index, "home")
+        return index, role, (lon, lat), props
+    if gtype not in _POLYGONAL:
+        raise InputError(
+            source, f"{role} must be a Polygon or MultiPolygon, not a {gtype}", index
+        )
+    if gtype == "Polygon":
+        polys = [_rings(coords, source, index, role)]
+    else:
+        if not isinstance(coords, list) or not coords:
+            raise InputError(source, f"{role} MultiPolygon has no polygons", index)
+        polys = [
+            _rings(p, source, index, f"{role} polygon {k}") for k, p in enumerate(coords)
+        ]
+    return index, role, polys, props
+
+
+def _rings(coords: Any, source: str, index: int, what: str) -> list[list[tuple[float, float]]]:
+    if not isinstance(coords, list) or not coords:
+        raise InputError(source, f"{what} has no rings", index)
+    rings = []
+    for r, ring in enumerate(coords):
+        label = f"{what} {'outer ring' if r == 0 else f'hole {r}'}"
+        if not isinstance(ring, list):
+            raise InputError(source, f"{label} is not a list of positions", index)
+        pts = [_position(p, source, index, f"{label} vertex {v}") for v, p in enumerate(ring)]
+        if len(pts) >= 2 and pts[0] != pts[-1]:
+            raise InputError(
+                source, f"{label} is not closed: the last position must repeat the first", index
+            )
+        if len(pts) < 4:
+            raise InputError(
+                source, f"{label} has {len(pts)} positions; a closed ring needs at least 4",
+                index,
+            )
+        rings.append(pts)
+    return rings
+
+
+def _position(p: Any, source: str, index: int, what: str) -> tuple[float, float]:
+    if not isinstance(p, list) or len(p) < 2:
+        raise InputError(source, f"{what}: a position must be [lon, lat]", index)
+    lon, lat = p[0], p[1]
+    for v in (lon, lat):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise InputError(source, f"{what}: coordinate {v!r} is not a finite number", index)
+    lon, lat = float(lon), float(lat)
+    if abs(lat) > 90.0 or abs(lon) > 180.0:
+        if abs(lon) <= 90.0 and abs(lat) <= 180.0:
+            raise InputError(
+                source,
+                f"{what}: [{lon:g}, {lat:g}] is out of range; lat/lon look swapped "
+                "(GeoJSON order is [lon, lat])",
+                index,
+            )
+        raise InputError(
+            source,
+            f"{what}: [{lon:g}, {lat:g}] is out of range (lon must be in [-180, 180], "
+            "lat in [-90, 90])",
+            index,
+        )
+    return lon, lat
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+def _frame_for(parsed) -> LocalFrame:
+    lons: list[float] = []
+    lats: list[float] = []
+    for _, role, payload, _ in parsed:
+        if role == "home":
+            lons.append(payload[0])
+            lats.append(payload[1])
+        else:
+            for rings in payload:
+                for ring in rings:
+                    for lon, lat in ring:
+                        lons.append(lon)
+                        lats.append(lat)
+    return LocalFrame.for_lonlat_bounds(min(lons), min(lats), max(lons), max(lats))
+
+
+def _local_polygon(rings_deg, frame: LocalFrame, source: str, index: int, what: str) -> Polygon:
+    """Project rings to the local frame and insist on a valid, non-degenerate polygon."""
+    local = []
+    for r, ring in enumerate(rings_deg):
+        arr = np.asarray(ring, float)
+        x, y = frame.to_local(arr[:, 0], arr[:, 1])
+        xy = np.column_stack([x, y])
+        label = what if len(rings_deg) == 1 else (
+            f"{what} {'outer ring' if r == 0 else f'hole {r}'}"
+        )
+        if not LinearRing(xy).is_simple:
+            raise InputError(
+                source, f"{label} is self-intersecting{_near(LinearRing(xy), frame)}", index
+            )
+        local.append(xy)
+    poly = Polygon(local[0], holes=local[1:])
+    if poly.area <= 0.0:
+        raise InputError(source, f"{what} has zero area", index)
+    if not poly.is_valid:
+        reason = shapely.is_valid_reason(poly)
+        raise InputError(source, f"{what} is not a valid polygon: {_readable(reason)}", index)
+    return orient(poly, sign=1.0)  # exterior counter-clockwise, holes clockwise
+
+
+def _near(ring: LinearRing, frame: LocalFrame) -> str:
+    reason = shapely.is_valid_reason(Polygon(ring))
+    loc = _location(reason)
+    if loc is None:
+        return ""
+    lon, lat = frame.to_wgs84(*loc)
+    return f" near [{float(lon):.6f}, {float(lat):.6f}]"
+
+
+def _location(reason: str) -> Optional[tuple[float, float]]:
+    if "[" not in reason:
+        return None
+    try:
+        x, y = reason[reason.index("[") + 1 : reason.index("]")].split()[:2]
+        return float(x), float(y)
+    except ValueError:
+        return None
+
+
+def _readable(reason: str) -> str:
+    text = reason.split("[")[0].strip()
+    return {
+        "Hole lies outside shell": "a hole lies outside the outer ring",
+        "Nested holes": "a hole lies inside another hole",
+        "Interior is disconnected": "holes cut the polygon into pieces",
+        "Self-intersection": "rings cross each other",
+        "Too few points": "too few distinct points",
+    }.get(text, text or reason)
+
+
+def _disjoint_areas(polys: Sequence[Polygon]) -> list[Polygon]:
+    """Merge overlapping or touching areas so the result is pairwise disjoint."""
+    merged = unary_union(list(polys))
+    parts = list(merged.geoms) if hasattr(merged, "geoms") else [merged]
+    parts = [orient(p, sign=1.0) for p in parts if isinstance(p, Polygon) and p.area > 0]
+    if len(parts) == len(polys):
+        return list(polys)  # already disjoint: keep the file's order
+    return parts
+
+
+def _check_no_fly(no_fly, area_polys, areas, source: str) -> None:
+    """An area entirely inside no-fly zones has nowhere to put a waypoint over it."""
+    if not no_fly:
+        return
+    union = unary_union([p for _, p in no_fly])
+    for area in areas:
+        if not union.buffer(_TOP_TOLERANCE_M).covers(area):
+            continue
+        single = [i for i, p in no_fly if p.buffer(_TOP_TOLERANCE_M).covers(area)]
+        area_index = next(
+            (i for i, p in area_polys if p.intersects(area.representative_point())), None
+        )
+        if single:
+            raise InputError(
+                source, f"no-fly zone covers the whole area (feature {area_index})", single[0]
+            )
+        raise InputError(source, "no-fly zones together cover the whole area", area_index)
+
+
+def _obstacle_height(props: dict, source: str, index: int) -> float:
+    if "height_m" not in props or props["height_m"] is None:
+        raise InputError(
+            source, "obstacle needs properties.height_m (metres above the ground)", index
+        )
+    h = props["height_m"]
+    if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h):
+        raise InputError(source, f"obstacle height_m {h!r} is not a finite number", index)
+    if h < 0:
+        raise InputError(source, f"obstacle height_m is {h:g}; it must be >= 0", index)
+    return float(h)
+
+
+def _top_rings(props: dict, polys, source: str, index: int):
+    top = props.get("top")
+    if top is None:
+        return None
+    if isinstance(top, dict):  # a Polygon geometry object is accepted as well
+        if top.get("type") != "Polygon":
+            raise InputError(source, "obstacle 'top' must be Polygon coordinates", index)
+        top = top.get("coordinates")
+    if len(polys) != 1:
+        raise InputError(
+            source, "obstacle 'top' needs a Polygon footprint, not a MultiPolygon", index
+        )
+    return _rings(top, source, index, "obstacle top face")
