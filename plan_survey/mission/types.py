@@ -94,6 +94,9 @@ class TourWaypoint:
 class Tour:
     """A closed tour from home back to home.
 
+    "Home" for a planner is ``home_m`` = (x, y, alt AGL) above the launch point at the
+    altitude the take-off climbs to; take-off and landing are mission items, not tour.
+
     ``path_m`` (k, 3) samples the flown path (x, y, alt AGL) densely enough to check it;
     ``waypoints`` is what becomes NAV_WAYPOINTs; ``order`` the vantage indices in visit
     order; ``length_m`` and ``time_s`` are the planner's estimates for the vehicle.

@@ -1,0 +1,191 @@
+"""The ``plan-survey`` command.
+
+  plan-survey TERRAIN [options]      plan, certify, write files; optionally upload or simulate
+  plan-survey sim --uavs N ...       run simulated MAVLink vehicles until interrupted
+  plan-survey inspect FILE           validate and summarise a .plan or .waypoints file
+
+Exit codes: 0 ok, 2 bad input, 3 coverage not certified, 4 upload or link failure.
+Errors are one line on stderr; ``--debug`` shows the traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Optional, Sequence
+
+from .errors import InputError, PlanSurveyError
+
+# model field -> CLI flag, so parameter errors name what the user typed
+_FLAG_OF_FIELD = {
+    "fov_deg": "--fov", "min_alt_m": "--min-alt", "max_alt_m": "--max-alt",
+    "altitude_m": "--altitude", "delta_m": "--delta", "separation_m": "--separation",
+    "clearance_m": "--clearance", "speed_m_s": "--speed", "turn_radius_m": "--turn-radius",
+    "bank_deg": "--bank-deg", "v_hor_m_s": "--v-hor", "a_hor_m_s2": "--a-hor",
+    "v_ver_m_s": "--v-ver", "a_ver_m_s2": "--a-ver",
+}
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line and exit code 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: {message} (see --help)\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _OneLineParser(prog="plan-survey", description=(
+        "Plan a certified-coverage UAV survey of TERRAIN (GeoJSON) and write MAVLink missions. "
+        "Subcommands: 'plan-survey sim ...', 'plan-survey inspect FILE'."))
+    p.add_argument("terrain", help="GeoJSON FeatureCollection (roles: area, obstacle, no-fly, home)")
+    g = p.add_argument_group("terrain")
+    g.add_argument("--dem", help="elevation model (GeoTIFF, SRTM .hgt, ESRI ASCII)")
+    g.add_argument("--force", action="store_true", help="allow areas above 2,500 km²")
+    g = p.add_argument_group("camera and vantage points")
+    g.add_argument("--fov", type=float, default=60.0, help="camera cone full angle, deg (60)")
+    g.add_argument("--altitude", type=float, help="fixed survey altitude AGL, m")
+    g.add_argument("--min-alt", type=float, default=20.0, help="lowest altitude AGL, m (20)")
+    g.add_argument("--max-alt", type=float, default=120.0, help="highest altitude AGL, m (120)")
+    g.add_argument("--delta", type=float, default=2.0, help="neighbourhood radius δ, m (2)")
+    g.add_argument("--separation", type=float, default=5.0, help="min separation c1, m (5)")
+    g.add_argument("--clearance", type=float, default=3.0, help="min clearance c2, m (3)")
+    g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"])
+    g = p.add_argument_group("vehicle and tours")
+    g.add_argument("--vehicle", default="multirotor", choices=["multirotor", "fixed-wing"])
+    g.add_argument("--planner", default="auto",
+                   help="auto | etsp | som | tos (multirotor); auto | csa | alternating | spiral | best (fixed-wing)")
+    g.add_argument("--uavs", type=int, default=1, help="number of UAVs (1)")
+    g.add_argument("--fleet", default="shared-loop", choices=["shared-loop", "partition"])
+    g.add_argument("--speed", type=float, help="fixed-wing airspeed, m/s (18)")
+    g.add_argument("--turn-radius", type=float, help="fixed-wing minimum turn radius ρ, m")
+    g.add_argument("--bank-deg", type=float, help="fixed-wing bank angle φ; ρ = v²/(g·tan φ)")
+    g.add_argument("--v-hor", type=float, help="multirotor horizontal speed limit, m/s (10)")
+    g.add_argument("--a-hor", type=float, help="multirotor horizontal acceleration, m/s² (2)")
+    g.add_argument("--v-ver", type=float, help="vertical speed limit, m/s (3)")
+    g.add_argument("--a-ver", type=float, help="multirotor vertical acceleration, m/s² (1)")
+    g.add_argument("--seed", type=int, default=0)
+    g = p.add_argument_group("output and vehicles")
+    g.add_argument("--out", default="plan-out", help="output directory (./plan-out)")
+    g.add_argument("--alt-frame", default="relative", choices=["relative", "amsl", "terrain"],
+                   help="mission altitude reference (relative to home)")
+    g.add_argument("--upload", help="pymavlink URL(s), comma-separated: uav-k goes to the k-th")
+    g.add_argument("--signing-key", help="file with a 32-byte MAVLink 2 signing key")
+    g.add_argument("--simulate", action="store_true",
+                   help="fly the plan in the built-in simulator over UDP loopback")
+    g.add_argument("--flavour", default="px4", choices=["px4", "ardupilot"],
+                   help="simulated autopilot flavour (px4)")
+    g.add_argument("--speedup", type=float, default=50.0, help="simulator clock speed-up (50)")
+    g.add_argument("--plot", action="store_true", help="also write plan.png")
+    g.add_argument("--json", action="store_true", help="print only the report as JSON")
+    g.add_argument("--quiet", action="store_true", help="no progress, no summary")
+    g.add_argument("--debug", action="store_true", help="show tracebacks")
+    return p
+
+
+def _models(args):
+    """Camera, vehicle and limits from the arguments; pydantic errors become InputError."""
+    from pydantic import ValidationError
+
+    from .models import Camera, FixedWing, Limits, Multirotor
+
+    def only_given(**kw):
+        return {k: v for k, v in kw.items() if v is not None}
+
+    try:
+        camera = Camera(fov_deg=args.fov)
+        limits = Limits(min_alt_m=args.min_alt, max_alt_m=args.max_alt, altitude_m=args.altitude,
+                        delta_m=args.delta, separation_m=args.separation,
+                        clearance_m=args.clearance)
+        if args.vehicle == "fixed-wing":
+            vehicle = FixedWing(**only_given(speed_m_s=args.speed, turn_radius_m=args.turn_radius,
+                                             bank_deg=args.bank_deg, v_ver_m_s=args.v_ver))
+        else:
+            vehicle = Multirotor(**only_given(v_hor_m_s=args.v_hor, a_hor_m_s2=args.a_hor,
+                                              v_ver_m_s=args.v_ver, a_ver_m_s2=args.a_ver))
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = err["loc"][0] if err["loc"] else None
+        flag = _FLAG_OF_FIELD.get(str(field), "parameters")
+        msg = err["msg"].removeprefix("Value error, ")
+        raise InputError(flag, msg) from None
+    if args.altitude is not None and not (args.min_alt <= args.altitude <= args.max_alt):
+        raise InputError("--altitude", f"{args.altitude} m is outside [--min-alt {args.min_alt}, "
+                                       f"--max-alt {args.max_alt}] m")
+    if args.uavs < 1:
+        raise InputError("--uavs", f"need at least one UAV, got {args.uavs}")
+    return camera, vehicle, limits
+
+
+def _progress(args):
+    if args.quiet or args.json or not sys.stderr.isatty():
+        return None
+    return lambda message: sys.stderr.write(f"· {message}\n")
+
+
+def run_plan(args) -> int:
+    from .io.geojson_in import load_terrain
+    from .io.summary import plan_summary
+    from .pipeline import plan_survey
+
+    camera, vehicle, limits = _models(args)
+    upload_urls = _parse_urls(args.upload) if args.upload else None
+    terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem)
+    plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
+                       fleet=args.fleet, method=args.method, planner=args.planner,
+                       alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args))
+    if upload_urls is not None and len(upload_urls) != len(plan.missions):
+        raise InputError("--upload", f"{len(upload_urls)} URL(s) for {len(plan.missions)} "
+                                     f"mission(s): give one URL per UAV")
+    if args.simulate:
+        from .sim.fleet_runner import simulate_and_certify
+        plan.flown = simulate_and_certify(plan, flavour=args.flavour, speedup=args.speedup,
+                                          progress=_progress(args))
+    written = plan.write(args.out)
+    if args.plot:
+        from .io.plot import write_plot
+        write_plot(plan, Path(args.out) / "plan.png")
+        written.append(Path(args.out) / "plan.png")
+    if upload_urls is not None:
+        from .io.mavlink_client import upload_missions
+        upload_missions(upload_urls, plan.missions, signing_key_path=args.signing_key,
+                        progress=_progress(args))
+    if args.json:
+        print(json.dumps(plan.report(), indent=2))
+    elif not args.quiet:
+        print(plan_summary(plan, written, uploaded_to=upload_urls))
+    return 0
+
+
+def _parse_urls(text: str) -> list[str]:
+    urls = [u.strip() for u in text.split(",")]
+    if not all(urls):
+        raise InputError("--upload", f"empty URL in '{text}'")
+    return urls
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        if argv and argv[0] == "sim":
+            from .sim.cli import run_sim
+            return int(run_sim(argv[1:]) or 0)
+        if argv and argv[0] == "inspect":
+            from .io.inspect import run_inspect
+            return int(run_inspect(argv[1:]) or 0)
+        args = build_parser().parse_args(argv)
+        return run_plan(args)
+    except PlanSurveyError as exc:
+        if debug:
+            raise
+        sys.stderr.write(f"plan-survey: {exc}\n")
+        return exc.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("plan-survey: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,116 @@
+"""Tours stage: planner registry and dispatcher (strategy per vehicle kind).
+
+A planner is ``plan(points_m (n, 3) x/y/alt AGL, home_m (3,), vehicle, limits, *, seed) -> Tour``;
+``home_m`` is the point above the launch point at the take-off altitude. The fleet stage
+(mission/fleet.py) turns one tour, or one per part, into a FleetPlan.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from ..errors import InputError
+from ..models import FixedWing, Limits, Multirotor, Vehicle
+from .etsp import solve_etsp, tour_length_m
+from .types import PlannerStatus, Tour, TourWaypoint
+
+Planner = Callable[..., Tour]
+
+
+def rest_to_rest_time_s(length_m: float, v_max_m_s: float, a_max_m_s2: float) -> float:
+    """Time to fly a straight ``length_m`` from rest to rest (trapezoidal speed profile)."""
+    if length_m <= 0.0:
+        return 0.0
+    if length_m <= v_max_m_s**2 / a_max_m_s2:
+        return 2.0 * math.sqrt(length_m / a_max_m_s2)
+    return length_m / v_max_m_s + v_max_m_s / a_max_m_s2
+
+
+def stop_and_go_time_s(path_m: np.ndarray, vehicle: Multirotor) -> float:
+    """Mission time for a multirotor that stops at every vertex of ``path_m`` (k, 3).
+
+    Horizontal and vertical motions run at the same time; each leg takes the longer.
+    """
+    legs = np.diff(np.asarray(path_m, float), axis=0)
+    total = 0.0
+    for dx, dy, dz in legs:
+        t_h = rest_to_rest_time_s(math.hypot(dx, dy), vehicle.v_hor_m_s, vehicle.a_hor_m_s2)
+        t_v = rest_to_rest_time_s(abs(dz), vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
+        total += max(t_h, t_v)
+    return total
+
+
+def plan_etsp_waypoints(points_m: np.ndarray, home_m: np.ndarray, vehicle: Vehicle,
+                        limits: Limits, *, seed: int = 0) -> Tour:
+    """Straight legs from home through every vantage point in a short Euclidean TSP order.
+
+    Each vantage point is a NAV_WAYPOINT with acceptance radius δ. Time: stop-and-go for a
+    multirotor, length/speed otherwise. ``seed`` is unused (the order is deterministic).
+    """
+    pts = np.asarray(points_m, float).reshape(-1, 3)
+    home = np.asarray(home_m, float).reshape(3)
+    nodes = np.vstack([home, pts])
+    order = solve_etsp(nodes[:, :2], start=0)
+    visit = [i - 1 for i in order[1:]]
+    path = np.vstack([home, pts[visit], home]) if visit else np.vstack([home, home])
+    length = tour_length_m(path, range(len(path)), closed=False)
+    if isinstance(vehicle, Multirotor):
+        time_s = stop_and_go_time_s(path, vehicle)
+    else:
+        time_s = length / vehicle.cruise_speed_m_s
+    waypoints = [TourWaypoint(x_m=float(pts[i, 0]), y_m=float(pts[i, 1]), alt_m=float(pts[i, 2]),
+                              vantage_index=int(i), acceptance_radius_m=limits.delta_m)
+                 for i in visit]
+    return Tour(path_m=path, waypoints=waypoints, order=visit, length_m=length, time_s=time_s,
+                planner="etsp", status=PlannerStatus.EXACT)
+
+
+MULTIROTOR_PLANNERS: dict[str, Planner] = {"etsp": plan_etsp_waypoints}
+
+
+def _fixed_wing_planners() -> dict[str, Planner]:
+    try:
+        from . import tours_fixedwing
+    except ImportError:
+        return {}
+    planners = dict(getattr(tours_fixedwing, "FIXED_WING_PLANNERS", {}))
+    if hasattr(tours_fixedwing, "plan_auto"):
+        planners["auto"] = tours_fixedwing.plan_auto
+    return planners
+
+
+def _multirotor_planners() -> dict[str, Planner]:
+    planners = dict(MULTIROTOR_PLANNERS)
+    try:
+        from . import som
+    except ImportError:
+        return planners
+    if hasattr(som, "plan_som"):
+        planners["som"] = som.plan_som
+    if hasattr(som, "plan_tos"):
+        planners["tos"] = som.plan_tos
+    return planners
+
+
+def available_planners(vehicle: Vehicle) -> dict[str, Planner]:
+    """The planners this build offers for the vehicle kind (name -> function)."""
+    return _fixed_wing_planners() if isinstance(vehicle, FixedWing) else _multirotor_planners()
+
+
+def default_planner_name(vehicle: Vehicle) -> str:
+    planners = available_planners(vehicle)
+    if isinstance(vehicle, FixedWing):
+        return "auto" if "auto" in planners else "csa"
+    return "som" if "som" in planners else "etsp"
+
+
+def resolve_planner(vehicle: Vehicle, name: str) -> tuple[str, Planner]:
+    """Map a CLI/API planner name to a function, or raise InputError naming the choices."""
+    planners = available_planners(vehicle)
+    chosen = default_planner_name(vehicle) if name == "auto" and "auto" not in planners else name
+    if chosen not in planners:
+        raise InputError("--planner", f"planner '{name}' is not available for a {vehicle.kind}; "
+                                      f"choose from {', '.join(sorted(planners)) or 'none'}")
+    return chosen, planners[chosen]

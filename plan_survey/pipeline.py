@@ -1,0 +1,160 @@
+"""The whole planning pipeline as one pure function, and the plan it returns.
+
+load (io) ─▶ Terrain ─vantage─▶ VantageSet ─certify/repair─▶ CoverageCertificate
+─tours─▶ Tour(s) ─fleet─▶ FleetPlan ─items─▶ Missions ─write─▶ files
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from .errors import CoverageNotCertified, InputError
+from .models import Camera, FixedWing, Limits, Multirotor, Vehicle
+from .mission import fleet as fleet_stage
+from .mission.items import ALT_FRAMES, build_missions
+from .mission.tours import resolve_planner
+from .mission.types import CoverageCertificate, FleetPlan, Mission, PlannerStatus, VantageSet
+from .terrain.model import Terrain
+
+Progress = Optional[Callable[[str], None]]
+
+FLEET_MODES = ("shared-loop", "partition")
+VANTAGE_METHODS = ("auto", "lattice", "colouring")
+
+
+def _needs_line_of_sight(terrain: Terrain) -> bool:
+    return bool(terrain.obstacles) or not terrain.is_flat
+
+
+def choose_certifier(terrain: Terrain):
+    """Exact disk-union geometry on flat open ground; raster line of sight otherwise."""
+    if _needs_line_of_sight(terrain):
+        from .mission.coverage_los import certify_los
+        return certify_los
+    from .mission.coverage import certify_flat
+    return certify_flat
+
+
+def generate_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
+                         method: str = "auto", seed: int = 0) -> VantageSet:
+    """Vantage generator by name: ``lattice`` (§5.2.2.1), ``colouring`` (Algorithm 3), or
+    ``auto`` (colouring when obstacles or a DEM are present, lattice otherwise)."""
+    if method not in VANTAGE_METHODS:
+        raise InputError("--method", f"unknown method '{method}'; choose from "
+                                     f"{', '.join(VANTAGE_METHODS)}")
+    if method == "auto":
+        method = "colouring" if _needs_line_of_sight(terrain) else "lattice"
+    if method == "colouring":
+        from .mission.vantage_colouring import colouring_vantage_set
+        return colouring_vantage_set(terrain, camera, limits, seed=seed)
+    from .mission.vantage_lattice import lattice_vantage_set
+    return lattice_vantage_set(terrain, camera, limits, seed=seed)
+
+
+def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
+                       limits: Limits) -> tuple[VantageSet, CoverageCertificate]:
+    """Certify independently; if short of 1.0, repair and prune, then certify again."""
+    from .mission.coverage import repair_and_prune
+
+    certify = choose_certifier(terrain)
+    certificate = certify(vantage, terrain, camera)
+    if not certificate.certified:
+        vantage = repair_and_prune(vantage, terrain, camera, limits, certify=certify)
+        certificate = certify(vantage, terrain, camera)
+    return vantage, certificate
+
+
+def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
+    """The point above the launch point that the take-off climbs to (x, y, alt AGL):
+    the lowest vantage altitude, so the first leg never descends below the survey band."""
+    alt = float(np.min(vantage.alt_m)) if len(vantage) else 0.0
+    return np.array([terrain.home_xy_m[0], terrain.home_xy_m[1], alt])
+
+
+def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
+               planner: str = "auto", uavs: int = 1, fleet: str = "shared-loop",
+               seed: int = 0) -> FleetPlan:
+    """Tours for ``uavs`` UAVs: one loop (shared, evenly spaced) or a partition."""
+    if fleet not in FLEET_MODES:
+        raise InputError("--fleet", f"unknown fleet mode '{fleet}'; choose from "
+                                    f"{', '.join(FLEET_MODES)}")
+    name, plan_one = resolve_planner(vehicle, planner)
+    points = vantage.points_m
+    home = home_pose_m(terrain, vantage)
+    if isinstance(vehicle, FixedWing) and hasattr(fleet_stage, "plan_fixed_wing_fleet"):
+        return fleet_stage.plan_fixed_wing_fleet(vantage, terrain, vehicle, limits,
+                                                 plan_one=plan_one, uavs=uavs, fleet=fleet,
+                                                 seed=seed)
+    if uavs == 1:
+        return fleet_stage.single(plan_one(points, home, vehicle, limits, seed=seed))
+    if fleet == "partition":
+        return fleet_stage.partition(points, home, uavs, plan_one, vehicle, limits, seed=seed)
+    tour = plan_one(points, home, vehicle, limits, seed=seed)
+    return fleet_stage.shared_loop(tour, uavs, vehicle, limits)
+
+
+@dataclass
+class SurveyPlan:
+    """Everything planned for a terrain: vantage set with its certificate, tours, missions."""
+
+    terrain: Terrain
+    camera: Camera
+    vehicle: Vehicle
+    limits: Limits
+    vantage: VantageSet
+    certificate: CoverageCertificate
+    fleet: FleetPlan
+    missions: list[Mission]
+    planning_time_s: float
+    seed: int = 0
+    flown: Optional[dict] = None
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def tours(self):
+        return list(self.fleet.tours)
+
+    def report(self, files: Optional[dict[int, list[str]]] = None) -> dict:
+        from .io.report import build_report
+        return build_report(self, files or {})
+
+    def write(self, directory: str | Path) -> list[Path]:
+        """Write uav-<k>.plan, uav-<k>.waypoints, plan.geojson and report.json, all or nothing."""
+        from .io.report import write_plan_files
+        return write_plan_files(self, Path(directory))
+
+
+def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle = Multirotor(),
+                limits: Limits = Limits(), uavs: int = 1, fleet: str = "shared-loop",
+                method: str = "auto", planner: str = "auto", alt_frame: str = "relative",
+                seed: int = 0, progress: Progress = None) -> SurveyPlan:
+    """Plan a certified survey of ``terrain``; raise CoverageNotCertified if it cannot be.
+
+    Pure function of its inputs (no files touched). ``uavs`` ≥ 1; ``fleet`` is
+    ``shared-loop`` (all UAVs on one loop, evenly spaced) or ``partition`` (one tour each).
+    """
+    if uavs < 1:
+        raise InputError("--uavs", f"need at least one UAV, got {uavs}")
+    if alt_frame not in ALT_FRAMES:
+        raise InputError("--alt-frame", f"unknown altitude frame '{alt_frame}'; choose from "
+                                        f"{', '.join(ALT_FRAMES)}")
+    say = progress or (lambda message: None)
+    t0 = time.perf_counter()
+    say("vantage points")
+    vantage = generate_vantage_set(terrain, camera, limits, method=method, seed=seed)
+    say("coverage certificate")
+    vantage, certificate = certify_and_repair(vantage, terrain, camera, limits)
+    if not certificate.certified:
+        raise CoverageNotCertified(certificate.uncovered_area_m2, certificate.fraction_seen)
+    say("tours")
+    fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
+                            fleet=fleet, seed=seed)
+    missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame)
+    elapsed = time.perf_counter() - t0
+    return SurveyPlan(terrain=terrain, camera=camera, vehicle=vehicle, limits=limits,
+                      vantage=vantage, certificate=certificate, fleet=fleet_plan,
+                      missions=missions, planning_time_s=elapsed, seed=seed)
