@@ -22,11 +22,12 @@ from __future__ import annotations
 import json
 import math
 import os
-from typing import Any, Optional, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import LinearRing, Point, Polygon
+from shapely.geometry import LinearRing, Polygon
 from shapely.geometry.polygon import orient
 from shapely.ops import unary_union
 
@@ -374,6 +375,8 @@ def _local_polygon(rings_deg, frame: LocalFrame, source: str, index: int, what: 
         label = what if len(rings_deg) == 1 else (
             f"{what} {'outer ring' if r == 0 else f'hole {r}'}"
         )
+        if np.linalg.matrix_rank(xy - xy.mean(axis=0), tol=1e-6) < 2:
+            raise InputError(source, f"{label} has zero area (all vertices on one line)", index)
         if not LinearRing(xy).is_simple:
             raise InputError(
                 source, f"{label} is self-intersecting{_near(LinearRing(xy), frame)}", index
@@ -397,7 +400,7 @@ def _near(ring: LinearRing, frame: LocalFrame) -> str:
     return f" near [{float(lon):.6f}, {float(lat):.6f}]"
 
 
-def _location(reason: str) -> Optional[tuple[float, float]]:
+def _location(reason: str) -> tuple[float, float] | None:
     if "[" not in reason:
         return None
     try:
