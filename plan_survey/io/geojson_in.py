@@ -19,6 +19,7 @@ the 0-based feature index and the problem in one line; nothing is guessed silent
 """
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import os
@@ -275,8 +276,10 @@ def _parse_feature(feature: Any, index: int, source: str):
                 f"roles are {', '.join(ROLES)}", index,
             )
     if role not in ROLES:
+        close = difflib.get_close_matches(str(role).lower().replace("_", "-"), ROLES, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise InputError(
-            source, f"unknown role {role!r}; expected one of {', '.join(ROLES)}", index
+            source, f"unknown role {role!r}{hint}; expected one of {', '.join(ROLES)}", index
         )
     coords = geom.get("coordinates")
     if role == "home":
