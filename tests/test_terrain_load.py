@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from geometries import AREAS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pyproj import Geod, Proj
@@ -310,3 +311,22 @@ def test_loaded_area_round_trips_to_the_file_coordinates(lon, lat, w_deg, h_deg)
 def test_frame_is_utm_zone_of_the_centre():
     t = terrain_from_geojson(collection(feature(polygon(box_m(0, 0, 100, 100)))))
     assert t.frame.crs.to_epsg() == FRAME.crs.to_epsg() == 32756
+
+
+@pytest.mark.parametrize("name, geom", AREAS.items(), ids=list(AREAS))
+def test_shared_awkward_geometries_load_as_drawn(name, geom):
+    """Each shared test geometry (metres), written as lon/lat and loaded, comes back as
+    drawn: same polygons, same holes, to a tenth of a millimetre of Hausdorff distance."""
+    parts = list(geom.geoms) if hasattr(geom, "geoms") else [geom]
+    features = [
+        feature(polygon(list(p.exterior.coords)[:-1],
+                        *[list(h.coords)[:-1] for h in p.interiors]), role="area")
+        for p in parts
+    ]
+    t = terrain_from_geojson(collection(*features))
+    assert len(t.areas) == len(parts)
+    for got, drawn in zip(t.areas, parts):
+        expected = translate(drawn, *local_xy(0, 0))
+        assert len(got.interiors) == len(drawn.interiors)
+        assert got.hausdorff_distance(expected) < 1e-4
+        assert got.area == pytest.approx(expected.area, rel=1e-6, abs=1e-6)
