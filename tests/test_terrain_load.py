@@ -229,10 +229,15 @@ def test_dem_path_goes_through_the_dem_module(tmp_path, monkeypatch):
     path = write(tmp_path, collection(feature(polygon(box_m(0, 0, 100, 100)))))
     calls = []
 
-    def load_dem(dem_path, frame):
-        calls.append((dem_path, frame))
-        return types.SimpleNamespace(elevation=lambda x, y: 900.0 + 0.01 * (x - x),
-                                     resolution_m=30.0)
+    class FakeDem:  # the contract of plan_survey.terrain.dem.Dem that the loader uses
+        res_m = 30.0
+
+        def __call__(self, x_m, y_m):
+            return np.full(np.shape(x_m), 900.0)
+
+    def load_dem(dem_path, frame, *, area=None):
+        calls.append((dem_path, frame, area))
+        return FakeDem()
 
     fake = types.ModuleType("plan_survey.io.dem")
     fake.load_dem = load_dem
@@ -242,6 +247,8 @@ def test_dem_path_goes_through_the_dem_module(tmp_path, monkeypatch):
     monkeypatch.setattr(io_pkg, "dem", fake, raising=False)
     t = load_terrain(path, dem_path="dem.tif")
     assert calls and calls[0][0] == "dem.tif" and calls[0][1] is t.frame
+    assert calls[0][2].equals(t.region)  # the DEM reader checks it covers the area
+    assert isinstance(t.elevation, FakeDem)  # passed whole: visibility code uses the grid
     assert not t.is_flat and t.dem_resolution_m == 30.0
     assert t.ground_amsl(*local_xy(50, 50)) == pytest.approx(900.0)
 
@@ -330,3 +337,25 @@ def test_shared_awkward_geometries_load_as_drawn(name, geom):
         assert len(got.interiors) == len(drawn.interiors)
         assert got.hausdorff_distance(expected) < 1e-4
         assert got.area == pytest.approx(expected.area, rel=1e-6, abs=1e-6)
+
+
+def test_dem_geotiff_through_the_real_dem_reader(tmp_path):
+    """A GeoTIFF (EPSG:4326) whose elevation is a plane in latitude, read through the real
+    DEM module: the ground under home equals the plane, to resampling accuracy."""
+    pytest.importorskip("plan_survey.io.dem")
+    rasterio = pytest.importorskip("rasterio")
+    from affine import Affine
+
+    north, west, step_deg, n = -33.69, 150.30, 0.0005, 60
+    rows = np.arange(n, dtype=float)[:, None] * np.ones((1, n))
+    z = 1000.0 + 2.0 * rows  # 2 m per row, rising southwards; pixel centres at row + 0.5
+    dem_path = tmp_path / "plane.tif"
+    with rasterio.open(dem_path, "w", driver="GTiff", height=n, width=n, count=1,
+                       dtype="float32", crs="EPSG:4326",
+                       transform=Affine(step_deg, 0, west, 0, -step_deg, north)) as dst:
+        dst.write(z.astype("float32"), 1)
+    t = load_terrain(EXAMPLES / "katoomba-700x900.geojson", dem_path=dem_path)
+    assert not t.is_flat and t.dem_resolution_m > 0
+    _, home_lat = t.frame.to_wgs84(*t.home_xy_m)
+    expected = 1000.0 + 2.0 * ((north - float(home_lat)) / step_deg - 0.5)
+    assert t.home_ground_amsl_m == pytest.approx(expected, abs=0.5)

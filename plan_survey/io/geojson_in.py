@@ -60,7 +60,7 @@ def load_terrain(path, *, force: bool = False, dem_path=None) -> Terrain:
     terrain = terrain_from_geojson(data, source=source, force=force)
     if dem_path is None:
         return terrain
-    elevation, resolution_m = _load_dem(dem_path, terrain.frame)
+    elevation, resolution_m = _load_dem(dem_path, terrain.frame, terrain.region)
     return Terrain(
         source=terrain.source,
         frame=terrain.frame,
@@ -101,8 +101,10 @@ def _read_json(source: str) -> Any:
         ) from None
 
 
-def _load_dem(dem_path, frame: LocalFrame):
-    """Thin bridge to the DEM reader (its own module owns formats, nodata and resampling)."""
+def _load_dem(dem_path, frame: LocalFrame, region):
+    """Thin bridge to the DEM reader, which owns formats, nodata, resampling and the check
+    that the DEM covers ``region``. Its ``Dem`` is itself the elevation function (callable
+    on local x, y); it is passed whole so visibility code can use the grid."""
     try:
         from . import dem as dem_module
     except ImportError as exc:
@@ -110,15 +112,8 @@ def _load_dem(dem_path, frame: LocalFrame):
             "--dem", f"DEM input is not available in this installation ({exc}); "
             f"cannot read {dem_path}"
         ) from None
-    result = dem_module.load_dem(dem_path, frame)
-    # accept (fn, resolution_m) or an object with .elevation / .resolution_m (or callable)
-    if isinstance(result, tuple) and len(result) == 2:
-        return result[0], (None if result[1] is None else float(result[1]))
-    elevation = getattr(result, "elevation", result)
-    resolution = getattr(result, "resolution_m", None)
-    if not callable(elevation):
-        raise TypeError("plan_survey.io.dem.load_dem must return an elevation function")
-    return elevation, (None if resolution is None else float(resolution))
+    dem = dem_module.load_dem(dem_path, frame, area=region)
+    return dem, float(dem.res_m)
 
 
 # -------------------------------------------------------------------------- document level
