@@ -51,6 +51,9 @@ CASES = [
         AREA, feature(polygon(box_m(500, 0, 900, 400), [(520, 20), (700, 200), (700, 20),
                                                         (520, 200)]))),
      ["hole 1", "self-intersecting"], 1),
+    ("ring-level-missing", collection(feature({"type": "Polygon", "coordinates":
+                                               ring(box_m(0, 0, 100, 100))})),
+     ["not a list of positions", "one level of [] is missing"], 0),
     ("unclosed", collection(feature({"type": "Polygon", "coordinates": [
         ring(box_m(0, 0, 100, 100), close=False)]})), ["not closed"], 0),
     ("too-few-positions", collection(feature({"type": "Polygon", "coordinates": [

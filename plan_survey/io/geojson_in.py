@@ -304,7 +304,14 @@ def _rings(coords: Any, source: str, index: int, what: str) -> list[list[tuple[f
     for r, ring in enumerate(coords):
         label = f"{what} {'outer ring' if r == 0 else f'hole {r}'}"
         if not isinstance(ring, list):
-            raise InputError(source, f"{label} is not a list of positions", index)
+            hint = ("; Polygon coordinates are a list of rings, each a list of [lon, lat]"
+                    if isinstance(ring, (int, float)) else "")
+            raise InputError(source, f"{label} is not a list of positions{hint}", index)
+        if ring and not isinstance(ring[0], list):
+            raise InputError(
+                source, f"{label} is not a list of positions; Polygon coordinates are a list "
+                "of rings, each a list of [lon, lat] (one level of [] is missing)", index,
+            )
         pts = [_position(p, source, index, f"{label} vertex {v}") for v, p in enumerate(ring)]
         if len(pts) >= 2 and pts[0] != pts[-1]:
             raise InputError(
