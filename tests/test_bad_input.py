@@ -5,10 +5,13 @@ from __future__ import annotations
 import json
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from terrain_files import box_m, collection, feature, lonlat, point, polygon, ring, write
 
 from plan_survey.errors import InputError
-from plan_survey.io.geojson_in import MAX_AREA_KM2, load_terrain
+from plan_survey.io.geojson_in import MAX_AREA_KM2, load_terrain, terrain_from_geojson
+from plan_survey.terrain.model import Terrain
 
 AREA = feature(polygon(box_m(0, 0, 400, 300)), role="area")
 BOWTIE = [(0, 0), (200, 200), (200, 0), (0, 200)]
@@ -209,3 +212,51 @@ def test_partial_no_fly_and_outside_home_are_fine(tmp_path):
                       feature(point(-300, -300), role="home"))
     terrain = load_terrain(write(tmp_path, data))
     assert len(terrain.no_fly) == 1
+
+
+# ------------------------------------------------------------------------------- fuzzing
+
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers(-400, 400) | st.floats(allow_nan=True)
+    | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=5), inner,
+                                                               max_size=4),
+    max_leaves=20,
+)
+
+
+def _mostly(good, bad, tenths_good: int = 8):
+    """``good`` about tenths_good/10 of the time, else ``bad``: fuzz deep, not just the top."""
+    return st.integers(0, 9).flatmap(lambda k: good if k < tenths_good else bad)
+
+
+_near = st.tuples(st.floats(150.300, 150.304), st.floats(-33.704, -33.700)).map(list)
+_ring = st.lists(_near, min_size=0, max_size=6).map(lambda r: r + r[:1] if r else r)
+_square = st.just(ring(box_m(0, 0, 400, 300)))
+_poly_coords = st.lists(_mostly(_ring, _square, 6), min_size=1, max_size=3)
+_coords = _mostly(_poly_coords, st.one_of(st.lists(_poly_coords, max_size=2), _near, _json))
+_geometry = _mostly(st.fixed_dictionaries({
+    "type": st.sampled_from(["Polygon", "Polygon", "MultiPolygon", "Point", "LineString"]),
+    "coordinates": _coords}), _json, 9)
+_properties = _mostly(st.fixed_dictionaries({
+    "role": st.sampled_from(["area", "obstacle", "obstacle", "no-fly", "home", "x", None]),
+    "height_m": _mostly(st.floats(-5, 50), _json),
+    "top": st.one_of(st.none(), _poly_coords, _json)}), _json, 9)
+_feature = _mostly(st.fixed_dictionaries(
+    {"type": st.just("Feature"), "properties": _properties, "geometry": _geometry}), _json, 9)
+_document = _mostly(st.builds(
+    lambda extra, first: collection(*([AREA] if first else []), *extra),
+    st.lists(_feature, max_size=4), st.booleans()), _json, 9)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_document)
+def test_any_json_document_gives_a_terrain_or_one_input_error(doc):
+    """Whatever the structure, the loader never fails with anything but InputError."""
+    try:
+        terrain = terrain_from_geojson(doc, source="fuzz.geojson")
+    except InputError as err:
+        assert "\n" not in str(err) and str(err).startswith("fuzz.geojson")
+    else:
+        assert isinstance(terrain, Terrain) and terrain.areas
+        assert all(a.is_valid and a.area > 0 for a in terrain.areas)
