@@ -1,0 +1,210 @@
+"""DEM loader: GeoTIFF, SRTM ``.hgt`` and ESRI ASCII grids through rasterio (bundled GDAL).
+
+The raster is resampled (bilinear) into the terrain's local frame onto a square grid of
+posts; the result is a pure :class:`plan_survey.terrain.dem.Dem`. Decisions (see
+docs/terrain.md):
+
+* **nodata**: a nodata post whose value would be needed *inside the area* is an error
+  (InputError) — we do not invent ground we have to prove we can see. Nodata *outside* the
+  area (margins, sea, voids beyond the boundary) is filled with the nearest valid post so
+  that rays and probes near the edge stay defined; ``Dem.data_mask`` records which posts
+  were filled.
+* **vertical datum**: SRTM heights are above the EGM96 geoid; we treat EGM96 heights as
+  AMSL (MAVLink GLOBAL frames). Other files: their stated vertical CRS if any, else
+  "as stored, assumed AMSL".
+* **coverage**: with ``area`` given, the area must lie inside the raster's extent, else
+  InputError; an area whose posts are all nodata is an error of its own.
+"""
+from __future__ import annotations
+
+import math
+import os
+from typing import Optional
+
+import numpy as np
+from affine import Affine
+from pyproj import CRS, Transformer
+from shapely.geometry import box
+from shapely.ops import transform as shp_transform
+
+from ..errors import InputError
+from ..terrain.dem import EGM96_AS_AMSL, Dem
+from ..terrain.frame import LocalFrame
+
+#: metres per degree of latitude (mean); only used to pick a default resolution
+_M_PER_DEG = 111_320.0
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def _vertical_datum(src) -> str:
+    if src.driver == "SRTMHGT":
+        return EGM96_AS_AMSL
+    try:
+        crs = CRS.from_wkt(src.crs.to_wkt())
+        for sub in crs.sub_crs_list:
+            if sub.is_vertical:
+                name = sub.name
+                return (EGM96_AS_AMSL if "EGM96" in name.upper()
+                        else f"{name} (treated as AMSL)")
+    except Exception:  # a CRS pyproj cannot parse: say so instead of guessing silently
+        pass
+    return "as stored in the file (no vertical CRS; assumed AMSL)"
+
+
+def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
+             resolution_m: Optional[float] = None) -> Dem:
+    """Read a DEM file and resample it into ``frame`` (bilinear), posts in metres.
+
+    ``area`` (shapely geometry in the local frame, optional): crop the grid to the area's
+    bounds plus ``margin_m`` (clipped to the raster), and check that the DEM covers the
+    area with data (:func:`check_dem_covers`). ``resolution_m`` defaults to the raster's
+    native post spacing in metres. Raises InputError (one line) for unreadable/corrupt
+    files, a missing CRS, an area not covered, an all-nodata area or nodata inside it.
+    """
+    import rasterio
+    from rasterio.errors import RasterioError
+    from rasterio.warp import Resampling, reproject, transform_bounds
+
+    source = str(path)
+    if not os.path.exists(source):
+        raise InputError(source, "DEM file does not exist")
+    try:
+        src = rasterio.open(source)
+    except (RasterioError, OSError) as exc:
+        raise InputError(source, f"cannot read DEM: {_one_line(exc)}") from None
+    with src:
+        if src.crs is None:
+            raise InputError(source, "DEM has no coordinate reference system "
+                             "(add a .prj file or use a GeoTIFF with a CRS)")
+        if src.count < 1 or src.width < 2 or src.height < 2:
+            raise InputError(source, "DEM has no elevation band of at least 2×2 cells")
+        datum = _vertical_datum(src)
+        try:
+            data = src.read(1, out_dtype="float64")
+        except (RasterioError, OSError, ValueError) as exc:
+            raise InputError(source, f"DEM is corrupt: {_one_line(exc)}") from None
+        src_nodata = src.nodata
+        src_valid = np.isfinite(data)
+        if src_nodata is not None and not (isinstance(src_nodata, float) and
+                                           math.isnan(src_nodata)):
+            src_valid &= data != src_nodata
+        data = np.where(src_valid, data, np.nan)
+        src_crs = src.crs
+        src_transform = src.transform
+        src_bounds = src.bounds
+
+        # extent of the raster in the local frame, and the default resolution
+        lxmin, lymin, lxmax, lymax = transform_bounds(src_crs, frame.crs.to_wkt(),
+                                                      *src_bounds, densify_pts=21)
+        if resolution_m is None:
+            rx, ry = abs(src_transform.a), abs(src_transform.e)
+            if src_crs.is_geographic:
+                lat_c = 0.5 * (src_bounds.bottom + src_bounds.top)
+                rx = rx * _M_PER_DEG * math.cos(math.radians(lat_c))
+                ry = ry * _M_PER_DEG
+            resolution_m = float(min(rx, ry))
+        res = float(resolution_m)
+
+        if area is not None:
+            # coverage is judged in the source CRS, where the raster is a rectangle
+            to_src = Transformer.from_crs(frame.crs, CRS.from_wkt(src_crs.to_wkt()),
+                                          always_xy=True)
+            area_src = shp_transform(to_src.transform, area)
+            raster_box = box(*src_bounds)
+            if not raster_box.buffer(1e-9 * max(1.0, abs(src_transform.a))).contains(area_src):
+                outside = area_src.difference(raster_box)
+                frac = outside.area / max(area_src.area, 1e-300)
+                raise InputError(source, f"DEM does not cover the whole area "
+                                 f"({100 * frac:.1f}% of the area lies outside the raster)")
+            axmin, aymin, axmax, aymax = area.bounds
+            gxmin = max(lxmin, axmin - margin_m)
+            gymin = max(lymin, aymin - margin_m)
+            gxmax = min(lxmax, axmax + margin_m)
+            gymax = min(lymax, aymax + margin_m)
+        else:
+            gxmin, gymin, gxmax, gymax = lxmin, lymin, lxmax, lymax
+
+        # posts on multiples of res (a stable grid), covering the wanted extent
+        x0 = math.floor(gxmin / res) * res
+        y0 = math.floor(gymin / res) * res
+        nx = int(math.ceil((gxmax - x0) / res)) + 1
+        ny = int(math.ceil((gymax - y0) / res)) + 1
+        if nx * ny > 60_000_000:
+            raise InputError(source, f"DEM resampled at {res:.1f} m would need {nx}×{ny} "
+                             "posts; crop it or give a coarser resolution")
+        # GDAL pixels are areas: pixel (row 0, col 0) centred on the north-west post
+        dst_transform = Affine(res, 0.0, x0 - res / 2, 0.0, -res, y0 + (ny - 1) * res + res / 2)
+        dst = np.full((ny, nx), np.nan)
+        covered = np.zeros((ny, nx), np.uint8)
+        dst_crs = frame.crs.to_wkt()
+        try:
+            reproject(source=data, destination=dst, src_transform=src_transform,
+                      src_crs=src_crs, src_nodata=np.nan, dst_transform=dst_transform,
+                      dst_crs=dst_crs, dst_nodata=np.nan, resampling=Resampling.bilinear)
+            reproject(source=np.ones(data.shape, np.uint8), destination=covered,
+                      src_transform=src_transform, src_crs=src_crs, src_nodata=0,
+                      dst_transform=dst_transform, dst_crs=dst_crs, dst_nodata=0,
+                      resampling=Resampling.nearest)
+        except (RasterioError, OSError, ValueError) as exc:
+            raise InputError(source, f"cannot resample DEM into the local frame: "
+                             f"{_one_line(exc)}") from None
+
+    # flip to south-to-north rows (see plan_survey.terrain.dem)
+    dst = dst[::-1].copy()
+    covered_mask = covered[::-1].astype(bool)
+    data_mask = np.isfinite(dst)
+    if not data_mask.any():
+        raise InputError(source, "DEM is all nodata")
+    z = _fill_nearest(dst, data_mask)
+    dem = Dem(z_m=z, x0_m=float(x0), y0_m=float(y0), res_m=res, vertical_datum=datum,
+              source=source, data_mask=data_mask, covered_mask=covered_mask)
+    if area is not None:
+        check_dem_covers(dem, area, source=source)
+    return dem
+
+
+def _fill_nearest(z: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Replace invalid posts by the nearest valid one (Euclidean in index space)."""
+    if valid.all():
+        return z
+    from scipy.ndimage import distance_transform_edt
+
+    idx = distance_transform_edt(~valid, return_distances=False, return_indices=True)
+    return z[tuple(idx)]
+
+
+def check_dem_covers(dem: Dem, area, *, source: str = "DEM") -> None:
+    """Raise InputError unless every post that bilinear queries inside ``area`` use has data.
+
+    The posts checked are those within one post spacing of the area (the bilinear
+    support of any point in it). Order of the messages: not covered, all nodata, voids.
+    """
+    from shapely import contains_xy
+
+    xmin, ymin, xmax, ymax = dem.bounds
+    axmin, aymin, axmax, aymax = area.bounds
+    tol = 1e-6 * dem.res_m
+    if axmin < xmin - tol or aymin < ymin - tol or axmax > xmax + tol or aymax > ymax + tol:
+        raise InputError(source, "DEM does not cover the whole area (the area extends "
+                         "beyond the resampled grid)")
+    gx, gy = np.meshgrid(dem.xs_m, dem.ys_m)
+    inside = contains_xy(area, gx, gy)
+    near = contains_xy(area.buffer(dem.res_m * 1.5), gx, gy)
+    if dem.covered_mask is not None:
+        if not dem.covered_mask[inside].all():
+            raise InputError(source, "DEM does not cover the whole area")
+        near &= dem.covered_mask  # posts beyond the raster edge were filled, not voids
+    if dem.data_mask is None:
+        return
+    if inside.any() and not dem.data_mask[inside].any():
+        raise InputError(source, "the area is all nodata in the DEM")
+    bad = (near | inside) & ~dem.data_mask
+    if bad.any():
+        j, i = np.argwhere(bad)[0]
+        raise InputError(source, f"DEM has nodata (voids) at {int(bad.sum())} posts inside "
+                         f"the area, e.g. near local x={dem.xs_m[i]:.0f} m, "
+                         f"y={dem.ys_m[j]:.0f} m; fill them first (gdal_fillnodata)")

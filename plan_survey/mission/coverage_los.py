@@ -1,0 +1,246 @@
+"""Line-of-sight coverage certificate with occlusions, and its certify-and-repair loop.
+
+Frame: the terrain's local metric frame (x east, y north, metres); vantage altitudes are AGL
+(above the terrain beneath, not roofs).
+
+**Certificate** (:func:`certify_los`): the surveyed region A (areas minus obstacle
+footprints, §5.3.2.1) is sampled by cell centres at the stated resolution (DEM post spacing
+by default, see :func:`plan_survey.terrain.visibility.default_resolution_m`). A cell is seen
+when some vantage point sees its centre (cone of eq. 5.6, not blocked by terrain or any
+obstacle — :mod:`plan_survey.terrain.visibility`). ``fraction_seen`` is seen cells / cells;
+``uncovered_area_m2`` = unseen cells × res²; ``uncovered`` the union of the unseen cells'
+squares. It is a raster certificate: it proves every *cell centre* is seen, not every
+point between them — say so when you quote it.
+
+**Repair** (:func:`repair_los`): greedy set cover of the unseen cells over candidate
+positions and altitudes — lattices at several altitudes between Z_min and Z_max, plus
+points straight above unseen cells (a vertical ray is never blocked by a prism, a frustum or
+the terrain, so such a candidate always sees its cell) — followed by pruning of points
+whose cells are all seen by others. Every point kept obeys the safety envelope of
+:mod:`plan_survey.terrain.checks` and the c1 separation.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Optional
+
+import numpy as np
+import shapely
+from shapely.geometry import box
+from shapely.ops import unary_union
+
+from ..models import Camera, Limits
+from ..terrain.checks import allowed_positions, min_safe_alt_agl_m
+from ..terrain.model import Terrain
+from ..terrain.visibility import (CellGrid, Occluders, build_occluders, cell_grid,
+                                  cells_seen_from, surveyed_region, vantage_amsl_m)
+from .types import CoverageCertificate, PlannerStatus, VantageSet
+
+#: the uncovered geometry lists at most this many cell squares (the count is always exact)
+_MAX_UNCOVERED_SQUARES = 20_000
+
+
+def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
+                resolution_m: Optional[float] = None, occ: Optional[Occluders] = None,
+                grid: Optional[CellGrid] = None) -> CoverageCertificate:
+    """Raster line-of-sight certificate of ``vantage`` over the whole surveyed region.
+
+    ``resolution_m`` defaults to the DEM's post spacing (refined on small areas) or, on flat
+    ground, to √(A/40000); ``occ``/``grid`` may be passed to reuse them.
+    """
+    occ = occ or build_occluders(terrain, resolution_m=resolution_m)
+    grid = grid or cell_grid(terrain, resolution_m, occ=occ)
+    region_area = float(surveyed_region(terrain).area)
+    n = len(grid)
+    seen = np.zeros(n, bool)
+    tan_half = camera.half_angle_tan
+    if len(vantage) and n:
+        pts = vantage_amsl_m(vantage.xy_m, vantage.alt_m, occ)
+        for p in pts:
+            seen[cells_seen_from(p, grid, occ, tan_half)] = True
+    unseen = np.nonzero(~seen)[0]
+    cell_a = grid.res_m ** 2
+    uncovered = None
+    if len(unseen):
+        h = grid.res_m / 2
+        sel = unseen[:_MAX_UNCOVERED_SQUARES]
+        uncovered = unary_union(shapely.box(grid.x_m[sel] - h, grid.y_m[sel] - h,
+                                            grid.x_m[sel] + h, grid.y_m[sel] + h))
+    frac = float(seen.mean()) if n else (1.0 if region_area == 0 else 0.0)
+    return CoverageCertificate(
+        fraction_seen=frac, uncovered_area_m2=float(len(unseen) * cell_a) if n else (
+            0.0 if region_area == 0 else region_area),
+        area_m2=region_area, method="raster-los", uncovered=uncovered,
+        resolution_m=float(grid.res_m))
+
+
+class _Cover:
+    """Book-keeping of the greedy set cover: candidates' cell sets, chosen points, counts."""
+
+    def __init__(self, terrain, camera, limits, occ, grid):
+        self.terrain, self.camera, self.limits = terrain, camera, limits
+        self.occ, self.grid = occ, grid
+        self.tan = camera.half_angle_tan
+        self.allowed = allowed_positions(terrain).buffer(1e-7)
+        shapely.prepare(self.allowed)
+        self.chosen: list[tuple[float, float, float]] = []   # x, y, alt AGL
+        self.chosen_p: list[np.ndarray] = []                 # x, y, z AMSL
+        self.chosen_cells: list[np.ndarray] = []
+        self.count = np.zeros(len(grid), np.int32)
+
+    def safe_alt(self, x, y, alt) -> Optional[float]:
+        lo = min_safe_alt_agl_m(x, y, self.terrain, self.occ, self.limits)
+        a = max(alt, lo)
+        return a if a <= self.limits.max_alt_m + 1e-9 else None
+
+    def position_ok(self, x, y) -> bool:
+        return bool(shapely.contains_xy(self.allowed, x, y))
+
+    def p_amsl(self, x, y, alt) -> np.ndarray:
+        return vantage_amsl_m(np.array([[x, y]]), np.array([alt]), self.occ)[0]
+
+    def separated(self, p) -> bool:
+        if not self.chosen_p:
+            return True
+        d = np.linalg.norm(np.asarray(self.chosen_p) - p, axis=1)
+        return bool(d.min() >= self.limits.separation_m)
+
+    def cells(self, p) -> np.ndarray:
+        return cells_seen_from(p, self.grid, self.occ, self.tan)
+
+    def add(self, x, y, alt, p, cells) -> None:
+        self.chosen.append((float(x), float(y), float(alt)))
+        self.chosen_p.append(p)
+        self.chosen_cells.append(cells)
+        self.count[cells] += 1
+
+
+def _lattice(region, spacing: float, rng: np.random.Generator) -> np.ndarray:
+    """Triangular lattice points (spacing between neighbours) inside ``region``'s bounds
+    buffered by one spacing, with a random offset."""
+    xmin, ymin, xmax, ymax = region.bounds
+    dy = spacing * math.sqrt(3) / 2
+    ox, oy = rng.uniform(0, spacing), rng.uniform(0, dy)
+    ys = np.arange(ymin - dy + oy, ymax + dy, dy)
+    pts = []
+    for r, y in enumerate(ys):
+        xs = np.arange(xmin - spacing + ox + (spacing / 2) * (r % 2), xmax + spacing, spacing)
+        pts.append(np.column_stack([xs, np.full(len(xs), y)]))
+    return np.vstack(pts) if pts else np.zeros((0, 2))
+
+
+def _altitude_levels(limits: Limits, k: int = 4) -> np.ndarray:
+    return np.unique(np.round(np.linspace(limits.min_alt_m, limits.max_alt_m, k), 6))
+
+
+def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Limits, *,
+               resolution_m: Optional[float] = None, seed: int = 0,
+               max_candidates_per_round: int = 400, max_rounds: int = 60,
+               lattice_levels: int = 4) -> tuple[VantageSet, CoverageCertificate]:
+    """Repair ``vantage`` until :func:`certify_los` reaches 1.0, then prune; return the new
+    set and its (recomputed) certificate.
+
+    Seeds are made safe first (raised to their clearance altitude, dropped if that is above
+    the ceiling, outside the allowed positions, or closer than c1 to an earlier seed).
+    Status EXACT when certified, INFEASIBLE otherwise (with the unseen count in notes).
+    """
+    rng = np.random.default_rng(seed)
+    occ = build_occluders(terrain, resolution_m=resolution_m)
+    grid = cell_grid(terrain, resolution_m, occ=occ)
+    cov = _Cover(terrain, camera, limits, occ, grid)
+    dropped = 0
+    for (x, y), a in zip(np.asarray(vantage.xy_m, float).reshape(-1, 2), vantage.alt_m):
+        a2 = cov.safe_alt(x, y, float(a)) if cov.position_ok(x, y) else None
+        if a2 is None:
+            dropped += 1
+            continue
+        p = cov.p_amsl(x, y, a2)
+        if not cov.separated(p):
+            dropped += 1
+            continue
+        cov.add(x, y, a2, p, cov.cells(p))
+    n_seed = len(cov.chosen)
+
+    # candidate pool: lattices at a few altitude levels (spacing √3·R, R the flat radius)
+    region = surveyed_region(terrain)
+    pool: list[tuple[float, float, float, np.ndarray, np.ndarray]] = []
+
+    def consider(x, y, alt):
+        if not cov.position_ok(x, y):
+            return
+        a = cov.safe_alt(x, y, alt)
+        if a is None:
+            return
+        p = cov.p_amsl(x, y, a)
+        pool.append((x, y, a, p, cov.cells(p)))
+
+    uncovered = cov.count == 0
+    if uncovered.any():
+        for alt in _altitude_levels(limits, lattice_levels):
+            spacing = max(math.sqrt(3) * camera.footprint_radius_m(alt), grid.res_m)
+            pts = _lattice(region, spacing, rng)
+            if len(pts) > max_candidates_per_round:
+                pts = pts[rng.choice(len(pts), max_candidates_per_round, replace=False)]
+            for x, y in pts:
+                consider(float(x), float(y), float(alt))
+
+    rounds = 0
+    while uncovered.any() and rounds < max_rounds:
+        rounds += 1
+        # fresh candidates straight above a spread sample of the unseen cells, at the lowest
+        # safe altitude and at two higher ones (bigger footprint, same guaranteed cell)
+        un = np.nonzero(uncovered)[0]
+        k = min(len(un), max(8, max_candidates_per_round // 3))
+        pick = un[rng.choice(len(un), k, replace=False)] if len(un) > k else un
+        for c in pick:
+            x, y = float(grid.x_m[c]), float(grid.y_m[c])
+            lo = min_safe_alt_agl_m(x, y, terrain, occ, limits)
+            for alt in {lo, 0.5 * (lo + limits.max_alt_m), limits.max_alt_m}:
+                consider(x, y, float(alt))
+        progress = False
+        while uncovered.any():
+            gains = np.array([np.count_nonzero(uncovered[c[4]]) for c in pool]) if pool else []
+            if not len(gains):
+                break
+            order = np.argsort(-gains, kind="stable")
+            chosen_one = None
+            for i in order:
+                if gains[i] <= 0:
+                    break
+                if cov.separated(pool[i][3]):
+                    chosen_one = int(i)
+                    break
+            if chosen_one is None:
+                break
+            x, y, a, p, cells = pool.pop(chosen_one)
+            cov.add(x, y, a, p, cells)
+            uncovered[cells] = False
+            progress = True
+            # drop spent candidates so the gain scan stays short
+            pool = [c for c in pool if np.any(uncovered[c[4]])]
+        if not progress and not uncovered.any():
+            break
+
+    # prune: points whose every cell is seen by another point go, fewest cells first
+    keep = np.ones(len(cov.chosen), bool)
+    for i in np.argsort([len(c) for c in cov.chosen_cells], kind="stable"):
+        cells = cov.chosen_cells[i]
+        if len(cells) == 0 or np.all(cov.count[cells] >= 2):
+            keep[i] = False
+            cov.count[cells] -= 1
+    kept = [c for c, k_ in zip(cov.chosen, keep) if k_]
+    xy = np.array([[c[0], c[1]] for c in kept], float).reshape(-1, 2)
+    alt = np.array([c[2] for c in kept], float)
+    out = replace(vantage, xy_m=xy, alt_m=alt,
+                  footprint_radius_m=np.array([camera.footprint_radius_m(a) for a in alt]),
+                  notes={**vantage.notes, "seed_points": len(vantage), "seeds_dropped": dropped,
+                         "repair_added": len(cov.chosen) - n_seed,
+                         "pruned": int((~keep).sum()), "repair_rounds": rounds,
+                         "certificate_resolution_m": grid.res_m})
+    cert = certify_los(out, terrain, camera, resolution_m=grid.res_m, occ=occ, grid=grid)
+    status = PlannerStatus.EXACT if cert.certified else PlannerStatus.INFEASIBLE
+    if not cert.certified:
+        out = replace(out, notes={**out.notes, "unseen_cells": int(round(
+            cert.uncovered_area_m2 / grid.res_m ** 2))})
+    return replace(out, status=status), cert

@@ -1,0 +1,115 @@
+"""Terrain checks for occlusion-aware planning, and the safety envelope of a vantage point.
+
+Rules (docs/terrain.md):
+
+* an obstacle's top face must lie inside its footprint;
+* **see-over rule**: a vantage point must stay ``clearance_m`` (c2) above every roof it
+  hovers over and never above ``max_alt_m`` (Z_max) above the terrain beneath, so an
+  obstacle with ``height_m + clearance_m ≥ max_alt_m`` cannot be over-flown by any vantage
+  point: nothing could see the ground behind it from above it. That is bad input
+  (exit 2), not a silent plan around it.
+
+Safety of a vantage point p = (x, y, alt AGL) (eq. 5.4): altitude within
+[min_alt_m, max_alt_m] above the terrain beneath; distance to every obstacle solid and to
+the terrain surface ≥ c2 (so never inside an obstacle); not over a no-fly zone. Frusta are
+treated as their bounding prism (footprint × top) here — conservative.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+import shapely
+
+from ..errors import InputError
+from ..models import Limits
+from .model import Terrain
+from .visibility import Occluders
+
+
+def check_obstacles(terrain: Terrain, limits: Limits) -> None:
+    """Raise InputError (one line, naming the feature) for obstacles no plan can handle."""
+    for k, ob in enumerate(terrain.obstacles):
+        idx = ob.feature_index if ob.feature_index is not None else k
+        if not ob.height_m > 0 or not math.isfinite(ob.height_m):
+            raise InputError(terrain.source, f"obstacle height_m must be a positive number, "
+                             f"got {ob.height_m}", idx)
+        tol = 1e-7 * max(1.0, math.sqrt(max(ob.footprint.area, 0.0)))
+        if not ob.footprint.buffer(tol).contains(ob.top):
+            raise InputError(terrain.source, "obstacle top face is not inside its footprint",
+                             idx)
+        if ob.height_m + limits.clearance_m >= limits.max_alt_m:
+            raise InputError(
+                terrain.source,
+                f"obstacle {ob.height_m:g} m tall: with clearance {limits.clearance_m:g} m it "
+                f"reaches the ceiling max-alt {limits.max_alt_m:g} m, so no vantage point "
+                f"can see over it (needs height + clearance < max-alt)", idx)
+
+
+def min_safe_alt_agl_m(x_m: float, y_m: float, terrain: Terrain, occ: Occluders,
+                       limits: Limits) -> float:
+    """Lowest AGL altitude at (x, y) meeting min-alt and the c2 clearance to the terrain
+    surface and to every obstacle (bounding prisms)."""
+    c2 = limits.clearance_m
+    g = float(occ.ground(np.array([x_m]), np.array([y_m]))[0])
+    need = g + limits.min_alt_m
+    if occ.dem is not None:
+        need = max(need, occ.dem.max_within_m(x_m, y_m, c2) + c2)
+    for ob, top in zip(terrain.obstacles, occ.obstacle_tops_amsl_m):
+        d = float(shapely.distance(ob.footprint, shapely.Point(x_m, y_m)))
+        if d < c2:
+            need = max(need, top + math.sqrt(max(c2 * c2 - d * d, 0.0)))
+    return need - g
+
+
+def allowed_positions(terrain: Terrain):
+    """Where vantage points may be (2-D): over the areas (roofs included), not over no-fly."""
+    allowed = terrain.region
+    if terrain.no_fly:
+        allowed = allowed.difference(terrain.no_fly_union)
+    return allowed
+
+
+def vantage_violations(xy_m: np.ndarray, alt_agl_m: np.ndarray, terrain: Terrain,
+                       occ: Occluders, limits: Limits, *, tol_m: float = 1e-6) -> list[str]:
+    """Human-readable safety violations of a vantage set (empty list: all safe).
+
+    Checks every point's altitude band, c2 clearance (terrain and obstacles), position
+    (over the area, not over no-fly) and the pairwise 3-D separation ≥ c1.
+    """
+    out: list[str] = []
+    xy = np.asarray(xy_m, float).reshape(-1, 2)
+    alt = np.asarray(alt_agl_m, float).reshape(-1)
+    allowed = allowed_positions(terrain).buffer(max(tol_m, 1e-9))
+    for k, ((x, y), a) in enumerate(zip(xy, alt)):
+        if a < limits.min_alt_m - tol_m:
+            out.append(f"point {k}: {a:.3f} m AGL below min-alt {limits.min_alt_m} m")
+        if a > limits.max_alt_m + tol_m:
+            out.append(f"point {k}: {a:.3f} m AGL above max-alt {limits.max_alt_m} m")
+        need = min_safe_alt_agl_m(x, y, terrain, occ, limits)
+        if a < need - tol_m:
+            out.append(f"point {k}: {a:.3f} m AGL closer than clearance "
+                       f"{limits.clearance_m} m to an obstacle or the terrain")
+        if not allowed.contains(shapely.Point(x, y)):
+            out.append(f"point {k}: outside the area or over a no-fly zone")
+    if len(xy) > 1:
+        z = occ.ground(xy[:, 0], xy[:, 1]) + alt
+        p = np.column_stack([xy, z])
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(p).query_pairs(limits.separation_m - tol_m)
+        for i, j in sorted(pairs):
+            out.append(f"points {i} and {j}: {np.linalg.norm(p[i] - p[j]):.3f} m apart, "
+                       f"below separation {limits.separation_m} m")
+    return out
+
+
+def ceiling_ok(alt_agl_m: float, limits: Limits, tol_m: float = 1e-9) -> bool:
+    return alt_agl_m <= limits.max_alt_m + tol_m
+
+
+def clamp_alt(alt_agl_m: float, lo: float, limits: Limits) -> Optional[float]:
+    """max(alt, lo) if that is under the ceiling, else None (no safe altitude here)."""
+    a = max(alt_agl_m, lo)
+    return a if ceiling_ok(a, limits) else None

@@ -1,0 +1,408 @@
+"""Line-of-sight visibility of ground cells from a camera vantage point (vectorised numpy).
+
+Model (docs/terrain.md):
+
+* The **ground** is the DEM's bilinear surface (or flat ground at ``ground_amsl_m``).
+* A ground cell g is **seen** from p when it is inside the downward cone,
+  ``hypot(g − p) ≤ (z_p − z_g)·tan(α/2)`` with ``z_p > z_g`` (eq. 5.6), and the segment p→g
+  is blocked neither by the terrain nor by an obstacle.
+* **Terrain occlusion** is raster line of sight: the segment is sampled every ``step``
+  (half a DEM post spacing) from the observer up to half a spacing before the target, and
+  it is blocked where the bilinear ground rises above it.
+* **Obstacles** are tested exactly, not rasterised: a prism (E_i = G_i, vertical walls) is
+  the solid footprint × (−∞, top]; a frustum (E_i inside G_i, the same vertex count, side
+  faces the quadrilaterals G_v G_v+1 E_v+1 E_v) is a stack of ``FRUSTUM_SLABS`` prisms,
+  each with the cross-section of its *lower* level — a conservative envelope of the solid,
+  so a certificate built on it never claims a point the true frustum hides. Touching a
+  wall or a corner counts as blocked (conservative again). A segment meets a slab
+  [z_lo, z_hi] iff its sub-segment at those heights has an end point in the polygon or
+  crosses one of its edges.
+* Obstacle tops stand on the highest DEM point of their footprint: top AMSL = that + height_m
+  (the conservative reading of "height above the ground" on a slope).
+
+Everything is in the terrain's local frame (x east, y north, metres); heights are AMSL
+(or the DEM's datum) inside this module. Vantage altitudes come in AGL and are converted by
+the callers with :func:`vantage_amsl_m`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.ops import unary_union
+
+from .dem import Dem
+from .model import Obstacle, Terrain
+
+#: slabs per frustum obstacle (the envelope overestimates the side faces by ≤ 1/K of the offset)
+FRUSTUM_SLABS = 8
+#: rays × samples processed at once in the terrain test (bounds peak memory, ~16 MB/array)
+_CHUNK_SAMPLES = 2_000_000
+_EPS_M = 1e-9
+#: the last terrain sample is this many post spacings before the target (its own facet)
+_END_FRAC = 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class Slab:
+    """A horizontal slice of an obstacle: ``polygon`` × [z_lo_m, z_hi_m] (AMSL)."""
+
+    polygon: Polygon
+    z_lo_m: float
+    z_hi_m: float
+    e0: np.ndarray  # (E, 2) edge start points
+    e1: np.ndarray  # (E, 2) edge end points
+    bbox: tuple[float, float, float, float]
+    obstacle_index: int
+
+
+@dataclass(frozen=True, eq=False)
+class Occluders:
+    """What can block a ray: the ground surface and the obstacle slabs."""
+
+    dem: Optional[Dem]
+    ground_amsl_m: float
+    slabs: tuple[Slab, ...]
+    obstacle_tops_amsl_m: tuple[float, ...]
+    footprints: tuple[Polygon, ...]
+
+    def ground(self, x_m, y_m) -> np.ndarray:
+        x = np.asarray(x_m, float)
+        if self.dem is None:
+            return np.full(x.shape, self.ground_amsl_m)
+        return self.dem.elevation(x, np.asarray(y_m, float))
+
+
+def _edges(poly: Polygon) -> tuple[np.ndarray, np.ndarray]:
+    rings = [np.asarray(poly.exterior.coords)[:, :2]]
+    rings += [np.asarray(r.coords)[:, :2] for r in poly.interiors]
+    e0 = np.concatenate([r[:-1] for r in rings])
+    e1 = np.concatenate([r[1:] for r in rings])
+    return e0, e1
+
+
+def _make_slab(poly: Polygon, z_lo: float, z_hi: float, k: int) -> Slab:
+    e0, e1 = _edges(poly)
+    shapely.prepare(poly)
+    return Slab(polygon=poly, z_lo_m=z_lo, z_hi_m=z_hi, e0=e0, e1=e1,
+                bbox=tuple(poly.bounds), obstacle_index=k)
+
+
+def _ring_vertices(poly: Polygon) -> np.ndarray:
+    c = np.asarray(poly.exterior.coords)[:-1, :2]
+    if shapely.is_ccw(poly.exterior):
+        return c
+    return c[::-1]
+
+
+def frustum_cross_sections(ob: Obstacle, k_slabs: int = FRUSTUM_SLABS) -> list[Polygon]:
+    """Cross-sections at fractions s = 0, 1/K, …, (K−1)/K of the height (vertex-wise
+    interpolation G_v + s·(E_v − G_v)); one polygon (the footprint) for a prism, or when
+    the top face does not have the footprint's vertex count (then the prism G × top is
+    used: conservative)."""
+    if ob.top.equals(ob.footprint):
+        return [ob.footprint]
+    g = _ring_vertices(ob.footprint)
+    e = _ring_vertices(ob.top)
+    if len(g) != len(e):
+        return [ob.footprint]
+    # align the top ring's start with the footprint's nearest vertex to pair corners
+    shift = int(np.argmin(np.hypot(*(e - g[0]).T)))
+    e = np.roll(e, -shift, axis=0)
+    out = []
+    for k in range(k_slabs):
+        s = k / k_slabs
+        poly = Polygon((1 - s) * g + s * e)
+        if not poly.is_valid:
+            poly = shapely.make_valid(poly)
+            poly = unary_union([p for p in getattr(poly, "geoms", [poly])
+                                if p.geom_type == "Polygon"])
+            if poly.geom_type != "Polygon":
+                return [ob.footprint]
+        out.append(poly)
+    return out
+
+
+def obstacle_top_amsl_m(ob: Obstacle, ground_fn) -> float:
+    """Top of an obstacle AMSL: the highest ground under its footprint + height_m."""
+    c = np.asarray(ob.footprint.exterior.coords)[:, :2]
+    pts = np.vstack([c, np.asarray(ob.footprint.representative_point().coords)])
+    return float(np.max(ground_fn(pts[:, 0], pts[:, 1]))) + float(ob.height_m)
+
+
+def terrain_dem(terrain: Terrain, resolution_m: Optional[float] = None,
+                margin_m: float = 50.0) -> Optional[Dem]:
+    """The DEM behind ``terrain.elevation``: the Dem itself, or the function sampled on a
+    grid (``dem_resolution_m`` or ``resolution_m``) around the region; None if flat."""
+    if terrain.elevation is None:
+        return None
+    if isinstance(terrain.elevation, Dem):
+        return terrain.elevation
+    res = terrain.dem_resolution_m or resolution_m or 1.0
+    xmin, ymin, xmax, ymax = terrain.region.bounds
+    return Dem.from_function(terrain.elevation, (xmin - margin_m, ymin - margin_m,
+                                                 xmax + margin_m, ymax + margin_m), res,
+                             source=terrain.source)
+
+
+def build_occluders(terrain: Terrain, *, k_slabs: int = FRUSTUM_SLABS,
+                    resolution_m: Optional[float] = None) -> Occluders:
+    """Occluders of a terrain: its DEM (if any) and the obstacles as slabs."""
+    dem = terrain_dem(terrain, resolution_m)
+    ground = (dem.elevation if dem is not None
+              else (lambda x, y: np.full(np.shape(x), terrain.ground_amsl_m)))
+    slabs: list[Slab] = []
+    tops: list[float] = []
+    for k, ob in enumerate(terrain.obstacles):
+        top = obstacle_top_amsl_m(ob, ground)
+        tops.append(top)
+        sections = frustum_cross_sections(ob, k_slabs)
+        base = top - float(ob.height_m)
+        m = len(sections)
+        for s_i, poly in enumerate(sections):
+            z_lo = -math.inf if s_i == 0 else base + ob.height_m * s_i / m
+            z_hi = top if m == 1 else base + ob.height_m * (s_i + 1) / m
+            slabs.append(_make_slab(poly, z_lo, z_hi, k))
+    return Occluders(dem=dem, ground_amsl_m=terrain.ground_amsl_m, slabs=tuple(slabs),
+                     obstacle_tops_amsl_m=tuple(tops),
+                     footprints=tuple(ob.footprint for ob in terrain.obstacles))
+
+
+# -- ray tests -------------------------------------------------------------------------
+
+def _segments_hit_polygon(ax, ay, bx, by, slab: Slab) -> np.ndarray:
+    """2-D: does segment A→B meet the closed polygon (end point inside/on it, or any edge
+    met, touching included)? Vectorised over segments."""
+    hit = shapely.intersects_xy(slab.polygon, ax, ay) | shapely.intersects_xy(slab.polygon, bx, by)
+    rest = ~hit
+    if not rest.any():
+        return hit
+    idx = np.nonzero(rest)[0]
+    e0x, e0y = slab.e0[:, 0], slab.e0[:, 1]
+    e1x, e1y = slab.e1[:, 0], slab.e1[:, 1]
+    # chunk over segments so that the (M, E) temporaries stay small
+    step = max(1, 400_000 // max(1, len(e0x)))
+    for s in range(0, len(idx), step):
+        ii = idx[s:s + step]
+        Ax, Ay, Bx, By = ax[ii, None], ay[ii, None], bx[ii, None], by[ii, None]
+        dx, dy = Bx - Ax, By - Ay
+        d1 = dx * (e0y - Ay) - dy * (e0x - Ax)
+        d2 = dx * (e1y - Ay) - dy * (e1x - Ax)
+        ex, ey = e1x - e0x, e1y - e0y
+        d3 = ex * (Ay - e0y) - ey * (Ax - e0x)
+        d4 = ex * (By - e0y) - ey * (Bx - e0x)
+        cross = (d1 * d2 <= 0) & (d3 * d4 <= 0)
+        # collinear pairs pass the sign test even when disjoint: require bbox overlap
+        overlap = ((np.maximum(np.minimum(Ax, Bx), np.minimum(e0x, e1x))
+                    <= np.minimum(np.maximum(Ax, Bx), np.maximum(e0x, e1x)))
+                   & (np.maximum(np.minimum(Ay, By), np.minimum(e0y, e1y))
+                      <= np.minimum(np.maximum(Ay, By), np.maximum(e0y, e1y))))
+        hit[ii] = np.any(cross & overlap, axis=1)
+    return hit
+
+
+def blocked_by_obstacles(p: np.ndarray, gx, gy, gz, slabs: Sequence[Slab]) -> np.ndarray:
+    """For segments p→(gx, gy, gz) (p above every g): True where an obstacle slab blocks."""
+    px, py, pz = float(p[0]), float(p[1]), float(p[2])
+    blocked = np.zeros(len(gx), bool)
+    if not len(slabs) or not len(gx):
+        return blocked
+    sxmin = np.minimum(gx, px)
+    sxmax = np.maximum(gx, px)
+    symin = np.minimum(gy, py)
+    symax = np.maximum(gy, py)
+    dz = pz - gz
+    for slab in slabs:
+        bx0, by0, bx1, by1 = slab.bbox
+        cand = (~blocked & (sxmax >= bx0) & (sxmin <= bx1) & (symax >= by0) & (symin <= by1))
+        if not cand.any():
+            continue
+        c = np.nonzero(cand)[0]
+        d = dz[c]
+        ta = np.clip((pz - slab.z_hi_m) / d, 0.0, 1.0)
+        tb = np.ones_like(d) if slab.z_lo_m == -math.inf else np.clip((pz - slab.z_lo_m) / d, 0.0, 1.0)
+        live = ta <= tb
+        if not live.any():
+            continue
+        c, ta, tb = c[live], ta[live], tb[live]
+        ux, uy = gx[c] - px, gy[c] - py
+        hit = _segments_hit_polygon(px + ta * ux, py + ta * uy, px + tb * ux, py + tb * uy, slab)
+        blocked[c[hit]] = True
+    return blocked
+
+
+def blocked_by_terrain(p: np.ndarray, gx, gy, gz, dem: Dem, *,
+                       step_m: Optional[float] = None) -> np.ndarray:
+    """Raster line of sight over the DEM: True where the bilinear ground rises above the
+    segment p→g somewhere between the observer and half a post spacing before g."""
+    px, py, pz = float(p[0]), float(p[1]), float(p[2])
+    n = len(gx)
+    blocked = np.zeros(n, bool)
+    if n == 0:
+        return blocked
+    step = step_m if step_m is not None else 0.5 * dem.res_m
+    d = np.hypot(gx - px, gy - py)
+    end = d - _END_FRAC * dem.res_m          # last sampled horizontal distance
+    # cheap pre-test: a segment whose lowest sampled point is above every post in the
+    # window cannot be blocked
+    zmax = dem.max_within_m(px, py, float(d.max()) if n else 0.0)
+    z_end = pz + (gz - pz) * np.clip(end / np.maximum(d, _EPS_M), 0.0, 1.0)
+    todo = np.nonzero((end > 0) & (z_end <= zmax))[0]
+    if not len(todo):
+        return blocked
+    order = todo[np.argsort(end[todo])]
+    # process rays of similar length together so the sample matrix is not mostly padding
+    m = max(1, _CHUNK_SAMPLES // (int(np.ceil(end[order[-1]] / step)) + 1))
+    for i in range(0, len(order), m):
+        ii = order[i:i + m]
+        k_max = max(1, int(np.ceil(end[ii[-1]] / step)))
+        s = step * np.arange(1, k_max + 1)[None, :]           # (1, K) horizontal distance
+        t = s / d[ii, None]                                     # (M, K) fraction along p→g
+        valid = s <= end[ii, None]
+        sx = px + t * (gx[ii, None] - px)
+        sy = py + t * (gy[ii, None] - py)
+        ray = pz + t * (gz[ii, None] - pz)
+        ground = dem.elevation(sx, sy)
+        blocked[ii] = np.any(valid & (ground > ray + 1e-6), axis=1)
+    return blocked
+
+
+def in_cone(p: np.ndarray, gx, gy, gz, tan_half: float) -> np.ndarray:
+    """Inside the downward cone of full angle α (tan_half = tan(α/2)), eq. 5.6."""
+    h = float(p[2]) - gz
+    r = np.hypot(gx - float(p[0]), gy - float(p[1]))
+    return (h > 0) & (r <= h * tan_half * (1 + 1e-12) + 1e-12)
+
+
+def visible(p: np.ndarray, gx, gy, gz, occ: Occluders, tan_half: float, *,
+            step_m: Optional[float] = None) -> np.ndarray:
+    """Seen from p (x, y, z AMSL): inside the cone and not occluded. Vectorised over g."""
+    gx = np.asarray(gx, float)
+    gy = np.asarray(gy, float)
+    gz = np.asarray(gz, float)
+    seen = in_cone(p, gx, gy, gz, tan_half)
+    idx = np.nonzero(seen)[0]
+    if len(idx) and occ.slabs:
+        b = blocked_by_obstacles(p, gx[idx], gy[idx], gz[idx], occ.slabs)
+        seen[idx[b]] = False
+        idx = idx[~b]
+    if len(idx) and occ.dem is not None:
+        b = blocked_by_terrain(p, gx[idx], gy[idx], gz[idx], occ.dem, step_m=step_m)
+        seen[idx[b]] = False
+    return seen
+
+
+# -- ground cells -----------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class CellGrid:
+    """Ground cells to be seen: centres on a square lattice ``x0 + i·res``, ``y0 + j·res``.
+
+    ``x_m, y_m, z_m`` (N,) are the centres and their ground elevation; ``index_map[j, i]`` is
+    the cell number or −1 (not part of the region), for windowing by slices.
+    """
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    z_m: np.ndarray
+    res_m: float
+    x0_m: float
+    y0_m: float
+    index_map: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.x_m)
+
+    def window(self, cx: float, cy: float, r: float) -> np.ndarray:
+        """Cell numbers whose centre is within ``r`` of (cx, cy)."""
+        ny, nx = self.index_map.shape
+        i0 = max(0, int(math.floor((cx - r - self.x0_m) / self.res_m)))
+        i1 = min(nx - 1, int(math.ceil((cx + r - self.x0_m) / self.res_m)))
+        j0 = max(0, int(math.floor((cy - r - self.y0_m) / self.res_m)))
+        j1 = min(ny - 1, int(math.ceil((cy + r - self.y0_m) / self.res_m)))
+        if i1 < i0 or j1 < j0:
+            return np.zeros(0, np.intp)
+        sub = self.index_map[j0:j1 + 1, i0:i1 + 1].ravel()
+        sub = sub[sub >= 0]
+        near = np.hypot(self.x_m[sub] - cx, self.y_m[sub] - cy) <= r + 1e-9
+        return sub[near]
+
+
+def surveyed_region(terrain: Terrain):
+    """The ground to be seen: the areas minus the obstacle footprints (A of §5.3.2.1)."""
+    region = terrain.region
+    if terrain.obstacles:
+        region = region.difference(unary_union([ob.footprint for ob in terrain.obstacles]))
+    return region
+
+
+def default_resolution_m(terrain: Terrain, region=None) -> float:
+    """The certificate's stated resolution: the DEM post spacing, refined to
+    √(A/20000) when the area holds fewer than 20 000 DEM posts; on flat ground √(A/40000),
+    within [0.05 m, 10 m]."""
+    region = surveyed_region(terrain) if region is None else region
+    a = max(region.area, 1e-6)
+    flat = min(10.0, max(0.05, math.sqrt(a / 40_000.0)))
+    if terrain.elevation is None:
+        return flat
+    dem_res = terrain.dem_resolution_m
+    if dem_res is None and isinstance(terrain.elevation, Dem):
+        dem_res = terrain.elevation.res_m
+    if dem_res is None:
+        return flat
+    return float(min(dem_res, max(0.05, math.sqrt(a / 20_000.0))))
+
+
+def cell_grid(terrain: Terrain, resolution_m: Optional[float] = None, *, region=None,
+              occ: Optional[Occluders] = None) -> CellGrid:
+    """Cells of the surveyed region at ``resolution_m`` (default :func:`default_resolution_m`).
+
+    On a DEM at its own resolution the cells are the DEM posts (no interpolation in the
+    targets); otherwise the lattice starts half a cell inside the region's bounds.
+    """
+    region = surveyed_region(terrain) if region is None else region
+    res = float(resolution_m or default_resolution_m(terrain, region))
+    occ = occ or build_occluders(terrain)
+    xmin, ymin, xmax, ymax = region.bounds
+    dem = occ.dem
+    if dem is not None and abs(res - dem.res_m) < 1e-9 * dem.res_m:
+        x0 = dem.x0_m + math.ceil((xmin - dem.x0_m) / res - 1e-9) * res
+        y0 = dem.y0_m + math.ceil((ymin - dem.y0_m) / res - 1e-9) * res
+    else:
+        x0, y0 = xmin + res / 2, ymin + res / 2
+    nx = max(1, int(math.floor((xmax - x0) / res + 1e-9)) + 1)
+    ny = max(1, int(math.floor((ymax - y0) / res + 1e-9)) + 1)
+    gx, gy = np.meshgrid(x0 + res * np.arange(nx), y0 + res * np.arange(ny))
+    shapely.prepare(region)
+    inside = shapely.contains_xy(region, gx, gy)
+    index_map = np.full(inside.shape, -1, np.intp)
+    index_map[inside] = np.arange(int(inside.sum()))
+    x = gx[inside]
+    y = gy[inside]
+    return CellGrid(x_m=x, y_m=y, z_m=occ.ground(x, y), res_m=res, x0_m=x0, y0_m=y0,
+                    index_map=index_map)
+
+
+def vantage_amsl_m(xy_m: np.ndarray, alt_agl_m: np.ndarray, occ: Occluders) -> np.ndarray:
+    """(n, 3) x, y, z AMSL of vantage points given AGL altitudes above the ground beneath
+    (terrain, not roofs)."""
+    xy = np.asarray(xy_m, float).reshape(-1, 2)
+    z = occ.ground(xy[:, 0], xy[:, 1]) + np.asarray(alt_agl_m, float).reshape(-1)
+    return np.column_stack([xy, z])
+
+
+def cells_seen_from(p_amsl: np.ndarray, grid: CellGrid, occ: Occluders, tan_half: float,
+                    *, step_m: Optional[float] = None) -> np.ndarray:
+    """Cell numbers seen from p (x, y, z AMSL): windowed to the cone's largest footprint."""
+    zmin = float(grid.z_m.min()) if len(grid) else 0.0
+    r = max(0.0, (float(p_amsl[2]) - zmin) * tan_half)
+    idx = grid.window(float(p_amsl[0]), float(p_amsl[1]), r)
+    if not len(idx):
+        return idx
+    ok = visible(p_amsl, grid.x_m[idx], grid.y_m[idx], grid.z_m[idx], occ, tan_half,
+                 step_m=step_m)
+    return idx[ok]
