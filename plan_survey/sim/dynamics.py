@@ -1,0 +1,170 @@
+"""Point-mass dynamics of the simulated vehicles (pure functions of the state; no I/O).
+
+Frame: local metric, x east, y north, z up, metres (z is AMSL). Time step ``dt_s`` in
+simulated seconds. Plain floats rather than numpy: one vehicle's step is a few dozen
+scalar operations, where numpy's per-call overhead would dominate.
+
+Multirotor (models.Multirotor): horizontal and vertical channels are independent, each
+with a speed limit and an acceleration limit. The horizontal speed command is shaped so
+that the vehicle can brake to ``pass_speed`` at the target (v ≤ √(v_pass² + 2·a·d)), i.e.
+it slows for corners and stops at the last point, as a real position controller does.
+
+Fixed-wing (models.FixedWing): constant speed, yaw rate at most ω_max = v/ρ (ρ the minimum
+turn radius), climb rate at most v_ver. Pure-pursuit steering, with one rule that guarantees
+every target is eventually reached: if the target lies inside the turning circle on the side
+we would turn to, fly straight until it leaves that circle.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+GRAVITY_M_S2 = 9.80665
+
+
+@dataclass
+class State:
+    """Point-mass state: position (m, local frame, z AMSL), velocity (m/s), heading."""
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    vz: float = 0.0
+    #: heading, radians clockwise from north (the MAVLink/aviation convention)
+    heading: float = 0.0
+    roll: float = 0.0
+    pitch: float = 0.0
+    yaw_rate: float = 0.0
+
+    @property
+    def ground_speed(self) -> float:
+        return math.hypot(self.vx, self.vy)
+
+
+def _wrap_pi(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class MultirotorDynamics:
+    """Speed/acceleration-limited point mass (see module docstring)."""
+
+    def __init__(self, v_hor_m_s: float, a_hor_m_s2: float, v_ver_m_s: float,
+                 a_ver_m_s2: float):
+        self.v_hor = v_hor_m_s
+        self.a_hor = a_hor_m_s2
+        self.v_ver = v_ver_m_s
+        self.a_ver = a_ver_m_s2
+
+    def max_speed(self) -> float:
+        return self.v_hor
+
+    def step(self, s: State, tx: float, ty: float, tz: float, speed_m_s: float,
+             pass_speed_m_s: float, dt_s: float) -> None:
+        """Advance ``s`` by ``dt_s`` towards target (tx, ty, tz)."""
+        # horizontal channel
+        dx, dy = tx - s.x, ty - s.y
+        d = math.hypot(dx, dy)
+        v_cmd = min(speed_m_s, self.v_hor)
+        if d > 1e-6:
+            v_pass = min(pass_speed_m_s, v_cmd)
+            v_des = min(v_cmd, math.sqrt(v_pass * v_pass + 2.0 * self.a_hor * d), d / dt_s)
+            dvx, dvy = dx / d * v_des - s.vx, dy / d * v_des - s.vy
+        else:
+            dvx, dvy = -s.vx, -s.vy
+        dv = math.hypot(dvx, dvy)
+        lim = self.a_hor * dt_s
+        if dv > lim:
+            dvx, dvy = dvx * lim / dv, dvy * lim / dv
+        ax, ay = dvx / dt_s, dvy / dt_s
+        s.vx += dvx
+        s.vy += dvy
+        # vertical channel
+        dz = tz - s.z
+        vz_des = math.copysign(min(self.v_ver, math.sqrt(2.0 * self.a_ver * abs(dz)),
+                                   abs(dz) / dt_s), dz)
+        dvz = max(-self.a_ver * dt_s, min(self.a_ver * dt_s, vz_des - s.vz))
+        s.vz += dvz
+        s.x += s.vx * dt_s
+        s.y += s.vy * dt_s
+        s.z += s.vz * dt_s
+        # attitude from the commanded acceleration (small-angle multirotor tilt)
+        gs = s.ground_speed
+        if gs > 0.3:
+            new_heading = math.atan2(s.vx, s.vy)
+            s.yaw_rate = _wrap_pi(new_heading - s.heading) / dt_s
+            s.heading = new_heading
+        else:
+            s.yaw_rate = 0.0
+        ch, sh = math.cos(s.heading), math.sin(s.heading)
+        a_fwd = ax * sh + ay * ch
+        a_right = ax * ch - ay * sh
+        s.pitch = -math.atan2(a_fwd, GRAVITY_M_S2)
+        s.roll = math.atan2(a_right, GRAVITY_M_S2)
+
+
+class FixedWingDynamics:
+    """Constant-speed, turn-rate-limited point mass (see module docstring)."""
+
+    def __init__(self, speed_m_s: float, min_turn_radius_m: float, v_ver_m_s: float):
+        self.v_nominal = speed_m_s
+        self.omega_max = speed_m_s / min_turn_radius_m
+        self.v_ver = v_ver_m_s
+        #: heading-error gain (1/s) of the pure-pursuit law below saturation
+        self.k_heading = 2.0
+
+    def max_speed(self) -> float:
+        return self.v_nominal
+
+    def turn_radius(self, speed_m_s: float) -> float:
+        return speed_m_s / self.omega_max
+
+    def _fly(self, s: State, desired_heading: float, omega_cap: float, tz: float,
+             speed_m_s: float, dt_s: float) -> None:
+        err = _wrap_pi(desired_heading - s.heading)
+        omega = max(-omega_cap, min(omega_cap, self.k_heading * err))
+        s.heading = (s.heading + omega * dt_s) % (2.0 * math.pi)
+        s.yaw_rate = omega
+        s.vx = speed_m_s * math.sin(s.heading)
+        s.vy = speed_m_s * math.cos(s.heading)
+        dz = tz - s.z
+        s.vz = max(-self.v_ver, min(self.v_ver, 1.0 * dz))  # first-order altitude hold
+        if abs(s.vz * dt_s) > abs(dz):
+            s.vz = dz / dt_s
+        s.x += s.vx * dt_s
+        s.y += s.vy * dt_s
+        s.z += s.vz * dt_s
+        s.roll = math.atan2(speed_m_s * omega, GRAVITY_M_S2)  # coordinated turn
+        s.pitch = math.atan2(s.vz, max(speed_m_s, 1e-3))
+
+    def step(self, s: State, tx: float, ty: float, tz: float, speed_m_s: float,
+             pass_speed_m_s: float, dt_s: float) -> None:
+        """Steer towards (tx, ty), climbing/descending to tz, at constant speed."""
+        v = speed_m_s
+        r = self.turn_radius(v)
+        dx, dy = tx - s.x, ty - s.y
+        bearing = math.atan2(dx, dy)
+        err = _wrap_pi(bearing - s.heading)
+        omega_cap = self.omega_max
+        # centre of the turning circle on the side of the turn (heading clockwise from north:
+        # the right normal is (cos h, -sin h))
+        side = 1.0 if err > 0 else -1.0   # +1: turn right (clockwise)
+        cx = s.x + side * r * math.cos(s.heading)
+        cy = s.y - side * r * math.sin(s.heading)
+        if math.hypot(tx - cx, ty - cy) < r * 0.999 and abs(err) > 1e-3:
+            omega_cap = 0.0  # unreachable by turning now: straight on until it is
+        self._fly(s, bearing, omega_cap, tz, v, dt_s)
+
+    def orbit(self, s: State, cx: float, cy: float, radius_m: float, tz: float,
+              speed_m_s: float, dt_s: float) -> None:
+        """Circle (cx, cy) clockwise at ``radius_m`` (≥ the turn radius), going to tz."""
+        rx, ry = s.x - cx, s.y - cy
+        rr = math.hypot(rx, ry)
+        if rr < 1e-6:
+            rx, ry, rr = 1.0, 0.0, 1.0
+        ux, uy = rx / rr, ry / rr
+        tx_, ty_ = uy, -ux  # clockwise tangent (east-north frame)
+        corr = 1.5 * (radius_m - rr) / max(radius_m, 1e-6)
+        hx, hy = tx_ + corr * ux, ty_ + corr * uy
+        self._fly(s, math.atan2(hx, hy), self.omega_max, tz, speed_m_s, dt_s)

@@ -1,0 +1,751 @@
+"""One simulated autopilot: flight modes, commands, mission execution, telemetry.
+
+The vehicle is driven by :class:`plan_survey.sim.world.SimWorld`, which owns the sockets and
+the clock: it calls :meth:`SimVehicle.handle_datagram` for every UDP datagram received on
+the vehicle's port, :meth:`step` every physics step (simulated seconds) and :meth:`poll` once
+per loop (telemetry, protocol timers).
+
+Units and frames: internal state in the simulator's local frame (x east, y north, metres;
+z AMSL metres). Telemetry rates are in simulated time, capped at ``max_wall_rate_hz`` per
+stream in wall time so that a high speed-up does not flood the link (the flown track is
+recorded internally at every physics step and does not depend on telemetry).
+
+Flavour behaviour modelled (documented simplifications in docs/mavlink.md):
+
+* HEARTBEAT.autopilot is MAV_AUTOPILOT_PX4 or MAV_AUTOPILOT_ARDUPILOTMEGA; custom_mode is
+  PX4's (main << 16 | sub << 24) or ArduPilot's Copter/Plane mode number.
+* PX4: arming is allowed in any mode on the ground; MISSION_START (or AUTO.MISSION) while
+  armed flies the mission. ArduPilot: arming is refused in AUTO (ArduPilot's default);
+  MISSION_START requires armed and switches to AUTO. Both disarm 2 s after landing.
+* ArduPilot's mission seq 0 is home; execution starts at seq 1.
+* A waypoint is reached when the 3-D distance is within its acceptance radius (param2, or
+  the vehicle default if 0); hold time param1 is honoured; DO_CHANGE_SPEED sets the cruise
+  speed (capped at v_hor for a multirotor); DO_JUMP is honoured; other DO_ commands are
+  accepted and have no effect.
+* RTL: fly home at max(current altitude, home + ``rtl_min_alt_m``) then land (a fixed-wing
+  spirals down over home at its turn radius and "lands" on touching the ground).
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Optional
+
+from ..io.mavlink_defs import (AMSL_FRAMES, ARDUPILOT, COPTER_MODES, GLOBAL_FRAMES, M,
+                               PLANE_MODES, PX4, PX4_AUTO_LAND, PX4_AUTO_LOITER,
+                               PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_TAKEOFF, PX4_POSCTL,
+                               RELATIVE_FRAMES, TERRAIN_FRAMES, WireItem, is_nav_command,
+                               iter_msgs, px4_custom_mode)
+from .dynamics import FixedWingDynamics, MultirotorDynamics, State
+from .frames import TangentPlaneFrame
+from .mission_server import Fault, MissionServer
+
+# internal flight modes
+MANUAL, HOLD, GUIDED, TAKEOFF, MISSION, RTL, LAND = (
+    "manual", "hold", "guided", "takeoff", "mission", "rtl", "land")
+
+_PX4_MODE_OF = {PX4_POSCTL: MANUAL, px4_custom_mode(2): MANUAL, px4_custom_mode(1): MANUAL,
+                PX4_AUTO_LOITER: HOLD, PX4_AUTO_MISSION: MISSION, PX4_AUTO_RTL: RTL,
+                PX4_AUTO_LAND: LAND, PX4_AUTO_TAKEOFF: TAKEOFF}
+_PX4_CUSTOM_OF = {MANUAL: PX4_POSCTL, HOLD: PX4_AUTO_LOITER, GUIDED: PX4_AUTO_LOITER,
+                  MISSION: PX4_AUTO_MISSION, RTL: PX4_AUTO_RTL, LAND: PX4_AUTO_LAND,
+                  TAKEOFF: PX4_AUTO_TAKEOFF}
+_COPTER_MODE_OF = {0: MANUAL, 2: MANUAL, 3: MISSION, 4: GUIDED, 5: HOLD, 6: RTL, 9: LAND,
+                   17: HOLD}
+_COPTER_CUSTOM_OF = {MANUAL: 0, HOLD: 5, GUIDED: 4, TAKEOFF: 4, MISSION: 3, RTL: 6, LAND: 9}
+_PLANE_MODE_OF = {0: MANUAL, 2: MANUAL, 5: MANUAL, 1: HOLD, 12: HOLD, 10: MISSION, 11: RTL,
+                  13: TAKEOFF, 15: GUIDED}
+_PLANE_CUSTOM_OF = {MANUAL: 0, HOLD: 12, GUIDED: 15, TAKEOFF: 13, MISSION: 10, RTL: 11,
+                    LAND: 11}
+
+_VERSION = {PX4: (1, 14, 3), ARDUPILOT: (4, 5, 7)}
+
+MISSION_STATE_UNKNOWN, NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 0, 1, 2, 3, 4, 5
+
+
+class SimVehicle:
+    """A point-mass autopilot speaking MAVLink 2 (see module docstring).
+
+    ``vehicle`` is a models.Multirotor or models.FixedWing. ``frame`` converts lon/lat to the
+    local frame (default: a tangent plane at home). ``ground_amsl(x, y)`` gives the ground
+    elevation (default: flat at ``home_amsl_m``). ``signing_key`` (32 bytes) makes the
+    vehicle sign what it sends and drop every unsigned or badly signed packet.
+    """
+
+    def __init__(self, sysid: int, vehicle, *, flavour: str = PX4, home_lat_deg: float,
+                 home_lon_deg: float, home_amsl_m: float = 0.0, frame=None,
+                 ground_amsl: Optional[Callable[[float, float], float]] = None,
+                 signing_key: Optional[bytes] = None, max_items: int = 2000,
+                 fault: Optional[Fault] = None, default_acceptance_m: Optional[float] = None,
+                 rtl_min_alt_m: float = 10.0, max_wall_rate_hz: float = 50.0,
+                 record_track: bool = True):
+        if flavour not in (PX4, ARDUPILOT):
+            raise ValueError(f"unknown flavour {flavour!r}")
+        self.sysid = sysid
+        self.compid = 1
+        self.flavour = flavour
+        self.vehicle = vehicle
+        self.is_plane = getattr(vehicle, "kind", "multirotor") == "fixed-wing"
+        if self.is_plane:
+            self.dyn = FixedWingDynamics(vehicle.speed_m_s, vehicle.min_turn_radius_m,
+                                         vehicle.v_ver_m_s)
+            self.default_acceptance_m = default_acceptance_m or 10.0
+        else:
+            self.dyn = MultirotorDynamics(vehicle.v_hor_m_s, vehicle.a_hor_m_s2,
+                                          vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
+            self.default_acceptance_m = default_acceptance_m or 2.0
+        self.cruise_speed = self.dyn.max_speed()
+        self.frame = frame if frame is not None else TangentPlaneFrame(home_lon_deg,
+                                                                       home_lat_deg)
+        self._ground = ground_amsl
+        self.home_amsl = float(home_amsl_m)
+        self.rtl_min_alt_m = rtl_min_alt_m
+        hx, hy = self.frame.to_local(home_lon_deg, home_lat_deg)
+        self.home_xy = (float(hx), float(hy))
+        self.home_latlon = (float(home_lat_deg), float(home_lon_deg))
+        self.state = State(self.home_xy[0], self.home_xy[1], self.ground(*self.home_xy))
+        self.armed = False
+        self.landed = True
+        self.mode = MANUAL if flavour == PX4 else (MANUAL if not self.is_plane else MANUAL)
+        self.landed_since = None
+        self.sim_t = 0.0
+        # mission execution
+        self.current_seq = 1 if flavour == ARDUPILOT else 0
+        self.mission_state = NO_MISSION
+        self._nav: Optional[dict] = None
+        self._jumps: dict[int, int] = {}
+        self._sub: Optional[dict] = None     # takeoff / rtl / land sub-behaviour
+        self._hold_xyz: Optional[tuple] = None
+        # MAVLink
+        self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=self.compid)
+        self.mav.robust_parsing = True
+        if signing_key is not None:
+            if len(signing_key) != 32:
+                raise ValueError("signing key must be 32 bytes")
+            self.mav.signing.secret_key = bytes(signing_key)
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.link_id = 0
+            self.mav.signing.timestamp = int((max(time.time(), 1420070400) - 1420070400)
+                                             * 100_000)
+        self.sendto: Callable[[bytes, tuple], None] = lambda data, addr: None
+        self.partners: dict[tuple, float] = {}
+        self.server = MissionServer(self.mav, flavour, self._send, self.home_item,
+                                    self._on_new_mission, self.statustext, max_items=max_items,
+                                    fault=fault)
+        self.max_wall_rate_hz = max_wall_rate_hz
+        self.streams = {  # msg id -> [interval sim s, next due sim s, last wall]
+            M.MAVLINK_MSG_ID_HEARTBEAT: [1.0, 0.0, 0.0],
+            M.MAVLINK_MSG_ID_SYS_STATUS: [1.0, 0.0, 0.0],
+            M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: [0.2, 0.0, 0.0],
+            M.MAVLINK_MSG_ID_ATTITUDE: [0.2, 0.0, 0.0],
+            M.MAVLINK_MSG_ID_MISSION_CURRENT: [1.0, 0.0, 0.0],
+            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: [1.0, 0.0, 0.0],
+            M.MAVLINK_MSG_ID_HOME_POSITION: [5.0, 0.0, 0.0],
+        }
+        self._last_hb_wall = 0.0
+        self.bad_packets = 0
+        # analysis records (sim time)
+        self.record_track = record_track
+        self.track: list[tuple] = []          # (t_s, x_m, y_m, z_amsl_m)
+        self.reached: list[tuple] = []        # (seq, t_s, x_m, y_m, z_amsl_m)
+        self.events: list[tuple] = []         # (t_s, text)
+        self.start_t: Optional[float] = None
+        self.landed_t: Optional[float] = None
+
+    # ================================================================== basics
+    def ground(self, x: float, y: float) -> float:
+        return self.home_amsl if self._ground is None else float(self._ground(x, y))
+
+    def home_item(self) -> WireItem:
+        lat, lon = self.home_latlon
+        return WireItem(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0,
+                        int(round(lat * 1e7)), int(round(lon * 1e7)), float(self.home_amsl))
+
+    @property
+    def first_seq(self) -> int:
+        return 1 if self.flavour == ARDUPILOT else 0
+
+    def custom_mode(self) -> int:
+        if self.flavour == PX4:
+            return _PX4_CUSTOM_OF[self.mode]
+        table = _PLANE_CUSTOM_OF if self.is_plane else _COPTER_CUSTOM_OF
+        return table[self.mode]
+
+    def _log(self, text: str) -> None:
+        self.events.append((self.sim_t, text))
+
+    # ================================================================== I/O
+    def _send(self, msg, addr=None) -> None:
+        try:
+            buf = msg.pack(self.mav)
+        except Exception:
+            return
+        self.mav.seq = (self.mav.seq + 1) % 256
+        if addr is not None:
+            self.sendto(buf, addr)
+            return
+        for a in list(self.partners):
+            self.sendto(buf, a)
+
+    def statustext(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
+        self._send(self.mav.statustext_encode(severity, text.encode()[:50]))
+
+    def handle_datagram(self, data: bytes, addr, wall_now: float) -> None:
+        for msg in iter_msgs(self.mav, data):
+            if msg.get_type() == "BAD_DATA":
+                self.bad_packets += 1
+                continue
+            if msg.get_srcSystem() == self.sysid:
+                continue
+            self.partners[addr] = wall_now
+            try:
+                self._dispatch(msg, addr, wall_now)
+            except Exception as exc:  # a malformed but well-framed message must not kill us
+                self._log(f"error handling {msg.get_type()}: {exc!r}")
+
+    def _for_me(self, msg) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        return ts in (0, self.sysid)
+
+    def _dispatch(self, msg, addr, wall_now) -> None:
+        t = msg.get_type()
+        if not self._for_me(msg):
+            return
+        if t.startswith("MISSION_") and t != "MISSION_SET_CURRENT":
+            self.server.handle(msg, addr, wall_now)
+        elif t == "COMMAND_LONG":
+            self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
+                                        msg.param5, msg.param6, msg.param7], msg, addr,
+                          frame=None)
+        elif t == "COMMAND_INT":
+            self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
+                                        msg.x, msg.y, msg.z], msg, addr, frame=msg.frame)
+        elif t == "SET_MODE":
+            ok = self._set_mode_custom(msg.base_mode, msg.custom_mode)
+            self._ack(M.MAVLINK_MSG_ID_SET_MODE,
+                      M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED, msg, addr)
+        elif t == "MISSION_SET_CURRENT":
+            self._set_current(int(msg.seq))
+
+    def _ack(self, command: int, result: int, msg, addr) -> None:
+        self._send(self.mav.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(),
+                                               msg.get_srcComponent()), addr)
+
+    # ================================================================== commands
+    def _command(self, cmd: int, p: list, msg, addr, frame) -> None:
+        A, D, U, F = (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED,
+                      M.MAV_RESULT_FAILED)
+        result = U
+        after = None
+        if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            result = self._arm(p[0] > 0.5, abs(p[1] - 21196) < 0.5)
+        elif cmd == M.MAV_CMD_NAV_TAKEOFF:
+            result = self._takeoff_cmd(p[6])
+        elif cmd == M.MAV_CMD_MISSION_START:
+            result = self._mission_start(int(p[0]) if p[0] > 0 else None)
+        elif cmd == M.MAV_CMD_DO_SET_MODE:
+            if self.flavour == PX4:
+                ok = self._set_mode_custom(int(p[0]), px4_custom_mode(int(p[1]), int(p[2])))
+            else:
+                ok = self._set_mode_custom(int(p[0]), int(p[1]))
+            result = A if ok else D
+        elif cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            result = self._enter(RTL) if not self.landed else D
+        elif cmd == M.MAV_CMD_NAV_LAND:
+            result = self._enter(LAND) if not self.landed else D
+        elif cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
+            result = A if self._set_current(int(p[0])) else D
+        elif cmd == M.MAV_CMD_DO_CHANGE_SPEED:
+            self._change_speed(p[1])
+            result = A
+        elif cmd == M.MAV_CMD_REQUEST_MESSAGE:
+            mid = int(p[0])
+            if mid in self.streams or mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+                result, after = A, mid
+            else:
+                result = U
+        elif cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            result, after = A, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+        elif cmd == M.MAV_CMD_GET_HOME_POSITION:
+            result, after = A, M.MAVLINK_MSG_ID_HOME_POSITION
+        elif cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            mid, us = int(p[0]), p[1]
+            if mid in self.streams:
+                if us > 0:
+                    self.streams[mid][0] = us / 1e6
+                elif us < 0:
+                    self.streams[mid][0] = math.inf
+                result = A
+            else:
+                result = U
+        elif cmd == M.MAV_CMD_DO_SET_HOME:
+            result = A
+        self._ack(cmd, result, msg, addr)
+        if after is not None:
+            self._send_message(after)
+        if cmd in (M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_COMPONENT_ARM_DISARM) and result == A:
+            self._send_message(M.MAVLINK_MSG_ID_HEARTBEAT)
+
+    def _arm(self, arm: bool, force: bool) -> int:
+        if arm:
+            if self.armed:
+                return M.MAV_RESULT_ACCEPTED
+            if self.flavour == ARDUPILOT and self.mode in (MISSION, RTL, LAND):
+                self.statustext("Arm: Mode not armable", M.MAV_SEVERITY_CRITICAL)
+                return M.MAV_RESULT_FAILED
+            self.armed = True
+            self.landed_since = None
+            self._log("armed")
+            return M.MAV_RESULT_ACCEPTED
+        if not self.armed:
+            return M.MAV_RESULT_ACCEPTED
+        if not self.landed and not force:
+            return M.MAV_RESULT_DENIED
+        self._disarm("commanded")
+        return M.MAV_RESULT_ACCEPTED
+
+    def _disarm(self, why: str) -> None:
+        self.armed = False
+        self._log(f"disarmed ({why})")
+
+    def _set_mode_custom(self, base_mode: int, custom: int) -> bool:
+        if not base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return False
+        if self.flavour == PX4:
+            mode = _PX4_MODE_OF.get(custom)
+        else:
+            mode = (_PLANE_MODE_OF if self.is_plane else _COPTER_MODE_OF).get(custom)
+        if mode is None:
+            return False
+        return self._enter(mode) == M.MAV_RESULT_ACCEPTED
+
+    def _enter(self, mode: str) -> int:
+        """Switch flight mode; returns a MAV_RESULT."""
+        if mode == MISSION:
+            if len(self.server.mission) <= self.first_seq:
+                self.statustext("No mission available", M.MAV_SEVERITY_CRITICAL)
+                return M.MAV_RESULT_FAILED
+            self.mode = MISSION
+            self._sub = None
+            if self.mission_state in (NOT_STARTED, COMPLETE, NO_MISSION):
+                self._begin_item(self.current_seq)
+            self.mission_state = ACTIVE
+            return M.MAV_RESULT_ACCEPTED
+        self._sub = None
+        self._hold_xyz = None
+        if self.mode == MISSION and self.mission_state == ACTIVE:
+            self.mission_state = PAUSED
+        self.mode = mode
+        if mode == RTL:
+            self._start_rtl()
+        elif mode == LAND:
+            self._sub = {"kind": "land", "x": self.state.x, "y": self.state.y}
+        return M.MAV_RESULT_ACCEPTED
+
+    def _takeoff_cmd(self, alt: float) -> int:
+        if not self.armed or not self.landed:
+            return M.MAV_RESULT_DENIED
+        if self.flavour == ARDUPILOT and self.mode != GUIDED and not self.is_plane:
+            return M.MAV_RESULT_FAILED
+        home_rel = 2.5 if self.flavour == PX4 else 2.5
+        if math.isnan(alt):
+            tz = self.home_amsl + home_rel
+        elif self.flavour == PX4:
+            tz = float(alt)                          # PX4: param7 is AMSL
+        else:
+            tz = self.home_amsl + float(alt)         # ArduPilot: relative to home
+        self.mode = TAKEOFF if self.flavour == PX4 or self.is_plane else GUIDED
+        self._sub = {"kind": "takeoff", "z": tz}
+        self.landed = False
+        return M.MAV_RESULT_ACCEPTED
+
+    def _mission_start(self, first: Optional[int]) -> int:
+        if len(self.server.mission) <= self.first_seq:
+            return M.MAV_RESULT_FAILED
+        if self.flavour == ARDUPILOT and not self.armed:
+            self.statustext("Mission start: not armed", M.MAV_SEVERITY_WARNING)
+            return M.MAV_RESULT_FAILED
+        if first is not None and self.first_seq <= first < len(self.server.mission):
+            self.current_seq = first
+        if self.mission_state == COMPLETE:
+            self.current_seq = self.first_seq
+        self.mission_state = NOT_STARTED
+        self._jumps = {}
+        r = self._enter(MISSION)
+        if r == M.MAV_RESULT_ACCEPTED and self.start_t is None:
+            self.start_t = self.sim_t
+        return r
+
+    def _set_current(self, seq: int) -> bool:
+        n = len(self.server.mission)
+        if not (self.first_seq <= seq < n):
+            self.statustext(f"Set current: seq {seq} not in mission", M.MAV_SEVERITY_WARNING)
+            return False
+        self.current_seq = seq
+        if self.mode == MISSION and self.mission_state == ACTIVE:
+            self._begin_item(seq)
+        elif self.mission_state == COMPLETE:
+            self.mission_state = NOT_STARTED
+        self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT)
+        return True
+
+    def _change_speed(self, speed: float) -> None:
+        if speed is None or not math.isfinite(speed) or speed <= 0:
+            return
+        self.cruise_speed = min(speed, self.dyn.max_speed()) if not self.is_plane else speed
+
+    def _on_new_mission(self) -> None:
+        self.current_seq = self.first_seq
+        self._jumps = {}
+        n = len(self.server.mission)
+        self.mission_state = NOT_STARTED if n > self.first_seq else NO_MISSION
+        if self.mode == MISSION:
+            self.mode = HOLD
+            self._nav = None
+
+    # ================================================================== mission execution
+    def _target_of(self, it: WireItem) -> tuple[float, float, float]:
+        s = self.state
+        if it.frame in GLOBAL_FRAMES and (it.x != 0 or it.y != 0):
+            x, y = self.frame.to_local(it.y / 1e7, it.x / 1e7)
+            x, y = float(x), float(y)
+        else:
+            x, y = s.x, s.y
+        if it.frame in AMSL_FRAMES:
+            z = it.z
+        elif it.frame in RELATIVE_FRAMES:
+            z = self.home_amsl + it.z
+        elif it.frame in TERRAIN_FRAMES:
+            z = self.ground(x, y) + it.z
+        else:
+            z = s.z
+        return x, y, z
+
+    def _next_position(self, seq: int) -> Optional[tuple]:
+        items = self.server.mission
+        for it in items[seq + 1:]:
+            if it.command == M.MAV_CMD_NAV_WAYPOINT:
+                return self._target_of(it)
+            if is_nav_command(it.command):
+                return None
+        return None
+
+    def _begin_item(self, seq: int) -> None:
+        """Make ``seq`` the current item; runs DO_ items at once until a NAV item."""
+        items = self.server.mission
+        guard = 0
+        while True:
+            guard += 1
+            if seq >= len(items) or guard > 10 * len(items) + 10:
+                self._mission_complete()
+                return
+            it = items[seq]
+            self.current_seq = seq
+            cmd = it.command
+            if is_nav_command(cmd):
+                break
+            if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
+                self._change_speed(it.param2)
+                seq += 1
+            elif cmd == M.MAV_CMD_DO_JUMP:
+                target, repeat = int(it.param1), int(it.param2)
+                left = self._jumps.get(seq, repeat)
+                if left != 0 and self.first_seq <= target < len(items):
+                    self._jumps[seq] = left - 1 if left > 0 else left
+                    seq = target
+                else:
+                    seq += 1
+            else:
+                seq += 1  # accepted, no effect in the simulator
+        s = self.state
+        nav = {"seq": seq, "cmd": it.command, "item": it, "hold_until": None,
+               "reached": False}
+        tx, ty, tz = self._target_of(it)
+        if it.command == M.MAV_CMD_NAV_TAKEOFF:
+            tx, ty = s.x, s.y
+            nav["accept"] = 1.0
+        elif it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self._start_rtl()
+        elif it.command == M.MAV_CMD_NAV_LAND:
+            self._sub = {"kind": "land", "x": tx, "y": ty}
+        else:
+            nav["accept"] = it.param2 if it.param2 > 0 else self.default_acceptance_m
+            hold = it.param1 if it.command in (M.MAV_CMD_NAV_WAYPOINT,
+                                               M.MAV_CMD_NAV_LOITER_TIME) else 0.0
+            if it.command == M.MAV_CMD_NAV_LOITER_TURNS:
+                r = max(abs(it.param3), 5.0)
+                hold = abs(it.param1) * 2 * math.pi * r / max(self.cruise_speed, 0.1)
+            nav["hold_s"] = max(0.0, hold)
+            nav["unlimited"] = it.command == M.MAV_CMD_NAV_LOITER_UNLIM
+            nxt = self._next_position(seq)
+            if nxt is None or nav["hold_s"] > 0 or nav["unlimited"]:
+                nav["pass"] = 0.0
+            else:
+                ax, ay = tx - s.x, ty - s.y
+                bx, by = nxt[0] - tx, nxt[1] - ty
+                na, nb = math.hypot(ax, ay), math.hypot(bx, by)
+                cos_t = (ax * bx + ay * by) / (na * nb) if na > 1e-6 and nb > 1e-6 else 1.0
+                nav["pass"] = self.cruise_speed * max(0.0, cos_t)
+        nav["target"] = (tx, ty, tz)
+        self._nav = nav
+        self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT)
+
+    def _item_reached(self, seq: int) -> None:
+        s = self.state
+        self.reached.append((seq, self.sim_t, s.x, s.y, s.z))
+        self._send(self.mav.mission_item_reached_encode(seq))
+
+    def _advance(self) -> None:
+        self._nav = None
+        self._begin_item(self.current_seq + 1)
+
+    def _mission_complete(self) -> None:
+        self.mission_state = COMPLETE
+        self._nav = None
+        self.current_seq = max(self.first_seq, len(self.server.mission) - 1)
+        self._log("mission complete")
+        self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT)
+        if self.mode == MISSION and not self.landed:
+            self._hold_xyz = (self.state.x, self.state.y, self.state.z)
+
+    def _start_rtl(self) -> None:
+        z = max(self.state.z, self.home_amsl + self.rtl_min_alt_m)
+        self._sub = {"kind": "rtl", "phase": "climb", "z": z}
+
+    # ================================================================== physics
+    def step(self, dt: float, sim_t: float) -> None:
+        self.sim_t = sim_t
+        s = self.state
+        if not self.armed:
+            if not self.landed:   # disarmed in the air: falls (only on forced disarm)
+                s.vz = -5.0
+            else:
+                s.vx = s.vy = s.vz = 0.0
+                self._record()
+                return
+        if self.landed:
+            s.vx = s.vy = s.vz = 0.0
+            if self.armed and self.mode == MISSION and self.mission_state == ACTIVE \
+                    and self._nav is not None:
+                self.landed = False           # AUTO on the ground, armed: take off
+            elif self._sub and self._sub["kind"] == "takeoff":
+                self.landed = False
+            else:
+                if self.armed and self.landed_since is not None and \
+                        sim_t - self.landed_since >= 2.0:
+                    self._disarm("auto-disarm after landing")
+                self._record()
+                return
+        self._fly(dt)
+        g = self.ground(s.x, s.y)
+        if s.z <= g:
+            s.z = g
+            if s.vz < 0:
+                s.vz = 0.0
+        self._record()
+
+    def _record(self) -> None:
+        if self.record_track:
+            s = self.state
+            self.track.append((self.sim_t, s.x, s.y, s.z))
+
+    def _goto(self, tx, ty, tz, pass_speed, dt) -> None:
+        self.dyn.step(self.state, tx, ty, tz, self.cruise_speed, pass_speed, dt)
+
+    def _hold(self, dt) -> None:
+        s = self.state
+        if self._hold_xyz is None:
+            self._hold_xyz = (s.x, s.y, s.z)
+        hx, hy, hz = self._hold_xyz
+        if self.is_plane:
+            r = max(1.2 * self.dyn.turn_radius(self.cruise_speed), 20.0)
+            self.dyn.orbit(s, hx, hy, r, hz, self.cruise_speed, dt)
+        else:
+            self._goto(hx, hy, hz, 0.0, dt)
+
+    def _touchdown(self) -> None:
+        s = self.state
+        s.z = self.ground(s.x, s.y)
+        s.vx = s.vy = s.vz = 0.0
+        self.landed = True
+        self.landed_since = self.sim_t
+        self.landed_t = self.sim_t
+        self._log("landed")
+
+    def _run_sub(self, dt) -> bool:
+        """Takeoff / RTL / land sub-behaviours; True when finished."""
+        sub = self._sub
+        s = self.state
+        kind = sub["kind"]
+        if kind == "takeoff":
+            if self.is_plane:
+                self.dyn._fly(s, s.heading, 0.0, sub["z"], self.cruise_speed, dt)
+            else:
+                self._goto(s.x, s.y, sub["z"], 0.0, dt)
+            return s.z >= sub["z"] - 0.5
+        if kind == "rtl":
+            hx, hy = self.home_xy
+            if sub["phase"] == "climb":
+                if self.is_plane:
+                    self.dyn._fly(s, s.heading, self.dyn.omega_max, sub["z"],
+                                  self.cruise_speed, dt)
+                else:
+                    self._goto(s.x, s.y, sub["z"], 0.0, dt)
+                if s.z >= sub["z"] - 0.5:
+                    sub["phase"] = "return"
+                return False
+            if sub["phase"] == "return":
+                if self.is_plane:
+                    self.dyn.step(s, hx, hy, sub["z"], self.cruise_speed, 0.0, dt)
+                    r = max(1.2 * self.dyn.turn_radius(self.cruise_speed), 20.0)
+                    if math.hypot(s.x - hx, s.y - hy) <= r:
+                        sub["phase"] = "descend"
+                else:
+                    self._goto(hx, hy, sub["z"], 0.0, dt)
+                    if math.hypot(s.x - hx, s.y - hy) <= 0.5 and s.ground_speed < 0.3:
+                        sub["phase"] = "descend"
+                return False
+            sub = self._sub = {"kind": "land", "x": hx, "y": hy}
+            kind = "land"
+        if kind == "land":
+            g = self.ground(sub["x"], sub["y"])
+            if self.is_plane:
+                r = max(1.2 * self.dyn.turn_radius(self.cruise_speed), 20.0)
+                self.dyn.orbit(s, sub["x"], sub["y"], r, g - 1.0, self.cruise_speed, dt)
+            else:
+                if math.hypot(s.x - sub["x"], s.y - sub["y"]) > 0.5:
+                    self._goto(sub["x"], sub["y"], s.z, 0.0, dt)   # go above, then descend
+                else:
+                    self._goto(sub["x"], sub["y"], g - 1.0, 0.0, dt)
+            if s.z <= self.ground(s.x, s.y) + 0.05:
+                self._touchdown()
+                return True
+            return False
+        return True
+
+    def _fly(self, dt: float) -> None:
+        s = self.state
+        if self.mode == MISSION and self.mission_state == ACTIVE and self._nav is not None:
+            nav = self._nav
+            cmd = nav["cmd"]
+            if cmd in (M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_LAND):
+                if self._sub is None:
+                    self._start_rtl() if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH else None
+                if self._run_sub(dt):
+                    self._sub = None
+                    self._item_reached(nav["seq"])
+                    self._advance()
+                return
+            tx, ty, tz = nav["target"]
+            if cmd == M.MAV_CMD_NAV_TAKEOFF:
+                if self.is_plane:
+                    self.dyn._fly(s, s.heading, 0.0, tz, self.cruise_speed, dt)
+                else:
+                    self._goto(tx, ty, tz, 0.0, dt)
+                if s.z >= tz - nav["accept"]:
+                    self._item_reached(nav["seq"])
+                    self._advance()
+                return
+            if not nav["reached"]:
+                self._goto(tx, ty, tz, nav["pass"], dt)
+                d = math.sqrt((s.x - tx) ** 2 + (s.y - ty) ** 2 + (s.z - tz) ** 2)
+                if d <= nav["accept"]:
+                    nav["reached"] = True
+                    nav["hold_until"] = self.sim_t + nav["hold_s"]
+                    if not nav["unlimited"] and nav["hold_s"] <= 0:
+                        self._item_reached(nav["seq"])
+                        self._advance()
+                return
+            self._hold_xyz = (tx, ty, tz)
+            self._hold(dt)
+            if not nav["unlimited"] and self.sim_t >= nav["hold_until"]:
+                self._hold_xyz = None
+                self._item_reached(nav["seq"])
+                self._advance()
+            return
+        if self._sub is not None:
+            if self._run_sub(dt):
+                kind = self._sub["kind"] if self._sub else None
+                self._sub = None
+                if kind == "takeoff":
+                    self.mode = HOLD if self.flavour == PX4 or self.is_plane else GUIDED
+                    self._hold_xyz = None
+            return
+        self._hold(dt)
+
+    # ================================================================== telemetry
+    def poll(self, sim_t: float, wall_now: float) -> None:
+        self.server.poll(wall_now)
+        if not self.partners:
+            return
+        min_wall = 1.0 / self.max_wall_rate_hz
+        for mid, st in self.streams.items():
+            if sim_t >= st[1] and wall_now - st[2] >= min_wall:
+                st[1] = sim_t + st[0]
+                st[2] = wall_now
+                self._send_message(mid)
+                if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
+                    self._last_hb_wall = wall_now
+        if wall_now - self._last_hb_wall >= 1.0:   # keep the link alive when paused
+            self._last_hb_wall = wall_now
+            self._send_message(M.MAVLINK_MSG_ID_HEARTBEAT)
+
+    def _send_message(self, mid: int) -> None:
+        s = self.state
+        mav = self.mav
+        t_ms = int(self.sim_t * 1000) & 0xFFFFFFFF
+        if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
+            base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+            if self.mode in (MISSION, RTL, LAND, TAKEOFF, HOLD):
+                base |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED
+            if self.armed:
+                base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+            mtype = M.MAV_TYPE_FIXED_WING if self.is_plane else M.MAV_TYPE_QUADROTOR
+            ap = M.MAV_AUTOPILOT_PX4 if self.flavour == PX4 else M.MAV_AUTOPILOT_ARDUPILOTMEGA
+            status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
+            msg = mav.heartbeat_encode(mtype, ap, base, self.custom_mode(), status, 3)
+        elif mid == M.MAVLINK_MSG_ID_SYS_STATUS:
+            sensors = 0x3F | 0x8000 | 0x200000  # gyro..gps, motors, prearm ok (nominal)
+            msg = mav.sys_status_encode(sensors, sensors, sensors, 200, 16800, -1, 100, 0, 0,
+                                        0, 0, 0, 0)
+        elif mid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            lon, lat = self.frame.to_wgs84(s.x, s.y)
+            hdg = int(round(math.degrees(s.heading) * 100)) % 36000
+            msg = mav.global_position_int_encode(
+                t_ms, int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7)),
+                int(round(s.z * 1000)), int(round((s.z - self.home_amsl) * 1000)),
+                int(round(s.vy * 100)), int(round(s.vx * 100)), int(round(-s.vz * 100)), hdg)
+        elif mid == M.MAVLINK_MSG_ID_ATTITUDE:
+            yaw = (s.heading + math.pi) % (2 * math.pi) - math.pi
+            msg = mav.attitude_encode(t_ms, s.roll, s.pitch, yaw, 0.0, 0.0, s.yaw_rate)
+        elif mid == M.MAVLINK_MSG_ID_MISSION_CURRENT:
+            n = len(self.server.mission)
+            msg = mav.mission_current_encode(self.current_seq if n else 0, n,
+                                             self.mission_state,
+                                             1 if self.mode == MISSION else 0)
+        elif mid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            if self.landed:
+                ls = M.MAV_LANDED_STATE_ON_GROUND
+            elif self._sub and self._sub["kind"] == "takeoff":
+                ls = M.MAV_LANDED_STATE_TAKEOFF
+            elif self._sub and self._sub["kind"] == "land":
+                ls = M.MAV_LANDED_STATE_LANDING
+            else:
+                ls = M.MAV_LANDED_STATE_IN_AIR
+            msg = mav.extended_sys_state_encode(M.MAV_VTOL_STATE_UNDEFINED, ls)
+        elif mid == M.MAVLINK_MSG_ID_HOME_POSITION:
+            lat, lon = self.home_latlon
+            msg = mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                           int(round(self.home_amsl * 1000)), 0.0, 0.0, 0.0,
+                                           [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+                                           int(self.sim_t * 1e6))
+        elif mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            major, minor, patch = _VERSION[self.flavour]
+            ver = (major << 24) | (minor << 16) | (patch << 8) | 255
+            caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+            msg = mav.autopilot_version_encode(caps, ver, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                               0, 0, self.sysid)
+        else:
+            return
+        self._send(msg)
