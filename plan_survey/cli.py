@@ -106,9 +106,14 @@ def _models(args):
                                               v_ver_m_s=args.v_ver, a_ver_m_s2=args.a_ver))
     except ValidationError as exc:
         err = exc.errors()[0]
-        field = err["loc"][0] if err["loc"] else None
-        flag = _FLAG_OF_FIELD.get(str(field), "parameters")
         msg = err["msg"].removeprefix("Value error, ")
+        if err["loc"]:
+            flag = _FLAG_OF_FIELD.get(str(err["loc"][0]), str(err["loc"][0]))
+        else:  # a cross-field rule: its message names the fields; name the first flag
+            named = sorted((msg.find(f), f) for f in _FLAG_OF_FIELD if f in msg)
+            flag = _FLAG_OF_FIELD[named[0][1]] if named else "parameters"
+        for field, field_flag in _FLAG_OF_FIELD.items():
+            msg = msg.replace(field, field_flag)
         raise InputError(flag, msg) from None
     if args.altitude is not None and not (args.min_alt <= args.altitude <= args.max_alt):
         raise InputError("--altitude", f"{args.altitude} m is outside [--min-alt {args.min_alt}, "
@@ -175,7 +180,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if argv and argv[0] == "inspect":
             from .io.inspect import run_inspect
             return int(run_inspect(argv[1:]) or 0)
-        args = build_parser().parse_args(argv)
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as exc:  # --help (0) or a usage error, already reported (2)
+            return int(exc.code or 0)
         return run_plan(args)
     except PlanSurveyError as exc:
         if debug:

@@ -102,15 +102,15 @@ class Limits(_Model):
     def _consistent(self) -> "Limits":
         if self.min_alt_m > self.max_alt_m:
             raise ValueError(
-                f"min-alt {self.min_alt_m} m is above max-alt {self.max_alt_m} m"
+                f"min_alt_m {self.min_alt_m} m is above max_alt_m {self.max_alt_m} m"
             )
         if self.delta_m >= self.separation_m / 2.0:
             raise ValueError(
-                f"delta {self.delta_m} m must be below half the separation "
+                f"delta_m {self.delta_m} m must be below half of separation_m "
                 f"({self.separation_m} m / 2), as c1 > 2δ requires"
             )
         if self.clearance_m <= self.delta_m:
             raise ValueError(
-                f"clearance {self.clearance_m} m must exceed delta {self.delta_m} m (c2 > δ)"
+                f"clearance_m {self.clearance_m} m must exceed delta_m {self.delta_m} m (c2 > δ)"
             )
         return self

@@ -11,18 +11,18 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+import shapely
 from shapely.geometry import mapping
-from shapely.ops import transform
 
 from ..mission.types import Tour, VantageSet
 from ..terrain.model import Terrain
 
 
 def _to_lonlat(terrain: Terrain, geom):
-    def fn(x, y, z=None):
-        lon, lat = terrain.frame.to_wgs84(np.asarray(x), np.asarray(y))
-        return (lon, lat) if z is None else (lon, lat, z)
-    return transform(fn, geom)
+    def fn(xy: np.ndarray) -> np.ndarray:
+        lon, lat = terrain.frame.to_wgs84(xy[:, 0], xy[:, 1])
+        return np.column_stack([lon, lat])
+    return shapely.transform(geom, fn)
 
 
 def _feature(geometry: dict, **props) -> dict:
