@@ -1,0 +1,419 @@
+"""numba kernels of the SOM-Bézier planner (see som.py for the algorithm and its sources).
+
+Arrays are in tour order: index 0 is home (radius 0), W waypoints (n, 3), P targets (n, 3),
+R neighbourhood radii (n,), H unit headings (n, 3), LA/LB tangent lengths (n,) in metres.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .bezier import sample_curve_nb
+from .velocity import profile_passes, segment_times, speed_caps
+
+_INF = 1e300
+
+
+# --------------------------------------------------------------------------- SOM (Alg. 4)
+
+@njit(cache=True)
+def som_adapt(targets, radii, perms, n_neurons, mu, eta, gain0, home, r0):
+    """Self-organising map for the (3-D) TSP with neighbourhoods, Algorithm 4.
+
+    A ring of ``n_neurons`` neurons starts on a horizontal circle of radius ``r0`` around
+    ``home``. Each epoch presents every target in the order ``perms[epoch]``; the winner is
+    the nearest neuron not yet a winner in this epoch; it and its ring neighbours (ring
+    distance d < 0.2M) move towards the alternate location s_p (where the segment
+    winner→target enters the target's δ-sphere) by μ·exp(−d²/σ²). σ decays by (1 − η)
+    per epoch. Stops when every winner lies in its target's neighbourhood, or when the
+    epochs in ``perms`` run out. Returns (winner ring index per target, neuron positions,
+    epochs used).
+    """
+    n = targets.shape[0]
+    M = n_neurons
+    nu = np.empty((M, 3))
+    for j in range(M):
+        a = 2.0 * math.pi * j / M
+        nu[j, 0] = home[0] + r0 * math.cos(a)
+        nu[j, 1] = home[1] + r0 * math.sin(a)
+        nu[j, 2] = home[2]
+    winner = np.full(n, -1, np.int64)
+    used = np.zeros(M, np.bool_)
+    sigma = gain0
+    dmax = 0.2 * M
+    epochs = perms.shape[0]
+    e_used = 0
+    for e in range(epochs):
+        e_used = e + 1
+        used[:] = False
+        inside = True
+        for q in range(n):
+            p = perms[e, q]
+            best = -1
+            bd = _INF
+            for j in range(M):
+                if used[j]:
+                    continue
+                d2 = ((nu[j, 0] - targets[p, 0]) ** 2 + (nu[j, 1] - targets[p, 1]) ** 2
+                      + (nu[j, 2] - targets[p, 2]) ** 2)
+                if d2 < bd:
+                    bd = d2
+                    best = j
+            used[best] = True
+            winner[p] = best
+            dist = math.sqrt(bd)
+            sp = np.empty(3)
+            if dist > radii[p]:
+                f = radii[p] / dist
+                for a in range(3):
+                    sp[a] = targets[p, a] + f * (nu[best, a] - targets[p, a])
+            else:
+                for a in range(3):
+                    sp[a] = nu[best, a]
+            # adapt the winner and its neighbours (ring distance d < 0.2 M)
+            dlim = int(math.ceil(dmax)) - 1
+            if dlim < 0:
+                dlim = 0
+            if 2 * dlim + 1 > M:
+                dlim = (M - 1) // 2
+            for dd in range(-dlim, dlim + 1):
+                d = abs(dd)
+                if d >= dmax and d > 0:
+                    continue
+                j = (best + dd) % M
+                g = mu * math.exp(-(d * d) / (sigma * sigma))
+                for a in range(3):
+                    nu[j, a] += g * (sp[a] - nu[j, a])
+            # after adaptation, is the winner inside the δ-neighbourhood?
+            dw = math.sqrt((nu[best, 0] - targets[p, 0]) ** 2 + (nu[best, 1] - targets[p, 1]) ** 2
+                           + (nu[best, 2] - targets[p, 2]) ** 2)
+            if dw > radii[p] + 1e-9:
+                inside = False
+        sigma = (1.0 - eta) * sigma
+        if inside:
+            break
+    return winner, nu, e_used
+
+
+# --------------------------------------------------------------------- order improvement
+
+@njit(cache=True)
+def _d(P, i, j, wz):
+    """Distance for tour improvement: Euclidean if wz ≤ 0, else the cruise time metric
+    max(|Δh|, wz·|Δz|) in units of horizontal metres (wz = v_hor / v_ver): a multirotor
+    with separate limits flies a straight leg in max(Δh/v_hor, |Δz|/v_ver)."""
+    if wz <= 0.0:
+        return math.sqrt((P[i, 0] - P[j, 0]) ** 2 + (P[i, 1] - P[j, 1]) ** 2
+                         + (P[i, 2] - P[j, 2]) ** 2)
+    h = math.sqrt((P[i, 0] - P[j, 0]) ** 2 + (P[i, 1] - P[j, 1]) ** 2)
+    return max(h, wz * abs(P[i, 2] - P[j, 2]))
+
+
+@njit(cache=True)
+def two_opt(P, order, max_passes, wz):
+    """2-opt and Or-opt (segments of 1–3) on a closed tour of points P, order[0] fixed
+    (distance :func:`_d` with weight ``wz``)."""
+    n = order.shape[0]
+    o = order.copy()
+    if n < 4:
+        return o
+    for _ in range(max_passes):
+        improved = False
+        for i in range(0, n - 2):
+            a = o[i]
+            b = o[i + 1]
+            dab = _d(P, a, b, wz)
+            for j in range(i + 2, n):
+                c = o[j]
+                dd = o[(j + 1) % n]
+                if dd == a:
+                    continue
+                delta = _d(P, a, c, wz) + _d(P, b, dd, wz) - dab - _d(P, c, dd, wz)
+                if delta < -1e-10:
+                    # reverse o[i+1..j]
+                    lo = i + 1
+                    hi = j
+                    while lo < hi:
+                        t = o[lo]
+                        o[lo] = o[hi]
+                        o[hi] = t
+                        lo += 1
+                        hi -= 1
+                    improved = True
+                    b = o[i + 1]
+                    dab = _d(P, a, b, wz)
+        # Or-opt: move a segment of length L (not containing position 0) elsewhere
+        for L in range(1, 4):
+            i = 1
+            while i + L - 1 < n:
+                s0 = o[i]
+                s1 = o[i + L - 1]
+                prv = o[i - 1]
+                nxt = o[(i + L) % n]
+                remove_gain = _d(P, prv, s0, wz) + _d(P, s1, nxt, wz) - _d(P, prv, nxt, wz)
+                best = -1e-10
+                best_j = -1
+                best_rev = False
+                for j in range(n):
+                    # insert between o[j] and o[j+1], both outside the segment
+                    if j >= i - 1 and j <= i + L - 1:
+                        continue
+                    x = o[j]
+                    y = o[(j + 1) % n]
+                    add1 = _d(P, x, s0, wz) + _d(P, s1, y, wz) - _d(P, x, y, wz)
+                    add2 = _d(P, x, s1, wz) + _d(P, s0, y, wz) - _d(P, x, y, wz)
+                    if add1 - remove_gain < best:
+                        best = add1 - remove_gain
+                        best_j = j
+                        best_rev = False
+                    if add2 - remove_gain < best:
+                        best = add2 - remove_gain
+                        best_j = j
+                        best_rev = True
+                if best_j >= 0:
+                    seg = o[i:i + L].copy()
+                    if best_rev:
+                        seg = seg[::-1].copy()
+                    rest = np.empty(n - L, np.int64)
+                    k = 0
+                    for q in range(n):
+                        if q < i or q >= i + L:
+                            rest[k] = o[q]
+                            k += 1
+                    # position of o[best_j] in rest
+                    jj = best_j if best_j < i else best_j - L
+                    newo = np.empty(n, np.int64)
+                    k = 0
+                    for q in range(jj + 1):
+                        newo[k] = rest[q]
+                        k += 1
+                    for q in range(L):
+                        newo[k] = seg[q]
+                        k += 1
+                    for q in range(jj + 1, n - L):
+                        newo[k] = rest[q]
+                        k += 1
+                    o = newo
+                    improved = True
+                i += 1
+        if not improved:
+            break
+    return o
+
+
+@njit(cache=True)
+def seat_waypoints(P, R, W, iters):
+    """Move each waypoint to the point of its ball closest to the segment between its
+    neighbours (the alternate location of a straight-line tour), ``iters`` sweeps."""
+    n = P.shape[0]
+    for _ in range(iters):
+        for k in range(n):
+            if R[k] <= 0.0:
+                W[k, :] = P[k, :]
+                continue
+            a = W[(k - 1) % n]
+            b = W[(k + 1) % n]
+            ab = b - a
+            L2 = ab[0] ** 2 + ab[1] ** 2 + ab[2] ** 2
+            t = 0.0
+            if L2 > 1e-18:
+                t = ((P[k, 0] - a[0]) * ab[0] + (P[k, 1] - a[1]) * ab[1]
+                     + (P[k, 2] - a[2]) * ab[2]) / L2
+                t = min(1.0, max(0.0, t))
+            q = a + t * ab
+            d = math.sqrt((q[0] - P[k, 0]) ** 2 + (q[1] - P[k, 1]) ** 2 + (q[2] - P[k, 2]) ** 2)
+            if d <= R[k]:
+                W[k, :] = q
+            else:
+                W[k, :] = P[k, :] + (R[k] / d) * (q - P[k, :])
+    return W
+
+
+# ------------------------------------------------------------------- chain travel time
+
+@njit(cache=True)
+def _curve_ctrl(W, H, LA, LB, c):
+    n = W.shape[0]
+    c1 = (c + 1) % n
+    p0 = W[c]
+    p1 = W[c] + LA[c] * H[c]
+    p2 = W[c1] - LB[c1] * H[c1]
+    p3 = W[c1]
+    return p0, p1, p2, p3
+
+
+@njit(cache=True)
+def sample_curves(W, H, LA, LB, curves, tgrid):
+    """Samples of consecutive curves (joint samples shared, larger curvature kept)."""
+    K = tgrid.shape[0] - 1
+    m = curves.shape[0]
+    N = m * K + 1
+    pos = np.empty((N, 3))
+    tang = np.empty((N, 3))
+    curv = np.empty((N, 3))
+    keep = np.empty(3)
+    for q in range(m):
+        off = q * K
+        if q > 0:
+            keep[:] = curv[off, :]
+        p0, p1, p2, p3 = _curve_ctrl(W, H, LA, LB, curves[q])
+        sample_curve_nb(p0, p1, p2, p3, tgrid, pos, tang, curv, off)
+        if q > 0:
+            if keep[0] ** 2 + keep[1] ** 2 + keep[2] ** 2 > \
+                    curv[off, 0] ** 2 + curv[off, 1] ** 2 + curv[off, 2] ** 2:
+                curv[off, :] = keep
+    return pos, tang, curv
+
+
+@njit(cache=True)
+def curves_time(W, H, LA, LB, curves, tgrid, v0, v1, zero_joints, lim):
+    """Travel time over consecutive ``curves`` from speed v0 to v1; joints q (0 = start of
+    curves[0]) with zero_joints[q] set are stops (home). Returns (time, speeds)."""
+    pos, tang, curv = sample_curves(W, H, LA, LB, curves, tgrid)
+    N = pos.shape[0]
+    ds = np.empty(N - 1)
+    for i in range(N - 1):
+        ds[i] = math.sqrt((pos[i + 1, 0] - pos[i, 0]) ** 2 + (pos[i + 1, 1] - pos[i, 1]) ** 2
+                          + (pos[i + 1, 2] - pos[i, 2]) ** 2)
+    cap = speed_caps(tang, curv, lim[0], lim[1], lim[2], lim[3])
+    K = tgrid.shape[0] - 1
+    for q in range(zero_joints.shape[0]):
+        if zero_joints[q]:
+            cap[q * K] = 0.0
+    v = profile_passes(ds, tang, curv, cap, v0, v1, lim[1], lim[3])
+    return segment_times(ds, v).sum(), v
+
+
+@njit(cache=True)
+def chain_time(W, H, LA, LB, tgrid, lim):
+    """Rest-to-rest time of the closed chain from home (index 0) around; joint speeds."""
+    n = W.shape[0]
+    curves = np.arange(n)
+    zj = np.zeros(n + 1, np.bool_)
+    zj[0] = True
+    zj[n] = True
+    t, v = curves_time(W, H, LA, LB, curves, tgrid, 0.0, 0.0, zj, lim)
+    K = tgrid.shape[0] - 1
+    vj = np.empty(n)
+    for k in range(n):
+        vj[k] = v[k * K]
+    return t, vj
+
+
+@njit(cache=True)
+def _window_time(W, H, LA, LB, k, tgrid, vj, lim, full):
+    n = W.shape[0]
+    if full:
+        t, _ = chain_time(W, H, LA, LB, tgrid, lim)
+        return t
+    curves = np.empty(4, np.int64)
+    zj = np.zeros(5, np.bool_)
+    for q in range(4):
+        curves[q] = (k - 2 + q) % n
+    for q in range(1, 4):
+        if (k - 2 + q) % n == 0:
+            zj[q] = True
+    v0 = vj[(k - 2) % n]
+    v1 = vj[(k + 2) % n]
+    t, _ = curves_time(W, H, LA, LB, curves, tgrid, v0, v1, zj, lim)
+    return t
+
+
+@njit(cache=True)
+def _set_heading(H, k, th, ps):
+    c = math.cos(ps)
+    H[k, 0] = c * math.cos(th)
+    H[k, 1] = c * math.sin(th)
+    H[k, 2] = math.sin(ps)
+
+
+@njit(cache=True)
+def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, tol):
+    """Local Iterative Optimisation of headings, tangent lengths and waypoint positions.
+
+    Coordinate descent, waypoint after waypoint: each variable (θ_i, ψ_i, l_a^i, l_b^i,
+    and the waypoint's x, y, z inside its δ-ball) is tried ± its step and kept when the
+    travel time of the curves around w_i falls; the steps halve when a sweep gains less
+    than ``tol`` (relative). Mutates the arrays in place; returns (time, sweeps).
+    """
+    n = W.shape[0]
+    H = np.empty((n, 3))
+    for k in range(n):
+        _set_heading(H, k, TH[k], PS[k])
+    full = n < 5
+    ang = ang0
+    lenf = len0
+    posf = pos_frac0
+    t_cur, vj = chain_time(W, H, LA, LB, tgrid, lim)
+    sweeps = 0
+    for sw in range(max_sweeps):
+        sweeps = sw + 1
+        for k in range(n):
+            base = _window_time(W, H, LA, LB, k, tgrid, vj, lim, full)
+            kp = (k - 1) % n
+            kn = (k + 1) % n
+            chord_out = math.sqrt(((W[kn] - W[k]) ** 2).sum())
+            chord_in = math.sqrt(((W[k] - W[kp]) ** 2).sum())
+            nvar = 7 if R[k] > 0.0 else 4
+            for var in range(nvar):
+                for sgn in (1.0, -1.0):
+                    if var == 0:
+                        old = TH[k]
+                        TH[k] = old + sgn * ang
+                        _set_heading(H, k, TH[k], PS[k])
+                    elif var == 1:
+                        old = PS[k]
+                        nv = old + sgn * ang
+                        if nv > 1.5 or nv < -1.5:
+                            continue
+                        PS[k] = nv
+                        _set_heading(H, k, TH[k], PS[k])
+                    elif var == 2:
+                        old = LA[k]
+                        nv = old * (1.0 + sgn * lenf)
+                        if nv < 1e-3 or nv > max(chord_out, 1e-3):
+                            continue
+                        LA[k] = nv
+                    elif var == 3:
+                        old = LB[k]
+                        nv = old * (1.0 + sgn * lenf)
+                        if nv < 1e-3 or nv > max(chord_in, 1e-3):
+                            continue
+                        LB[k] = nv
+                    else:
+                        a = var - 4
+                        old = W[k, a]
+                        W[k, a] = old + sgn * posf * R[k]
+                        d = math.sqrt(((W[k] - P[k]) ** 2).sum())
+                        if d > R[k]:
+                            W[k, a] = old
+                            continue
+                    t = _window_time(W, H, LA, LB, k, tgrid, vj, lim, full)
+                    if t < base - 1e-12:
+                        base = t
+                        break
+                    # revert
+                    if var == 0:
+                        TH[k] = old
+                        _set_heading(H, k, TH[k], PS[k])
+                    elif var == 1:
+                        PS[k] = old
+                        _set_heading(H, k, TH[k], PS[k])
+                    elif var == 2:
+                        LA[k] = old
+                    elif var == 3:
+                        LB[k] = old
+                    else:
+                        W[k, var - 4] = old
+        t_new, vj = chain_time(W, H, LA, LB, tgrid, lim)
+        gain = (t_cur - t_new) / max(t_cur, 1e-12)
+        t_cur = t_new
+        if gain < tol:
+            ang *= 0.5
+            lenf *= 0.5
+            posf *= 0.5
+            if ang < 1e-3:
+                break
+    return t_cur, sweeps

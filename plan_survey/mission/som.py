@@ -1,0 +1,338 @@
+"""Multirotor surveillance tours: SOM + cubic Bézier curves minimising travel time (§5.3.2.2).
+
+``plan_som`` follows Algorithm 4 of the thesis (after Faigl & Váňa's unsupervised-learning
+surveillance planner):
+
+1. a ring of 2n neurons on a small circle around home (home is a target with δ = 0);
+2. epochs over the targets in a seeded random order: the winner is the nearest neuron not
+   yet a winner in this epoch, its alternate location s_p is where the segment
+   winner→target enters the target's δ-sphere, and the winner and its ring neighbours move
+   by ν' = ν + μ·f(σ, d)·(s_p − ν), f = exp(−d²/σ²) for ring distance d < 0.2M (eq. 5.14,
+   5.15); σ = 12.41n + 0.6, μ = 0.5, σ ← (1 − η)σ with η = 0.1, at most 100 epochs,
+   early stop once every winner lies inside its δ-neighbourhood;
+3. non-winners are removed: the winners' ring order is the visiting order;
+4. Local Iterative Optimisation (LIO) of the headings (θ_i, ψ_i) and tangent lengths
+   (l_a^i, l_b^i) of the G1 Bézier chain through the waypoints, minimising the travel
+   time of the velocity profile (mission/velocity.py).
+
+Engineering additions (documented, switchable): the SOM order is polished by 2-opt/Or-opt
+on the targets (``polish``), the waypoints are seated at the alternate locations of the
+straight-line tour before LIO, and LIO also moves each waypoint inside its δ-ball (the
+neighbourhood is a free region: thesis §5.3.2.2, CETSP). Waypoints are kept within
+``ball_fraction``·δ of their targets so that an autopilot accepting a waypoint within
+δ − |w − p| of it is still within δ of the vantage point.
+
+Geometry is planned in (x, y, alt AGL) as the autopilot flies a terrain-relative altitude;
+on flat ground this is the metric 3-D frame.
+
+``plan_tos`` is the thesis's time-optimal-strategy baseline: Euclidean TSP order, straight
+legs, stopping at every vantage point.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from typing import Optional
+
+import numpy as np
+
+from ..errors import InputError
+from ..models import Limits, Multirotor
+from . import _som_kernels as K
+from .bezier import angles_from_headings, control_points, headings_from_angles, sample_chain
+from .types import PlannerStatus, Tour, TourWaypoint
+from .velocity import kinematic_limits, speed_profile, straight_leg_time_s
+
+#: Algorithm 4 parameters
+SOM_GAIN = (12.41, 0.6)
+SOM_MU = 0.5
+SOM_ETA = 0.1
+SOM_MAX_EPOCHS = 100
+
+#: commanded speeds are multiples of this fraction of v_hor, rounded down (and ≥ 1 step)
+SPEED_QUANTUM_FRACTION = 0.05
+#: minimum speed quantum (m/s)
+SPEED_QUANTUM_MIN_M_S = 0.1
+
+
+def _check_inputs(points_m, home_m, vehicle):
+    if not isinstance(vehicle, Multirotor):
+        raise InputError("--vehicle", f"the SOM-Bézier planner needs a multirotor, got {vehicle.kind}")
+    pts = np.asarray(points_m, float).reshape(-1, 3)
+    home = np.asarray(home_m, float).reshape(3)
+    bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
+    if len(bad):
+        raise InputError("vantage points", "coordinates are not finite", int(bad[0]))
+    if not np.isfinite(home).all():
+        raise InputError("home", "coordinates are not finite")
+    return pts, home
+
+
+def _som_order(targets, radii, rng, n_neurons_factor=2.0):
+    """Run Algorithm 4 on targets (row 0 home); return visiting order (starts at 0) and
+    the winner positions (n, 3)."""
+    n = len(targets)
+    M = max(int(round(n_neurons_factor * n)), n, 3)
+    perms = np.empty((SOM_MAX_EPOCHS, n), np.int64)
+    for e in range(SOM_MAX_EPOCHS):
+        perms[e] = rng.permutation(n)
+    extent = float(np.max(np.linalg.norm(targets - targets[0], axis=1))) if n > 1 else 1.0
+    r0 = max(0.1 * extent, 1e-3)
+    gain0 = SOM_GAIN[0] * n + SOM_GAIN[1]
+    winner, nu, epochs = K.som_adapt(targets, radii, perms, M, SOM_MU, SOM_ETA, gain0,
+                                     targets[0].copy(), r0)
+    order = np.argsort(winner, kind="stable")
+    k0 = int(np.flatnonzero(order == 0)[0])
+    order = np.roll(order, -k0)
+    return order.astype(np.int64), nu[winner[order]], int(epochs)
+
+
+def _initial_chain(W):
+    """Catmull-Rom-like headings and tangent lengths a quarter of the adjacent chords."""
+    nxt = np.roll(W, -1, axis=0)
+    prv = np.roll(W, 1, axis=0)
+    h = nxt - prv
+    nh = np.linalg.norm(h, axis=1)
+    fallback = nxt - W
+    h[nh < 1e-9] = fallback[nh < 1e-9]
+    h[np.linalg.norm(h, axis=1) < 1e-12] = np.array([1.0, 0.0, 0.0])
+    th, ps = angles_from_headings(h)
+    la = np.maximum(0.25 * np.linalg.norm(nxt - W, axis=1), 1e-2)
+    lb = np.maximum(0.25 * np.linalg.norm(W - prv, axis=1), 1e-2)
+    return th, ps, la, lb
+
+
+def optimise_chain(W, P, R, lim, *, samples=16, sweeps=40):
+    """LIO on a closed chain in tour order (index 0 home). Returns (W, θ, ψ, la, lb, time)."""
+    W = np.ascontiguousarray(W, float).copy()
+    th, ps, la, lb = _initial_chain(W)
+    tgrid = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, samples + 1)))
+    t, _ = K.lio(W, np.ascontiguousarray(P, float), np.ascontiguousarray(R, float),
+                 th, ps, la, lb, tgrid, np.asarray(lim, float), sweeps, 0.3, 0.4, 0.5, 1e-4)
+    return W, th, ps, la, lb, t
+
+
+def _samples_per_curve(ctrl, spacing_m=0.05, lo=32, hi=400):
+    chord = np.linalg.norm(ctrl[:, 3] - ctrl[:, 0], axis=1) + np.linalg.norm(
+        ctrl[:, 1] - ctrl[:, 0], axis=1) + np.linalg.norm(ctrl[:, 2] - ctrl[:, 3], axis=1)
+    return np.clip(np.ceil(chord / spacing_m), lo, hi).astype(int)
+
+
+def speed_quantum_m_s(vehicle: Multirotor) -> float:
+    """Step of commanded speeds (m/s): 5 % of v_hor, at least 0.1 m/s."""
+    return max(SPEED_QUANTUM_MIN_M_S, SPEED_QUANTUM_FRACTION * vehicle.v_hor_m_s)
+
+
+def _flatten_curve(pos, tol_m):
+    """Indices of samples of one curve kept as waypoints so that every sample lies within
+    ``tol_m`` of the chord between kept neighbours (greedy, first and last kept)."""
+    keep = [0]
+    i = 0
+    last = len(pos) - 1
+    while i < last:
+        j = last
+        while j > i + 1:
+            a, b = pos[i], pos[j]
+            ab = b - a
+            L2 = float(ab @ ab)
+            mid = pos[i + 1:j]
+            if L2 < 1e-18:
+                dev = np.linalg.norm(mid - a, axis=1)
+            else:
+                tt = np.clip((mid - a) @ ab / L2, 0.0, 1.0)
+                dev = np.linalg.norm(mid - (a + tt[:, None] * ab), axis=1)
+            if dev.max(initial=0.0) <= tol_m:
+                break
+            j = (i + j) // 2 if j - i > 8 else j - 1
+        keep.append(j)
+        i = j
+    return keep
+
+
+def build_tour(ctrl, order_targets, targets_m, delta_m, vehicle, *, planner, status,
+               wp_tolerance_m=None, notes=None) -> Tour:
+    """Tour from a Bézier chain (curve i from waypoint i of ``order_targets``).
+
+    ``order_targets[0]`` must be -1 (home); the others are vantage indices. Samples the
+    chain densely, computes the rest-to-rest velocity profile, picks NAV_WAYPOINTs along
+    the curves (chord deviation ≤ ``wp_tolerance_m``, default max(δ/4, 0.1 m)) and sets
+    each waypoint's ``speed_m_s`` to the mean planned speed on the leg that ends at it
+    (items.py emits DO_CHANGE_SPEED before that NAV_WAYPOINT, so it governs the leg into
+    it), quantised down to :func:`speed_quantum_m_s`, only where the quantised value
+    changes. Vantage waypoints carry ``vantage_index`` and an acceptance radius of
+    δ − |w − p|.
+    """
+    ch = sample_chain(ctrl, _samples_per_curve(ctrl))
+    pos = ch["pos"]
+    prof = speed_profile(pos, vehicle, tangents=ch["tang"], curvature=ch["curv"])
+    tol = max(delta_m / 4.0, 0.1) if wp_tolerance_m is None else wp_tolerance_m
+    joint = ch["joint"]
+    n = len(ctrl)
+    q = speed_quantum_m_s(vehicle)
+    idx_all = []  # (sample index, vantage index or None)
+    for i in range(n):
+        a, b = joint[i], joint[i + 1]
+        keep = _flatten_curve(pos[a:b + 1], tol)
+        for j in keep[1:]:
+            k = a + j
+            vi = None
+            if j == b - a:  # the end of curve i is waypoint i+1
+                tgt = order_targets[(i + 1) % n]
+                vi = None if tgt < 0 else int(tgt)
+            idx_all.append((k, vi))
+    wps = []
+    last_cmd = None
+    prev = 0
+    for k, vi in idx_all:
+        if k == len(pos) - 1:   # back at home: the mission's return item covers it
+            break
+        dt = prof.t_s[k] - prof.t_s[prev]
+        ds = prof.s_m[k] - prof.s_m[prev]
+        v_leg = ds / dt if dt > 0 else vehicle.v_hor_m_s
+        v_cmd = max(q, math.floor(v_leg / q + 1e-9) * q)
+        v_cmd = round(v_cmd, 3)
+        speed = None
+        if v_cmd != last_cmd:
+            speed = v_cmd
+            last_cmd = v_cmd
+        acc = None
+        if vi is not None:
+            acc = max(float(delta_m - np.linalg.norm(pos[k] - targets_m[vi])), 0.0)
+        wps.append(TourWaypoint(x_m=float(pos[k, 0]), y_m=float(pos[k, 1]),
+                                alt_m=float(pos[k, 2]), vantage_index=vi, speed_m_s=speed,
+                                acceptance_radius_m=acc))
+        prev = k
+    order = [int(t) for t in order_targets[1:]]
+    nt = dict(notes or {})
+    nt["path_t_s"] = prof.t_s
+    nt["path_speed_m_s"] = prof.speed_m_s
+    return Tour(path_m=pos, waypoints=wps, order=order, length_m=float(prof.s_m[-1]),
+                time_s=float(prof.time_s), planner=planner, status=status, notes=nt)
+
+
+def _visited(path_m, targets_m, delta_m, waypoints_m) -> bool:
+    """Every target within δ of the path (checked on the waypoints the curve passes)."""
+    if len(targets_m) == 0:
+        return True
+    d = np.linalg.norm(waypoints_m - targets_m, axis=1)
+    return bool(np.all(d <= delta_m * (1 + 1e-9)))
+
+
+def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
+             *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
+             lio_sweeps: int = 40, ball_fraction: float = 0.9,
+             wp_tolerance_m: Optional[float] = None) -> Tour:
+    """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
+    vantage point (x, y, alt AGL; metres), at rest at home at both ends.
+
+    Deterministic for a given ``seed`` (it only seeds the SOM's presentation order).
+    Status EXACT when every vantage point's δ-ball is visited (always, by construction:
+    the curves pass through waypoints inside the balls; checked).
+    """
+    t0 = time.perf_counter()
+    pts, home = _check_inputs(points_m, home_m, vehicle)
+    delta = float(limits.delta_m)
+    n = len(pts)
+    lim = kinematic_limits(vehicle)
+    if n == 0:
+        path = np.vstack([home, home])
+        return Tour(path_m=path, waypoints=[], order=[], length_m=0.0, time_s=0.0,
+                    planner="som", status=PlannerStatus.EXACT,
+                    notes={"path_t_s": np.zeros(2), "path_speed_m_s": np.zeros(2)})
+    targets = np.vstack([home, pts])
+    radii = np.concatenate([[0.0], np.full(n, delta)])
+    rng = np.random.default_rng(seed)
+    # the SOM and the order polish work in a space whose vertical axis is stretched by
+    # v_hor/v_ver, where straight-leg cruise time is (nearly) proportional to distance
+    wz = vehicle.v_hor_m_s / vehicle.v_ver_m_s
+    scale = np.array([1.0, 1.0, wz])
+    order, winners, epochs = _som_order(targets * scale, radii, rng)
+    winners = winners / scale
+    if polish:
+        order = K.two_opt(targets, order, 50, wz)
+        W = targets[order].copy()
+    else:
+        W = winners.copy()
+    P = targets[order]
+    R = radii[order] * ball_fraction
+    # clip SOM winners into the balls, then seat at the alternate locations
+    d = np.linalg.norm(W - P, axis=1)
+    far = d > R
+    W[far] = P[far] + (R[far] / np.maximum(d[far], 1e-300))[:, None] * (W[far] - P[far])
+    W = K.seat_waypoints(P, R, np.ascontiguousarray(W), 3)
+    W, th, ps, la, lb, t_lio = optimise_chain(W, P, R, lim, samples=lio_samples,
+                                              sweeps=lio_sweeps)
+    H = headings_from_angles(th, ps)
+    ctrl = control_points(W, H, la, lb)
+    order_t = np.concatenate([[-1], order[1:] - 1])
+    ok = _visited(None, P[1:], delta, W[1:])
+    status = PlannerStatus.EXACT if ok else PlannerStatus.APPROXIMATE
+    tour = build_tour(ctrl, order_t, pts, delta, vehicle, planner="som", status=status,
+                      wp_tolerance_m=wp_tolerance_m,
+                      notes={"som_epochs": epochs, "lio_time_s": float(t_lio),
+                             "ctrl_m": ctrl, "seed": seed})
+    tour.notes["planning_time_s"] = time.perf_counter() - t0
+    return tour
+
+
+# ------------------------------------------------------------------------- TOS baseline
+
+def etsp_order(points_m: np.ndarray) -> np.ndarray:
+    """A short closed tour over the rows (row 0 first): the shared ETSP solver if present,
+    else nearest neighbour + 2-opt/Or-opt."""
+    pts = np.asarray(points_m, float)
+    n = len(pts)
+    if n <= 3:
+        return np.arange(n)
+    try:
+        from .etsp import solve_etsp
+        order = np.asarray(solve_etsp(pts, start=0), np.int64)
+    except ImportError:
+        left = set(range(1, n))
+        order = [0]
+        while left:
+            last = pts[order[-1]]
+            nxt = min(left, key=lambda j: float(np.sum((pts[j] - last) ** 2)))
+            order.append(nxt)
+            left.remove(nxt)
+        order = np.asarray(order, np.int64)
+    return K.two_opt(pts, order, 50, 0.0)
+
+
+def plan_tos(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
+             *, seed: int = 0) -> Tour:
+    """Time-optimal strategy baseline (thesis Tables 5.2–5.3): ETSP order over the vantage
+    points, straight legs, stopping at each point (rest to rest on every leg, time from
+    the closed form with separate horizontal/vertical limits). ``seed`` is unused."""
+    pts, home = _check_inputs(points_m, home_m, vehicle)
+    n = len(pts)
+    nodes = np.vstack([home, pts])
+    order = etsp_order(nodes) if n else np.array([0])
+    path = np.vstack([nodes[order], home[None]])
+    legs = [straight_leg_time_s(path[i], path[i + 1], vehicle) for i in range(len(path) - 1)]
+    # dense samples and time stamps: each leg is a rest-to-rest bang–coast–bang
+    dense, tst = [path[:1]], [np.zeros(1)]
+    t_acc = 0.0
+    for i in range(len(path) - 1):
+        seg = np.linspace(path[i], path[i + 1], 33)[1:]
+        prof = speed_profile(np.vstack([path[i], seg]), vehicle,
+                             tangents=np.tile(_unit(path[i + 1] - path[i]), (34, 1)),
+                             curvature=np.zeros((34, 3)))
+        dense.append(seg)
+        tst.append(t_acc + prof.t_s[1:])
+        t_acc += legs[i]
+    dense = np.vstack(dense)
+    wps = [TourWaypoint(x_m=float(pts[i, 0]), y_m=float(pts[i, 1]), alt_m=float(pts[i, 2]),
+                        vantage_index=int(i), speed_m_s=float(vehicle.v_hor_m_s) if k == 0
+                        else None, acceptance_radius_m=None)
+           for k, i in enumerate(order[1:] - 1)]
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    return Tour(path_m=dense, waypoints=wps, order=[int(i) for i in order[1:] - 1],
+                length_m=length, time_s=float(sum(legs)), planner="tos",
+                status=PlannerStatus.EXACT, notes={"path_t_s": np.concatenate(tst)})
+
+
+def _unit(v):
+    n = float(np.linalg.norm(v))
+    return v / n if n > 0 else np.array([1.0, 0.0, 0.0])
