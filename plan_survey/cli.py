@@ -124,9 +124,10 @@ def _models(args):
 
 
 def _progress(args):
-    if args.quiet or args.json or not sys.stderr.isatty():
-        return None
-    return lambda message: sys.stderr.write(f"· {message}\n")
+    """The run's progress display on stderr (plan_survey.progress), or None when quiet, --json
+    or not at a terminal."""
+    from .progress import cli_progress
+    return cli_progress(args)
 
 
 def run_plan(args) -> int:
@@ -147,8 +148,11 @@ def run_plan(args) -> int:
         from .sim.fleet_runner import simulate_and_certify
         plan.flown = simulate_and_certify(plan, flavour=args.flavour, speedup=args.speedup,
                                           progress=_progress(args))
+    from .progress import announce, close_cli_progress
+    announce(_progress(args), "writing files")
     written = plan.write(args.out)
     if args.plot:
+        announce(_progress(args), "plot")
         from .io.plot import write_plot
         write_plot(plan, Path(args.out) / "plan.png")
         written.append(Path(args.out) / "plan.png")
@@ -156,6 +160,7 @@ def run_plan(args) -> int:
         from .io.mavlink_client import upload_missions
         upload_missions(upload_urls, plan.missions, signing_key_path=args.signing_key,
                         progress=_progress(args))
+    close_cli_progress(args)
     if args.json:
         print(json.dumps(plan.report(), indent=2))
     elif not args.quiet:
@@ -186,6 +191,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             return int(exc.code or 0)
         return run_plan(args)
     except PlanSurveyError as exc:
+        from .progress import close_all
+        close_all()
         if debug:
             raise
         sys.stderr.write(f"plan-survey: {exc}\n")

@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import __version__
 from .geojson_out import write_plan_geojson
+from .html_map import write_html_map
 from .output_dir import write_all
 from .qgc_plan import write_plan
 from .wpl import write_wpl
@@ -67,7 +68,8 @@ def build_report(plan: "SurveyPlan", files: dict[int, list[str]]) -> dict:
 
 
 def write_plan_files(plan: "SurveyPlan", directory: Path) -> list[Path]:
-    """uav-<k>.plan, uav-<k>.waypoints per UAV, plan.geojson and report.json into ``directory``."""
+    """uav-<k>.plan, uav-<k>.waypoints per UAV, plan.geojson, plan.html and report.json into
+    ``directory``."""
     t = plan.terrain
     fence = []
     for zone in t.no_fly:
@@ -82,6 +84,7 @@ def write_plan_files(plan: "SurveyPlan", directory: Path) -> list[Path]:
         writers[wpl_name] = lambda p, m=m: write_wpl(m, p)
         files[m.uav_id] = [plan_name, wpl_name]
     writers["plan.geojson"] = lambda p: write_plan_geojson(p, t, plan.vantage, plan.fleet.tours)
+    writers["plan.html"] = lambda p: write_html_map(plan, p)  # offline interactive map
     report = build_report(plan, files)
     writers["report.json"] = lambda p: Path(p).write_text(json.dumps(report, indent=2) + "\n")
     return write_all(directory, writers)
