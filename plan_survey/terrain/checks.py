@@ -32,10 +32,11 @@ def check_obstacles(terrain: Terrain, limits: Limits) -> None:
     """Raise InputError (one line, naming the feature) for obstacles no plan can handle."""
     for k, ob in enumerate(terrain.obstacles):
         idx = ob.feature_index if ob.feature_index is not None else k
-        if not ob.height_m > 0 or not math.isfinite(ob.height_m):
-            raise InputError(terrain.source, f"obstacle height_m must be a positive number, "
+        if not ob.height_m >= 0 or not math.isfinite(ob.height_m):
+            raise InputError(terrain.source, f"obstacle height_m must be a number >= 0, "
                              f"got {ob.height_m}", idx)
-        tol = 1e-7 * max(1.0, math.sqrt(max(ob.footprint.area, 0.0)))
+        # 1 mm: what a lon/lat round trip of the GeoJSON can move a vertex, with room
+        tol = 1e-3
         if not ob.footprint.buffer(tol).contains(ob.top):
             raise InputError(terrain.source, "obstacle top face is not inside its footprint",
                              idx)
