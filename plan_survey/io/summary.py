@@ -1,6 +1,10 @@
-"""Human-readable summaries of a plan, for stdout."""
+"""Human-readable summaries for stdout: of a plan after planning, and (``inspect``) of a file.
+
+Plain text, aligned columns, units in every heading; no colours (it may go to a log).
+"""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Optional, Sequence
 
@@ -10,27 +14,71 @@ if TYPE_CHECKING:
     from ..pipeline import SurveyPlan
 
 
+def table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str = "  ",
+          right: Sequence[int] = ()) -> list[str]:
+    """Rows as aligned text lines; columns whose index is in ``right`` align right."""
+    cols = [list(map(str, header))] + [list(map(str, r)) for r in rows]
+    widths = [max(len(r[k]) for r in cols) for k in range(len(header))]
+
+    def fmt(r):
+        cells = [c.rjust(w) if k in right else c.ljust(w)
+                 for k, (c, w) in enumerate(zip(r, widths))]
+        return (indent + "  ".join(cells)).rstrip()
+    return [fmt(r) for r in cols]
+
+
+def _files_line(written: Sequence[Path]) -> list[str]:
+    if not written:
+        return []
+    paths = [Path(p) for p in written]
+    parents = {p.parent for p in paths}
+    if len(parents) == 1:
+        where = next(iter(parents))
+        return [f"  files         {len(paths)} in {where}{os.sep}: "
+                + ", ".join(p.name for p in paths)]
+    return ["  files         " + ", ".join(str(p) for p in paths)]
+
+
 def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
                  uploaded_to: Optional[Sequence[str]] = None) -> str:
-    v, c = plan.vantage, plan.certificate
+    """What was planned: area, vantage points, altitude range, coverage, per UAV length, time,
+    items and altitude range, then the files written."""
+    t, v, c = plan.terrain, plan.vantage, plan.certificate
+    alt = (f"{np.min(v.alt_m):.1f}–{np.max(v.alt_m):.1f} m AGL" if len(v) else "–")
+    parts = len(t.areas)
+    extras = []
+    if t.obstacles:
+        extras.append(f"{len(t.obstacles)} obstacle(s)")
+    if t.no_fly:
+        extras.append(f"{len(t.no_fly)} no-fly zone(s)")
+    if not t.is_flat:
+        extras.append("DEM")
     lines = [
-        f"area {plan.terrain.area_m2 / 1e6:.4f} km² in {len(plan.terrain.areas)} part(s); "
-        f"{len(v)} vantage points ({v.method}), altitude "
-        f"{np.min(v.alt_m):.1f}–{np.max(v.alt_m):.1f} m AGL",
-        f"coverage {100.0 * c.fraction_seen:.4f} % certified by {c.method}",
+        f"plan-survey: {Path(str(t.source)).name}",
+        f"  area          {t.area_m2 / 1e6:.4f} km² in {parts} part{'s' if parts != 1 else ''}"
+        + (f" ({', '.join(extras)})" if extras else ""),
+        f"  vantage       {len(v)} points ({v.method}), altitude {alt}",
+        f"  coverage      {100.0 * c.fraction_seen:.4f} % "
+        + ("certified" if c.certified else "NOT certified") + f" ({c.method}"
+        + (f", {c.resolution_m:g} m cells" if c.resolution_m else "") + ")",
     ]
+    rows = []
     for tour, m in zip(plan.fleet.tours, plan.missions):
-        lines.append(f"uav-{m.uav_id}: {tour.planner} tour {tour.length_m:,.0f} m, "
-                     f"{tour.time_s / 60.0:.1f} min, {len(m.items)} items ({tour.status})")
+        alts = [w.alt_m for w in tour.waypoints]
+        rows.append([f"uav-{m.uav_id}", f"{tour.planner} ({tour.status})",
+                     f"{tour.length_m:,.0f}", f"{tour.time_s / 60.0:.1f}", str(len(m.items)),
+                     f"{min(alts):.1f}–{max(alts):.1f}" if alts else "–"])
+    lines += table(["UAV", "planner", "length m", "time min", "items", "alt m AGL"], rows,
+                   right=(2, 3, 4))
     if plan.fleet.mode == "shared-loop" and plan.fleet.revisit_period_s:
-        lines.append(f"shared loop: revisit period {plan.fleet.revisit_period_s:.0f} s")
+        lines.append(f"  shared loop   revisit period {plan.fleet.revisit_period_s:.0f} s")
     if plan.flown:
         f = plan.flown
-        lines.append(f"flown: coverage {100.0 * f.get('coverage_fraction', 0):.4f} %, "
+        lines.append(f"  flown         coverage {100.0 * f.get('coverage_fraction', 0):.4f} %, "
                      f"min separation {f.get('min_separation_m', float('nan')):.1f} m, "
                      f"{f.get('mission_time_s', 0) / 60.0:.1f} min")
     if uploaded_to:
-        lines.append("uploaded and verified: " + ", ".join(uploaded_to))
-    lines.append(f"planned in {plan.planning_time_s:.2f} s; wrote "
-                 + ", ".join(str(p) for p in written))
+        lines.append("  uploaded      and verified: " + ", ".join(uploaded_to))
+    lines.append(f"  planned in    {plan.planning_time_s:.2f} s")
+    lines += _files_line(written)
     return "\n".join(lines)
