@@ -42,7 +42,8 @@ from ..models import Limits, Multirotor
 from . import _som_kernels as K
 from .bezier import angles_from_headings, control_points, headings_from_angles, sample_chain
 from .types import PlannerStatus, Tour, TourWaypoint
-from .velocity import kinematic_limits, speed_profile, straight_leg_time_s
+from .velocity import (kinematic_limits, speed_profile, straight_leg_clock_s,
+                       straight_leg_time_s)
 
 #: Algorithm 4 parameters
 SOM_GAIN = (12.41, 0.6)
@@ -316,11 +317,9 @@ def plan_tos(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     t_acc = 0.0
     for i in range(len(path) - 1):
         seg = np.linspace(path[i], path[i + 1], 33)[1:]
-        prof = speed_profile(np.vstack([path[i], seg]), vehicle,
-                             tangents=np.tile(_unit(path[i + 1] - path[i]), (34, 1)),
-                             curvature=np.zeros((34, 3)))
+        s_seg = np.linalg.norm(seg - path[i], axis=1)
         dense.append(seg)
-        tst.append(t_acc + prof.t_s[1:])
+        tst.append(t_acc + straight_leg_clock_s(path[i], path[i + 1], s_seg, vehicle))
         t_acc += legs[i]
     dense = np.vstack(dense)
     wps = [TourWaypoint(x_m=float(pts[i, 0]), y_m=float(pts[i, 1]), alt_m=float(pts[i, 2]),

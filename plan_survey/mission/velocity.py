@@ -174,7 +174,7 @@ def finite_difference_geometry(path_m: np.ndarray, closed: bool = False):
     """
     p = np.asarray(path_m, float)
     if closed:
-        ext = np.vstack([p[-1:], p, p[:1]])
+        ext = np.vstack([p[-2:], p, p[:2]])  # two each side: the tangent's gradient too
     else:
         ext = p
     seg = np.diff(ext, axis=0)
@@ -189,7 +189,7 @@ def finite_difference_geometry(path_m: np.ndarray, closed: bool = False):
     # keep only the component normal to the tangent (r'' ⟂ r' for an arc-length curve)
     curv = curv - np.sum(curv * tang, axis=1, keepdims=True) * tang
     if closed:
-        tang, curv = tang[1:-1], curv[1:-1]
+        tang, curv = tang[2:-2], curv[2:-2]
     return tang, curv
 
 
@@ -268,6 +268,34 @@ def rest_to_rest_time_s(length_m: float, v_max_m_s: float, a_max_m_s2: float) ->
     if L <= v * v / a:
         return 2.0 * math.sqrt(L / a)
     return L / v + v / a
+
+
+def _leg_limits(d, lim):
+    v_hor, a_hor, v_ver, a_ver = lim
+    L = float(np.linalg.norm(d))
+    uh = math.hypot(d[0], d[1]) / L
+    uz = abs(d[2]) / L
+    v = min(v_hor / uh if uh > 1e-12 else _INF, v_ver / uz if uz > 1e-12 else _INF)
+    a = min(a_hor / uh if uh > 1e-12 else _INF, a_ver / uz if uz > 1e-12 else _INF)
+    return L, v, a
+
+
+def straight_leg_clock_s(p_m, q_m, s_m: np.ndarray, vehicle=None, *,
+                         limits4: Optional[tuple] = None) -> np.ndarray:
+    """Times (s) at arc positions ``s_m`` along the rest-to-rest straight leg p→q."""
+    lim = kinematic_limits(vehicle) if limits4 is None else tuple(map(float, limits4))
+    d = np.asarray(q_m, float) - np.asarray(p_m, float)
+    s = np.asarray(s_m, float)
+    if float(np.linalg.norm(d)) <= 0.0:
+        return np.zeros_like(s)
+    L, v, a = _leg_limits(d, lim)
+    s_acc = min(v * v / (2 * a), L / 2)
+    v_pk = math.sqrt(2 * a * s_acc)
+    T = rest_to_rest_time_s(L, v, a)
+    t_acc = v_pk / a
+    return np.where(s <= s_acc, np.sqrt(2 * np.maximum(s, 0) / a),
+                    np.where(s <= L - s_acc, t_acc + (s - s_acc) / v_pk,
+                             T - np.sqrt(2 * np.maximum(L - s, 0) / a)))
 
 
 def straight_leg_time_s(p_m: np.ndarray, q_m: np.ndarray, vehicle=None, *,
