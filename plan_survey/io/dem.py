@@ -25,7 +25,7 @@ import numpy as np
 from affine import Affine
 from pyproj import CRS, Transformer
 from shapely.geometry import box
-from shapely.ops import transform as shp_transform
+import shapely
 
 from ..errors import InputError
 from ..terrain.dem import EGM96_AS_AMSL, Dem
@@ -113,7 +113,8 @@ def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
             # coverage is judged in the source CRS, where the raster is a rectangle
             to_src = Transformer.from_crs(frame.crs, CRS.from_wkt(src_crs.to_wkt()),
                                           always_xy=True)
-            area_src = shp_transform(to_src.transform, area)
+            area_src = shapely.transform(
+                area, lambda c: np.column_stack(to_src.transform(c[:, 0], c[:, 1])))
             raster_box = box(*src_bounds)
             if not raster_box.buffer(1e-9 * max(1.0, abs(src_transform.a))).contains(area_src):
                 outside = area_src.difference(raster_box)
@@ -128,9 +129,18 @@ def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
         else:
             gxmin, gymin, gxmax, gymax = lxmin, lymin, lxmax, lymax
 
-        # posts on multiples of res (a stable grid), covering the wanted extent
-        x0 = math.floor(gxmin / res) * res
-        y0 = math.floor(gymin / res) * res
+        # posts on a stable grid covering the wanted extent: the source's own cell centres
+        # when it is already in the local frame at this spacing (no double interpolation),
+        # else multiples of res
+        ox = oy = 0.0
+        same_crs = CRS.from_wkt(src_crs.to_wkt()) == frame.crs
+        if (same_crs and abs(abs(src_transform.a) - res) < 1e-9 * res
+                and abs(abs(src_transform.e) - res) < 1e-9 * res
+                and src_transform.b == 0 and src_transform.d == 0):
+            ox = (src_transform.c + res / 2) % res
+            oy = (src_transform.f - res / 2) % res
+        x0 = math.floor((gxmin - ox) / res) * res + ox
+        y0 = math.floor((gymin - oy) / res) * res + oy
         nx = int(math.ceil((gxmax - x0) / res)) + 1
         ny = int(math.ceil((gymax - y0) / res)) + 1
         if nx * ny > 60_000_000:

@@ -110,12 +110,12 @@ class Dem:
     __call__ = elevation
 
     def max_within_m(self, x_m: float, y_m: float, radius_m: float) -> float:
-        """Highest post within ``radius_m`` (plus one post spacing, to be safe) of (x, y).
+        """Highest post of every grid cell that meets the square of half-side ``radius_m``
+        around (x, y): an upper bound of the bilinear ground within ``radius_m``.
 
-        Used for clearance checks: a point z metres up is at least z − max distance from
-        the terrain surface when z exceeds this.
+        Used for clearance checks and for Step II's "even ground" on a DEM.
         """
-        r = radius_m + self.res_m
+        r = radius_m
         ny, nx = self.shape
         i0 = int(np.clip(np.floor((x_m - r - self.x0_m) / self.res_m), 0, nx - 1))
         i1 = int(np.clip(np.ceil((x_m + r - self.x0_m) / self.res_m), 0, nx - 1))
