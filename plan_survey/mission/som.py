@@ -223,11 +223,15 @@ def _visited(path_m, targets_m, delta_m, waypoints_m) -> bool:
 def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
              *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
              lio_sweeps: int = 40, ball_fraction: float = 0.9,
+             restarts: Optional[int] = None,
              wp_tolerance_m: Optional[float] = None) -> Tour:
     """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
     vantage point (x, y, alt AGL; metres), at rest at home at both ends.
 
-    Deterministic for a given ``seed`` (it only seeds the SOM's presentation order).
+    ``restarts`` SOM runs (default 2 up to 150 points, else 1), each order polished in the
+    cruise-time metric and in the Euclidean one; every distinct candidate gets a short
+    LIO and the fastest is optimised fully. Deterministic for a given ``seed`` (it only
+    seeds the SOM's presentation orders).
     Status EXACT when every vantage point's δ-ball is visited (always, by construction:
     the curves pass through waypoints inside the balls; checked).
     """
@@ -241,30 +245,48 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         return Tour(path_m=path, waypoints=[], order=[], length_m=0.0, time_s=0.0,
                     planner="som", status=PlannerStatus.EXACT,
                     notes={"path_t_s": np.zeros(2), "path_speed_m_s": np.zeros(2)})
-    targets = np.vstack([home, pts])
+    # plan in home-centred coordinates (UTM-sized numbers lose digits in the curvature)
+    targets = np.vstack([home, pts]) - home
     radii = np.concatenate([[0.0], np.full(n, delta)])
-    rng = np.random.default_rng(seed)
     # the SOM and the order polish work in a space whose vertical axis is stretched by
     # v_hor/v_ver, where straight-leg cruise time is (nearly) proportional to distance
     wz = vehicle.v_hor_m_s / vehicle.v_ver_m_s
     scale = np.array([1.0, 1.0, wz])
-    order, winners, epochs = _som_order(targets * scale, radii, rng)
-    winners = winners / scale
-    if polish:
-        order = K.two_opt(targets, order, 50, wz)
-        W = targets[order].copy()
-    else:
-        W = winners.copy()
-    P = targets[order]
-    R = radii[order] * ball_fraction
-    # clip SOM winners into the balls, then seat at the alternate locations
-    d = np.linalg.norm(W - P, axis=1)
-    far = d > R
-    W[far] = P[far] + (R[far] / np.maximum(d[far], 1e-300))[:, None] * (W[far] - P[far])
-    W = K.seat_waypoints(P, R, np.ascontiguousarray(W), 3)
-    W, th, ps, la, lb, t_lio = optimise_chain(W, P, R, lim, samples=lio_samples,
-                                              sweeps=lio_sweeps)
+    if restarts is None:
+        restarts = 2 if n <= 150 else 1
+    tgrid = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, lio_samples + 1)))
+    lim_a = np.asarray(lim, float)
+    candidates, seen = [], set()
+    epochs = 0
+    for r in range(max(1, restarts)):
+        rng = np.random.default_rng([seed, r])
+        order0, winners, ep = _som_order(targets * scale, radii, rng)
+        epochs = max(epochs, ep)
+        winners = winners / scale
+        variants = ([K.two_opt(targets, order0, 50, wz), K.two_opt(targets, order0, 50, 0.0)]
+                    if polish else [order0])
+        for order in variants:
+            key = tuple(order.tolist())
+            if key in seen:
+                continue
+            seen.add(key)
+            P = targets[order]
+            R = radii[order] * ball_fraction
+            W = P.copy() if polish else winners[np.argsort(np.argsort(order0))][order].copy()
+            # clip into the balls, then seat at the alternate locations
+            d = np.linalg.norm(W - P, axis=1)
+            far = d > R
+            W[far] = P[far] + (R[far] / np.maximum(d[far], 1e-300))[:, None] * (W[far] - P[far])
+            W = K.seat_waypoints(P, R, np.ascontiguousarray(W), 3)
+            th, ps, la, lb = _initial_chain(W)
+            # a short LIO ranks the candidates; the best one is then optimised fully
+            t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, 4, 0.3, 0.4, 0.5, 1e-4)
+            candidates.append((t_q, order, W, P, R, th, ps, la, lb))
+    t_q, order, W, P, R, th, ps, la, lb = min(candidates, key=lambda c: c[0])
+    t_lio, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, lio_sweeps, 0.15, 0.2, 0.25, 1e-4)
     H = headings_from_angles(th, ps)
+    W = W + home
+    P = P + home
     ctrl = control_points(W, H, la, lb)
     order_t = np.concatenate([[-1], order[1:] - 1])
     ok = _visited(None, P[1:], delta, W[1:])
