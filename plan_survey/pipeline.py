@@ -63,7 +63,12 @@ def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
     certify = choose_certifier(terrain)
     certificate = certify(vantage, terrain, camera)
     if not certificate.certified:
-        vantage = repair_and_prune(vantage, terrain, camera, limits, certify=certify)
+        if _needs_line_of_sight(terrain):
+            # cell-set greedy cover over positions *and* altitudes, with the c2/Z_max envelope
+            from .mission.coverage_los import repair_los
+            vantage, _ = repair_los(vantage, terrain, camera, limits)
+        else:
+            vantage = repair_and_prune(vantage, terrain, camera, limits, certify=certify)
         certificate = certify(vantage, terrain, camera)
     return vantage, certificate
 
