@@ -117,8 +117,9 @@ def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
     """Everything the page draws, as plain JSON-able data (lat/lon, metres, seconds)."""
     t, v, c = plan.terrain, plan.vantage, plan.certificate
     if coverage is None and len(v):
-        from ..mission.coverage_map import coverage_map
-        coverage = coverage_map(t, v, plan.camera, max_cells=250)
+        from ..mission.coverage_map import coverage_map, view_resolution_m
+        coverage = coverage_map(t, v, plan.camera,
+                                resolution_m=view_resolution_m(t, c, 250, finest_cells=300))
     tours = [_tour_data(plan, k, tour, m)
              for k, (tour, m) in enumerate(zip(plan.fleet.tours, plan.missions))]
     visit: dict[int, tuple[int, int]] = {}

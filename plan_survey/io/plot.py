@@ -175,9 +175,10 @@ def _draw_uncovered(ax, plan):
 def _draw_coverage_panel(fig, ax, plan, cmap_max: int = 8):
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
-    from ..mission.coverage_map import coverage_map
+    from ..mission.coverage_map import coverage_map, view_resolution_m
 
-    cov = coverage_map(plan.terrain, plan.vantage, plan.camera)
+    cov = coverage_map(plan.terrain, plan.vantage, plan.camera,
+                       resolution_m=view_resolution_m(plan.terrain, plan.certificate))
     top = max(1, min(cmap_max, int(cov.count.max())))
     # 0 seen: red; 1..top: a sequential ramp; the last colour means "top or more"
     import matplotlib

@@ -68,6 +68,19 @@ def grid_for(terrain: Terrain, max_cells: int = 400, resolution_m: float | None 
     return x, y, float(resolution_m)
 
 
+def view_resolution_m(terrain: Terrain, certificate=None, max_cells: int = 400,
+                      finest_cells: int = 600) -> float:
+    """Cell size (m) for a coverage map: the certificate's own cells when it has them (so the
+    map and the certificate count the same cells), but no finer than ``finest_cells`` a
+    side; otherwise ``max_cells`` a side."""
+    minx, miny, maxx, maxy = terrain.region.bounds
+    extent = max(maxx - minx, maxy - miny, 1e-9)
+    res = getattr(certificate, "resolution_m", None)
+    if res:
+        return float(max(res, extent / finest_cells))
+    return float(extent / max_cells)
+
+
 def disk_cells(x_m: np.ndarray, y_m: np.ndarray, cx: float, cy: float, r: float) -> np.ndarray:
     """Flat indices (row-major, rows = y) of the grid cells whose centre is within r of c.
 
