@@ -180,13 +180,13 @@ def read_mission_file(path: str | Path) -> MissionFile:
     except OSError as exc:
         raise InputError(name, f"cannot read: {exc.strerror}") from None
     head = text.lstrip()
+    if not head:
+        raise InputError(name, "empty file")
     if head.startswith("QGC WPL") or (p.suffix.lower() in (".waypoints", ".txt")
                                       and not head.startswith("{")):
         mf = _read_wpl(name, text)
     elif head.startswith("{") or head.startswith("[") or p.suffix.lower() == ".plan":
         mf = _read_plan(name, text)
-    elif not head:
-        raise InputError(name, "empty file")
     else:
         raise InputError(name, "neither a QGroundControl .plan (JSON) nor a QGC WPL file "
                                "(first line should be 'QGC WPL 110')")
