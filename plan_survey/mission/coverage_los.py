@@ -27,8 +27,6 @@ from typing import Optional
 
 import numpy as np
 import shapely
-from shapely.geometry import box
-from shapely.ops import unary_union
 
 from ..models import Camera, Limits
 from ..terrain.checks import allowed_positions, min_safe_alt_agl_m
@@ -65,8 +63,9 @@ def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
     if len(unseen):
         h = grid.res_m / 2
         sel = unseen[:_MAX_UNCOVERED_SQUARES]
-        uncovered = unary_union(shapely.box(grid.x_m[sel] - h, grid.y_m[sel] - h,
-                                            grid.x_m[sel] + h, grid.y_m[sel] + h))
+        # the squares tile without overlaps: a coverage union is exact and much faster
+        uncovered = shapely.coverage_union_all(shapely.box(
+            grid.x_m[sel] - h, grid.y_m[sel] - h, grid.x_m[sel] + h, grid.y_m[sel] + h))
     frac = float(seen.mean()) if n else (1.0 if region_area == 0 else 0.0)
     return CoverageCertificate(
         fraction_seen=frac, uncovered_area_m2=float(len(unseen) * cell_a) if n else (

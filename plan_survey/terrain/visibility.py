@@ -247,22 +247,26 @@ def blocked_by_terrain(p: np.ndarray, gx, gy, gz, dem: Dem, *,
     step = step_m if step_m is not None else 0.5 * dem.res_m
     d = np.hypot(gx - px, gy - py)
     end = d - _END_FRAC * dem.res_m          # last sampled horizontal distance
-    # cheap pre-test: a segment whose lowest sampled point is above every post in the
-    # window cannot be blocked
+    # only the part of a segment below the highest post of the window can be blocked:
+    # it starts at horizontal distance s0 = d·(z_p − z_max)/(z_p − z_g) (the segment
+    # descends monotonically from the observer to the target)
     zmax = dem.max_within_m(px, py, float(d.max()) if n else 0.0)
-    z_end = pz + (gz - pz) * np.clip(end / np.maximum(d, _EPS_M), 0.0, 1.0)
-    todo = np.nonzero((end > 0) & (z_end <= zmax))[0]
+    s0 = np.where(pz > zmax, d * (pz - zmax) / np.maximum(pz - gz, _EPS_M), 0.0)
+    k0 = np.maximum(1, np.floor(s0 / step).astype(np.intp))      # first sample index
+    k1 = np.floor(np.maximum(end, 0.0) / step).astype(np.intp)   # last sample index
+    todo = np.nonzero((end > 0) & (k1 >= k0))[0]
     if not len(todo):
         return blocked
-    order = todo[np.argsort(end[todo])]
-    # process rays of similar length together so the sample matrix is not mostly padding
-    m = max(1, _CHUNK_SAMPLES // (int(np.ceil(end[order[-1]] / step)) + 1))
+    count = k1[todo] - k0[todo] + 1
+    order = todo[np.argsort(count, kind="stable")]
+    # rays with similar sample counts go together so the sample matrix is mostly live
+    m = max(1, _CHUNK_SAMPLES // int(count.max()))
     for i in range(0, len(order), m):
         ii = order[i:i + m]
-        k_max = max(1, int(np.ceil(end[ii[-1]] / step)))
-        s = step * np.arange(1, k_max + 1)[None, :]           # (1, K) horizontal distance
-        t = s / d[ii, None]                                     # (M, K) fraction along p→g
-        valid = s <= end[ii, None]
+        kk = int((k1[ii] - k0[ii]).max()) + 1
+        k = k0[ii, None] + np.arange(kk)[None, :]                 # (M, K) sample indices
+        valid = k <= k1[ii, None]
+        t = (step * k) / d[ii, None]                              # fraction along p→g
         sx = px + t * (gx[ii, None] - px)
         sy = py + t * (gy[ii, None] - py)
         ray = pz + t * (gz[ii, None] - pz)
@@ -313,6 +317,7 @@ class CellGrid:
     x0_m: float
     y0_m: float
     index_map: np.ndarray
+    z_min_m: float = 0.0  # lowest cell ground: the widest possible cone footprint
 
     def __len__(self) -> int:
         return len(self.x_m)
@@ -383,8 +388,9 @@ def cell_grid(terrain: Terrain, resolution_m: Optional[float] = None, *, region=
     index_map[inside] = np.arange(int(inside.sum()))
     x = gx[inside]
     y = gy[inside]
-    return CellGrid(x_m=x, y_m=y, z_m=occ.ground(x, y), res_m=res, x0_m=x0, y0_m=y0,
-                    index_map=index_map)
+    z = occ.ground(x, y)
+    return CellGrid(x_m=x, y_m=y, z_m=z, res_m=res, x0_m=x0, y0_m=y0, index_map=index_map,
+                    z_min_m=float(z.min()) if len(z) else 0.0)
 
 
 def vantage_amsl_m(xy_m: np.ndarray, alt_agl_m: np.ndarray, occ: Occluders) -> np.ndarray:
@@ -398,8 +404,7 @@ def vantage_amsl_m(xy_m: np.ndarray, alt_agl_m: np.ndarray, occ: Occluders) -> n
 def cells_seen_from(p_amsl: np.ndarray, grid: CellGrid, occ: Occluders, tan_half: float,
                     *, step_m: Optional[float] = None) -> np.ndarray:
     """Cell numbers seen from p (x, y, z AMSL): windowed to the cone's largest footprint."""
-    zmin = float(grid.z_m.min()) if len(grid) else 0.0
-    r = max(0.0, (float(p_amsl[2]) - zmin) * tan_half)
+    r = max(0.0, (float(p_amsl[2]) - grid.z_min_m) * tan_half)
     idx = grid.window(float(p_amsl[0]), float(p_amsl[1]), r)
     if not len(idx):
         return idx
