@@ -89,6 +89,30 @@ def _som_order(targets, radii, rng, n_neurons_factor=2.0):
     return order.astype(np.int64), nu[winner[order]], int(epochs)
 
 
+def _lk_order(targets, wz):
+    """fast-tsp tour over the targets (row 0 first) in the cruise-time metric (wz > 0,
+    vertical stretched by wz) or the Euclidean one; None if fast-tsp is missing."""
+    try:
+        import fast_tsp
+    except ImportError:
+        return None
+    n = len(targets)
+    if n <= 3:
+        return np.arange(n, dtype=np.int64)
+    d = targets[:, None, :] - targets[None, :, :]
+    if wz > 0:
+        dist = np.maximum(np.linalg.norm(d[..., :2], axis=-1), wz * np.abs(d[..., 2]))
+    else:
+        dist = np.linalg.norm(d, axis=-1)
+    scale = 65000.0 / max(float(dist.max()), 1e-9)
+    di = np.rint(dist * scale).astype(np.int64)
+    budget = float(min(3.0, 0.05 + 0.002 * n))
+    order = list(fast_tsp.find_tour(di.tolist(), duration_seconds=budget, max_threads=1,
+                                    stop_when_converged=True))
+    k = order.index(0)
+    return np.asarray(order[k:] + order[:k], np.int64)
+
+
 def _initial_chain(W):
     """Catmull-Rom-like headings and tangent lengths a quarter of the adjacent chords."""
     nxt = np.roll(W, -1, axis=0)
@@ -223,14 +247,16 @@ def _visited(path_m, targets_m, delta_m, waypoints_m) -> bool:
 def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
              *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
              lio_sweeps: int = 40, ball_fraction: float = 0.9,
-             restarts: Optional[int] = None,
+             restarts: Optional[int] = None, tsp_orders: bool = True,
              wp_tolerance_m: Optional[float] = None) -> Tour:
     """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
     vantage point (x, y, alt AGL; metres), at rest at home at both ends.
 
     ``restarts`` SOM runs (default 2 up to 150 points, else 1), each order polished in the
     cruise-time metric and in the Euclidean one; every distinct candidate gets a short
-    LIO and the fastest is optimised fully. Deterministic for a given ``seed`` (it only
+    LIO and the fastest is optimised fully; with ``tsp_orders`` the Lin–Kernighan ETSP
+    orders of fast-tsp (cruise-time and Euclidean metrics) compete too
+    (``notes['order_source']`` says which won). Deterministic for a given ``seed`` (it only
     seeds the SOM's presentation orders).
     Status EXACT when every vantage point's δ-ball is visited (always, by construction:
     the curves pass through waypoints inside the balls; checked).
@@ -258,6 +284,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     lim_a = np.asarray(lim, float)
     candidates, seen = [], set()
     epochs = 0
+    runs = []
     for r in range(max(1, restarts)):
         rng = np.random.default_rng([seed, r])
         order0, winners, ep = _som_order(targets * scale, radii, rng)
@@ -265,7 +292,15 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         winners = winners / scale
         variants = ([K.two_opt(targets, order0, 50, wz), K.two_opt(targets, order0, 50, 0.0)]
                     if polish else [order0])
-        for order in variants:
+        runs.append((order0, winners, [("som", v) for v in variants]))
+    if polish and tsp_orders:
+        # Lin–Kernighan-style ETSP orders (fast-tsp; exact up to 20 nodes) in the cruise-
+        # time metric and the Euclidean one: further candidates, ranked like the SOM's
+        extra = [("lk-time", _lk_order(targets, wz)), ("lk-euclid", _lk_order(targets, 0.0))]
+        runs.append((runs[0][0], runs[0][1], [(k, o) for k, o in extra if o is not None]))
+    for order0, winners, variants in runs:
+        for source, order in variants:
+            order = K.two_opt(targets, order, 50, wz) if source.startswith("lk") else order
             key = tuple(order.tolist())
             if key in seen:
                 continue
@@ -281,8 +316,8 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
             th, ps, la, lb = _initial_chain(W)
             # a short LIO ranks the candidates; the best one is then optimised fully
             t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, 4, 0.3, 0.4, 0.5, 1e-4)
-            candidates.append((t_q, order, W, P, R, th, ps, la, lb))
-    t_q, order, W, P, R, th, ps, la, lb = min(candidates, key=lambda c: c[0])
+            candidates.append((t_q, order, W, P, R, th, ps, la, lb, source))
+    t_q, order, W, P, R, th, ps, la, lb, source = min(candidates, key=lambda c: c[0])
     t_lio, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, lio_sweeps, 0.15, 0.2, 0.25, 1e-4)
     H = headings_from_angles(th, ps)
     W = W + home
@@ -294,6 +329,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     tour = build_tour(ctrl, order_t, pts, delta, vehicle, planner="som", status=status,
                       wp_tolerance_m=wp_tolerance_m,
                       notes={"som_epochs": epochs, "lio_time_s": float(t_lio),
+                             "order_source": source, "candidates": len(candidates),
                              "ctrl_m": ctrl, "seed": seed})
     tour.notes["planning_time_s"] = time.perf_counter() - t0
     return tour
