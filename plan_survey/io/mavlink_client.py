@@ -121,6 +121,10 @@ def _check_port_free(host: str, port: int, kind: str, vehicle: str) -> None:
         probe.close()
 
 
+class TransferTimeout(LinkError):
+    """The retries of one message ran out (a lossy link); a fresh transfer may succeed."""
+
+
 @dataclass
 class UploadResult:
     """Outcome of one vehicle's upload. ``ok`` only with ACK ACCEPTED and a matching download."""
@@ -370,7 +374,7 @@ class MavlinkLink:
                 if retries > MAX_RETRIES:
                     what = ("MISSION_REQUEST after MISSION_COUNT" if last is None else
                             f"reply after item {last}")
-                    raise LinkError(self.name, f"mission upload timed out: no {what} after "
+                    raise TransferTimeout(self.name, f"mission upload timed out: no {what} after "
                                                f"{MAX_RETRIES} retries")
                 if last is None:
                     self.mav.mission_count_send(ts, tc, n, mission_type)
@@ -417,7 +421,7 @@ class MavlinkLink:
             if m is not None:
                 break
         else:
-            raise LinkError(self.name, f"mission download timed out: no MISSION_COUNT after "
+            raise TransferTimeout(self.name, f"mission download timed out: no MISSION_COUNT after "
                                        f"{MAX_RETRIES} retries")
         if m.get_type() == "MISSION_ACK":
             raise LinkError(self.name, f"vehicle refused the download: "
@@ -435,7 +439,7 @@ class MavlinkLink:
                 if got is not None:
                     break
             else:
-                raise LinkError(self.name, f"mission download timed out at item {seq} after "
+                raise TransferTimeout(self.name, f"mission download timed out at item {seq} after "
                                            f"{MAX_RETRIES} retries")
             if got.get_type() == "MISSION_ACK":
                 raise LinkError(self.name, f"vehicle aborted the download at item {seq}: "
@@ -464,16 +468,26 @@ class MavlinkLink:
                 raise LinkError(self.name, f"vehicle refused to clear the mission: "
                                            f"{mission_result_name(int(m.type))}")
             return
-        raise LinkError(self.name, f"clear timed out: no MISSION_ACK after {MAX_RETRIES} retries")
+        raise TransferTimeout(self.name, f"clear timed out: no MISSION_ACK after {MAX_RETRIES} retries")
 
-    def upload_mission(self, mission, progress=None) -> UploadResult:
-        """Upload a types.Mission, then download and compare. LinkError unless both succeed."""
+    def upload_mission(self, mission, progress=None, *, attempts: int = 2) -> UploadResult:
+        """Upload a types.Mission, then download and compare. LinkError unless both succeed.
+
+        A transfer whose retries ran out (TransferTimeout) is started afresh, ``attempts``
+        times in all; a rejection (NACK) or a mismatch is never retried.
+        """
         t0 = time.monotonic()
         if self.target_system is None:
             raise LinkError(self.name, "not connected (no heartbeat yet)")
         wire = wire_items_from_mission(mission, self.flavour or GENERIC)
-        ack = self.upload_items(wire, progress=progress)
-        got = self.download_items()
+        for attempt in range(attempts):
+            try:
+                ack = self.upload_items(wire, progress=progress)
+                got = self.download_items()
+                break
+            except TransferTimeout:
+                if attempt == attempts - 1:
+                    raise
         why = compare_downloads(wire, got, self.flavour or GENERIC)
         if why is not None:
             raise LinkError(self.name, f"downloaded mission does not match the upload: {why}")
@@ -586,13 +600,14 @@ def connect(url: str, *, signing_key: Optional[bytes] = None, timeout_s: float =
 
 
 def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=None,
-                    progress: Optional[Callable[[int, str, int, int], None]] = None, *,
+                    progress=None, *,
                     heartbeat_timeout_s: float = 5.0, raise_on_error: bool = True,
                     signing_key: Optional[bytes] = None) -> list[UploadResult]:
     """Send mission k to URL k, all vehicles concurrently (one thread each).
 
-    ``progress(uav_id, phase, done, total)`` is called from the worker threads with phase
-    ``connected``/``upload``/``verified``. Returns one UploadResult per vehicle; a result
+    ``progress`` is the project's progress callable (plan_survey.progress): one step
+    "uploading N missions" advanced per item acknowledged. Returns one UploadResult per
+    vehicle; a result
     is ok only after MISSION_ACK ACCEPTED and a matching download. With ``raise_on_error``
     (the default) a LinkError naming every failed vehicle is raised after all threads end;
     it carries ``.results``.
@@ -604,21 +619,25 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
     if key is None and signing_key_path is not None:
         key = load_signing_key(signing_key_path)
     results: list[Optional[UploadResult]] = [None] * len(urls)
+    total = sum(len(m.items) for m in missions)
+    lock = threading.Lock()
 
-    def work(k: int) -> None:
+    def work(k: int, step) -> None:
         mission, url = missions[k], urls[k]
         name = f"uav-{mission.uav_id} ({url})"
         t0 = time.monotonic()
+        done = [0]
+
+        def cb(d: int, n: int) -> None:
+            with lock:
+                step.advance(max(0, min(d, len(mission.items)) - done[0]))
+                done[0] = max(done[0], min(d, len(mission.items)))
+
         try:
             with connect(url, signing_key=key, timeout_s=heartbeat_timeout_s,
                          name=name) as link:
-                if progress:
-                    progress(mission.uav_id, "connected", 0, len(mission.items))
-                cb = (lambda d, n: progress(mission.uav_id, "upload", d, n)) if progress else None
                 res = link.upload_mission(mission, progress=cb)
                 res.url = url
-                if progress:
-                    progress(mission.uav_id, "verified", res.items_sent, res.items_sent)
                 results[k] = res
         except LinkError as exc:
             results[k] = UploadResult(uav_id=mission.uav_id, url=url, ok=False,
@@ -627,12 +646,14 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
             results[k] = UploadResult(uav_id=mission.uav_id, url=url, ok=False,
                                       error=f"{name}: {exc!r}", elapsed_s=time.monotonic() - t0)
 
-    threads = [threading.Thread(target=work, args=(k,), name=f"upload-{k}", daemon=True)
-               for k in range(len(urls))]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    from ..progress import track
+    with track(progress, f"uploading {len(urls)} mission(s) (items)", total=total) as step:
+        threads = [threading.Thread(target=work, args=(k, step), name=f"upload-{k}",
+                                    daemon=True) for k in range(len(urls))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
     out = [r for r in results if r is not None]
     failed = [r for r in out if not r.ok]
     if failed and raise_on_error:

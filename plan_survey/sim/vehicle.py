@@ -150,6 +150,10 @@ class SimVehicle:
         self.reached: list[tuple] = []        # (seq, t_s, x_m, y_m, z_amsl_m)
         self.events: list[tuple] = []         # (t_s, text)
         self.start_t: Optional[float] = None
+        #: harness breakpoint: freeze the simulated clock when this seq is reached, so that a
+        #: ground station can react (e.g. switch to hold) with zero simulated latency
+        self.break_on_reach: Optional[int] = None
+        self.break_hit = False
         self.landed_t: Optional[float] = None
 
     # ================================================================== basics
@@ -494,6 +498,8 @@ class SimVehicle:
         s = self.state
         self.reached.append((seq, self.sim_t, s.x, s.y, s.z))
         self._send(self.mav.mission_item_reached_encode(seq))
+        if self.break_on_reach is not None and seq == self.break_on_reach:
+            self.break_hit = True  # the world freezes its clock at this very step
 
     def _advance(self) -> None:
         self._nav = None

@@ -167,8 +167,15 @@ class SimWorld:
                     while self.sim_t + self.dt_s <= self._target + 1e-9:
                         self.steps += 1
                         self.sim_t = self.steps * self.dt_s
+                        hit = False
                         for v in self.vehicles:
                             v.step(self.dt_s, self.sim_t)
+                            hit = hit or v.break_hit
+                        if hit:  # a harness breakpoint: freeze the clock right here
+                            self._pause_at = self.sim_t
+                            self._target = self.sim_t
+                            self._paused.set()
+                            break
                         if self.steps % 16 == 0 and time.monotonic() > budget_end:
                             self._target = self.sim_t  # CPU-bound: run slower, never skip
                             break

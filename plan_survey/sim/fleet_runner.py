@@ -1,0 +1,356 @@
+"""Fly a plan end to end: simulated vehicles, real UDP loopback, our mission client.
+
+:func:`simulate_plan` starts one :class:`SimVehicle` per mission (system ids 1..m, each on a
+free UDP port), uploads every mission concurrently with
+:func:`plan_survey.io.mavlink_client.upload_missions` (ACK + verified download), starts
+them over MAVLink, flies until every vehicle has landed and disarmed, and returns the flown
+tracks in the terrain's local frame.
+
+Starting rules:
+
+* default: every UAV is started at the same simulated time, plus ``start_offsets_s[k]``
+  (simulated seconds) if given — use offsets for identical, un-rotated missions.
+* shared loop (``fleet.mode == "shared-loop"``, see mission/fleet.py): the missions are
+  already rotated, so the offsets are NOT applied as delays. Deployment as the fleet stage
+  specifies: in ``deploy_rank`` order, UAV k is started, flies to its start point (its first
+  NAV_WAYPOINT when ``notes['hold_at_first_waypoint']``, else the top of its NAV_TAKEOFF)
+  and is switched to hold there (the simulated clock is frozen at the instant the item is
+  reached, so the switch has no simulated latency); when all hold, the clock is frozen
+  again and every UAV is switched back to its mission mode: a synchronised start.
+
+Separation rule (``min_separation_m``): the minimum 3-D distance between two UAVs over the
+simulated instants at which both are in their survey phase — from the synchronised start
+(shared loop) or from reaching their first NAV_WAYPOINT (otherwise) to reaching their last
+NAV_WAYPOINT. Take-off, deployment transits, the return to launch and landing, all near
+home where UAVs share a launch point, are excluded; ``min_separation_airborne_m`` reports
+the minimum over every instant at which both are more than 1 m above ground, for honesty.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+from ..errors import LinkError
+from ..io.mavlink_client import MavlinkLink, connect, upload_missions
+from ..io.mavlink_defs import ARDUPILOT, M, PX4
+from ..progress import track
+from .frames import ScalarFrame
+from .vehicle import SimVehicle
+from .world import SimWorld
+
+
+@dataclass
+class FlownTrack:
+    """One UAV's flown track: ``t_s`` (n,) simulated seconds since the simulator started,
+    ``xyz_m`` (n, 3) local frame x, y (m) and z AMSL (m), ``alt_agl_m`` (n,).
+
+    ``reached`` lists (item_index, t_s, x_m, y_m, z_amsl_m) for every mission item the
+    vehicle reported reached (item_index in the Mission's numbering, without home).
+    """
+
+    uav_id: int
+    t_s: np.ndarray
+    xyz_m: np.ndarray
+    alt_agl_m: np.ndarray
+    reached: list
+    start_t_s: Optional[float]
+    landed_t_s: Optional[float]
+    survey_window_s: tuple
+
+
+@dataclass
+class WaypointCheck:
+    uav_id: int
+    item_index: int
+    target_m: tuple          # local x, y, z AMSL
+    acceptance_m: float
+    min_distance_m: float
+
+    @property
+    def reached(self) -> bool:
+        return self.min_distance_m <= self.acceptance_m + 1e-6
+
+
+@dataclass
+class FlownResult:
+    """What the simulated flight measured (see the module docstring for the rules)."""
+
+    tracks: list
+    mission_time_s: float
+    per_uav_time_s: list
+    min_separation_m: float
+    min_separation_airborne_m: float
+    min_separation_rule: str
+    waypoints: list
+    flavour: str
+    speedup: float
+    achieved_speedup: float
+    wall_time_s: float
+    uploads: list = field(default_factory=list)
+    sync_start_t_s: Optional[float] = None
+
+    @property
+    def all_waypoints_reached(self) -> bool:
+        return all(w.reached for w in self.waypoints)
+
+    def to_report(self) -> dict:
+        """JSON-ready summary for report.json."""
+        return {
+            "flavour": self.flavour,
+            "flown_mission_time_s": round(self.mission_time_s, 3),
+            "per_uav_time_s": [round(t, 3) for t in self.per_uav_time_s],
+            "min_separation_m": (None if not math.isfinite(self.min_separation_m)
+                                 else round(self.min_separation_m, 3)),
+            "min_separation_airborne_m": (None if not math.isfinite(self.min_separation_airborne_m)
+                                          else round(self.min_separation_airborne_m, 3)),
+            "min_separation_rule": self.min_separation_rule,
+            "waypoints_reached": sum(w.reached for w in self.waypoints),
+            "waypoints_total": len(self.waypoints),
+            "speedup": self.speedup,
+            "achieved_speedup": round(self.achieved_speedup, 1),
+            "wall_time_s": round(self.wall_time_s, 2),
+        }
+
+
+SEPARATION_RULE = ("3-D distance between UAV pairs while both are in the survey phase "
+                   "(from the synchronised start, or from the first NAV_WAYPOINT reached, "
+                   "to the last NAV_WAYPOINT reached); take-off, transits to the loop, "
+                   "return and landing near home excluded")
+
+
+def _nav_indices(mission) -> list[int]:
+    return [k for k, it in enumerate(mission.items) if it.command == M.MAV_CMD_NAV_WAYPOINT]
+
+
+def _hold_index(mission, tour_notes: Optional[dict]) -> Optional[int]:
+    """Mission item after which a shared-loop UAV waits for the synchronised start."""
+    items = mission.items
+    if tour_notes is not None and tour_notes.get("hold_at_first_waypoint"):
+        navs = _nav_indices(mission)
+        return navs[0] if navs else None
+    for k, it in enumerate(items):
+        if it.command == M.MAV_CMD_NAV_TAKEOFF:
+            return k
+    navs = _nav_indices(mission)
+    return navs[0] if navs else None
+
+
+def _estimate_time_s(mission, vehicle, frame) -> float:
+    pts = [frame.to_local(it.lon_deg, it.lat_deg) + (it.z_m,)
+           for it in mission.items if it.command == M.MAV_CMD_NAV_WAYPOINT]
+    if not pts:
+        return 60.0
+    p = np.array(pts, float)
+    length = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) + 2 * float(
+        np.linalg.norm(p[0, :2] - p[-1, :2]))
+    v = vehicle.cruise_speed_m_s
+    climb = float(np.max(np.abs(p[:, 2]))) / getattr(vehicle, "v_ver_m_s", 1.0)
+    return length / v + 2 * climb + 5.0 * len(pts) * (v / getattr(vehicle, "a_hor_m_s2", v))
+
+
+def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
+                  speedup: float = 50.0, start_offsets_s: Optional[Sequence[float]] = None,
+                  progress=None, fleet=None, dt_s: float = 0.05,
+                  max_sim_time_s: Optional[float] = None, signing_key: Optional[bytes] = None,
+                  wall_timeout_s: Optional[float] = None) -> FlownResult:
+    """Fly ``missions`` (types.Mission, one per UAV) in the simulator; see module docstring.
+
+    ``vehicle`` is the models.Multirotor/FixedWing flown by every UAV; ``terrain`` gives the
+    local frame (tracks come out in ``terrain.frame``) and the ground. Raises LinkError if a
+    vehicle cannot be reached, rejects its mission, or does not finish within
+    ``max_sim_time_s`` simulated seconds (default: generous, from the mission length).
+    """
+    m = len(missions)
+    if m == 0:
+        raise ValueError("no missions to simulate")
+    wall0 = time.monotonic()
+    frame = ScalarFrame(terrain.frame)
+    ground = None if terrain.is_flat else (lambda x, y: float(terrain.ground_amsl(x, y)))
+    shared = fleet is not None and getattr(fleet, "mode", "") == "shared-loop"
+    notes = [dict(t.notes) for t in fleet.tours] if fleet is not None else [None] * m
+    offsets = [0.0] * m
+    if start_offsets_s is not None and not shared:
+        offsets = [float(o) for o in start_offsets_s]
+        if len(offsets) != m:
+            raise ValueError(f"{len(offsets)} start offsets for {m} missions")
+    est = max(_estimate_time_s(mis, vehicle, frame) for mis in missions)
+    if max_sim_time_s is None:
+        max_sim_time_s = 3.0 * est * (2 if shared else 1) + max(offsets) + 600.0
+    if wall_timeout_s is None:
+        wall_timeout_s = max_sim_time_s / speedup * 3.0 + 60.0
+
+    world = SimWorld(speedup=speedup, dt_s=dt_s)
+    sims: list[SimVehicle] = []
+    for k, mis in enumerate(missions):
+        v = SimVehicle(k + 1, vehicle, flavour=flavour, home_lat_deg=mis.home_lat_deg,
+                       home_lon_deg=mis.home_lon_deg, home_amsl_m=mis.home_amsl_m,
+                       frame=frame, ground_amsl=ground, signing_key=signing_key)
+        world.add_vehicle(v)
+        sims.append(v)
+    first = 1 if flavour == ARDUPILOT else 0   # vehicle seq of Mission item 0
+    links: list[MavlinkLink] = []
+    world.start()
+    try:
+        urls = [world.url(k) for k in range(m)]
+        uploads = upload_missions(urls, list(missions), progress=progress,
+                                  signing_key=signing_key)
+        for k in range(m):
+            links.append(connect(urls[k], signing_key=signing_key,
+                                 name=f"uav-{missions[k].uav_id} ({urls[k]})"))
+        sync_t = None
+        started = [False] * m
+        if shared:
+            order = sorted(range(m), key=lambda k: (notes[k] or {}).get("deploy_rank", k))
+            for k in order:
+                hold = _hold_index(missions[k], notes[k])
+                if hold is None:
+                    continue
+                sims[k].break_on_reach = hold + first
+                links[k].start()
+                started[k] = True
+                _wait_break(world, sims[k], links, wall0 + wall_timeout_s, max_sim_time_s)
+                links[k].set_mode("LOITER")
+                sims[k].break_on_reach = None
+                sims[k].break_hit = False
+                world.resume()
+            # synchronised start: freeze the clock, release everyone, run again
+            world.pause_at(world.sim_t)
+            world.wait_paused(5.0)
+            sync_t = world.sim_t
+            for k in range(m):
+                if started[k]:
+                    links[k].set_mode("AUTO" if flavour == ARDUPILOT else "MISSION")
+                else:
+                    links[k].start()
+                    started[k] = True
+            world.resume()
+        else:
+            t0 = world.sim_t
+            for k in sorted(range(m), key=lambda k: offsets[k]):
+                t_start = t0 + offsets[k]
+                if world.sim_t < t_start:
+                    world.pause_at(t_start)
+                    _wait_until_paused(world, links, wall0 + wall_timeout_s)
+                else:
+                    world.pause_at(world.sim_t)
+                    world.wait_paused(5.0)
+                links[k].start()
+                started[k] = True
+                world.resume()
+        _fly_until_landed(world, sims, links, max_sim_time_s, wall0 + wall_timeout_s,
+                          progress)
+    finally:
+        for ln in links:
+            ln.close()
+        world.stop()
+    return _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, sync_t,
+                    time.monotonic() - wall0)
+
+
+def _pump_all(links, seconds: float) -> None:
+    for ln in links:
+        ln.pump(seconds / max(len(links), 1))
+
+
+def _wait_until_paused(world: SimWorld, links, wall_deadline: float) -> None:
+    while not world.wait_paused(0.0):
+        _pump_all(links, 0.02)
+        if time.monotonic() > wall_deadline:
+            raise LinkError("simulator", "timed out waiting for the simulated clock")
+
+
+def _wait_break(world: SimWorld, sim: SimVehicle, links, wall_deadline: float,
+                max_sim_time_s: float) -> None:
+    while not (sim.break_hit and world.wait_paused(0.0)):
+        _pump_all(links, 0.02)
+        if time.monotonic() > wall_deadline or world.sim_t > max_sim_time_s:
+            raise LinkError(f"uav-{sim.sysid}", "did not reach its start point for the "
+                                                "synchronised start in time")
+
+
+def _fly_until_landed(world, sims, links, max_sim_time_s, wall_deadline, progress) -> None:
+    """Watch every vehicle over MAVLink until it is on the ground and disarmed."""
+    done = [False] * len(sims)
+    rtl_sent = [False] * len(sims)
+    with track(progress, "simulated flight (s)", total=max_sim_time_s) as step:
+        last_t = world.sim_t
+        while not all(done):
+            _pump_all(links, 0.05)
+            for k, ln in enumerate(links):
+                if done[k]:
+                    continue
+                tel = ln.telemetry
+                mc = tel.mission_current
+                on_ground = tel.landed_state == M.MAV_LANDED_STATE_ON_GROUND
+                if mc is not None and getattr(mc, "mission_state", 0) == 5 and not on_ground \
+                        and not rtl_sent[k] and sims[k].landed_t is None:
+                    ln.rtl()   # mission ended in the air (no RTL/LAND item): bring it home
+                    rtl_sent[k] = True
+                if on_ground and not tel.armed and sims[k].landed_t is not None:
+                    done[k] = True
+            step.advance(world.sim_t - last_t)
+            last_t = world.sim_t
+            if world.sim_t > max_sim_time_s:
+                late = [f"uav-{k + 1}" for k in range(len(sims)) if not done[k]]
+                raise LinkError(", ".join(late), f"mission not completed within "
+                                                 f"{max_sim_time_s:.0f} simulated s")
+            if time.monotonic() > wall_deadline:
+                raise LinkError("simulator", "wall-clock timeout while flying the missions")
+
+
+def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, sync_t,
+             wall_s) -> FlownResult:
+    first = 1 if flavour == ARDUPILOT else 0
+    tracks, checks, per_uav = [], [], []
+    n = min(len(v.track) for v in sims)
+    for mis, v in zip(missions, sims):
+        arr = np.array(v.track[:n], float).reshape(-1, 4)
+        xyz = arr[:, 1:4]
+        g = terrain.ground_amsl(xyz[:, 0], xyz[:, 1]) if len(xyz) else np.zeros(0)
+        reached = [(seq - first, t, x, y, z) for (seq, t, x, y, z) in v.reached]
+        navs = set(_nav_indices(mis))
+        nav_t = [r[1] for r in reached if r[0] in navs]
+        t_begin = sync_t if sync_t is not None else (min(nav_t) if nav_t else math.inf)
+        window = (t_begin, max(nav_t) if nav_t else -math.inf)
+        tracks.append(FlownTrack(mis.uav_id, arr[:, 0], xyz, xyz[:, 2] - g, reached,
+                                 v.start_t, v.landed_t, window))
+        per_uav.append((v.landed_t or math.nan) - (v.start_t or math.nan))
+        for k in sorted(navs):
+            it = mis.items[k]
+            x, y = frame.to_local(it.lon_deg, it.lat_deg)
+            if it.frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL):
+                z = it.z_m
+            elif it.frame in (M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT):
+                z = float(terrain.ground_amsl(x, y)) + it.z_m
+            else:
+                z = mis.home_amsl_m + it.z_m
+            acc = it.param2 if it.param2 > 0 else v.default_acceptance_m
+            d = float(np.min(np.linalg.norm(xyz - np.array([x, y, z]), axis=1))) if len(xyz) \
+                else math.inf
+            checks.append(WaypointCheck(mis.uav_id, k, (x, y, z), float(acc), d))
+    sep, sep_air = math.inf, math.inf
+    if len(tracks) > 1:
+        t = tracks[0].t_s
+        for a in range(len(tracks)):
+            for b in range(a + 1, len(tracks)):
+                ta, tb = tracks[a], tracks[b]
+                d = np.linalg.norm(ta.xyz_m - tb.xyz_m, axis=1)
+                both = ((t >= ta.survey_window_s[0]) & (t <= ta.survey_window_s[1])
+                        & (t >= tb.survey_window_s[0]) & (t <= tb.survey_window_s[1]))
+                if both.any():
+                    sep = min(sep, float(d[both].min()))
+                air = (ta.alt_agl_m > 1.0) & (tb.alt_agl_m > 1.0)
+                if air.any():
+                    sep_air = min(sep_air, float(d[air].min()))
+    starts = [v.start_t for v in sims if v.start_t is not None]
+    ends = [v.landed_t for v in sims if v.landed_t is not None]
+    mission_time = (max(ends) - min(starts)) if starts and ends else math.nan
+    return FlownResult(tracks=tracks, mission_time_s=mission_time, per_uav_time_s=per_uav,
+                       min_separation_m=sep, min_separation_airborne_m=sep_air,
+                       min_separation_rule=SEPARATION_RULE, waypoints=checks, flavour=flavour,
+                       speedup=speedup, achieved_speedup=world.achieved_speedup,
+                       wall_time_s=wall_s, uploads=uploads, sync_start_t_s=sync_t)
