@@ -6,12 +6,16 @@ reference or a missing asset fails the test. A screenshot is kept in tests/artif
 """
 from __future__ import annotations
 
+import base64
 import json
+import math
 import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
+import shapely
 
 from plan_survey.io.html_map import html_document, leaflet_css, write_html_map
 from view_plans import make_plan
@@ -119,8 +123,13 @@ def test_page_in_headless_chromium(plan3, tmp_path):
             assert page.locator("path.footprint[fill-opacity='0.15']").count() == 1
 
             # layers can be switched off: the tour lines go away
-            page.get_by_text("uav-1 tour").click()
+            layers = page.locator(".leaflet-control-layers")
+            layers.get_by_text("uav-1 tour").click()
             assert page.locator("path.tour-line.uav-1").count() == 0
+            # the coverage-count image is off until asked for (no DEM here: no hillshade)
+            assert page.locator("img.raster").count() == 0
+            layers.get_by_text("coverage count").click()
+            assert page.locator("img.raster").count() == 1
             ARTIFACTS.mkdir(exist_ok=True)
             page.locator("path.vantage-marker").nth(k).click(force=True)
             page.wait_for_timeout(300)  # let the popup fade in for the picture
@@ -130,3 +139,83 @@ def test_page_in_headless_chromium(plan3, tmp_path):
     assert not problems, problems
     assert not outside, f"the page asked the network for {outside}"
     assert (ARTIFACTS / "plan_html.png").stat().st_size > 10_000
+
+
+def test_png_encoder_round_trips_through_pillow():
+    from io import BytesIO
+
+    from PIL import Image
+
+    from plan_survey.io.png import png_rgba
+
+    rng = np.random.default_rng(1)
+    img = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
+    back = np.asarray(Image.open(BytesIO(png_rgba(img))).convert("RGBA"))
+    np.testing.assert_array_equal(back, img)
+
+
+@pytest.mark.parametrize("rot_deg", [0.0, 17.0])
+def test_hillshade_of_a_plane_is_the_closed_form(rot_deg):
+    from plan_survey.io.html_map import hillshade
+
+    a, b = 0.3, -0.2  # z = a x + b y
+    u, v = np.meshgrid(np.arange(40.0), np.arange(30.0))
+    c, s = np.cos(np.radians(rot_deg)), np.sin(np.radians(rot_deg))
+    x, y = 5 * (c * u - s * v), 5 * (s * u + c * v)  # a rotated, scaled grid
+    shade = hillshade(a * x + b * y, x, y, azimuth_deg=315.0, altitude_deg=45.0)
+    az, alt = np.radians(315.0), np.radians(45.0)
+    light = np.array([np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt)])
+    want = np.array([-a, -b, 1.0]) @ light / np.sqrt(a * a + b * b + 1)
+    np.testing.assert_allclose(shade, want, atol=1e-9)
+
+
+def test_raster_layers_are_where_the_ground_is(plan3):
+    """Decode the coverage layer and look up pixels by an independent lat/lon → Mercator
+    → pixel conversion: red on the uncovered piece, a count colour at vantage points."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    from plan_survey.io.html_map import COUNT_COLOURS
+
+    data = _page_data(html_document(plan3))
+    (cov,) = [r for r in data["rasters"] if r["name"] == "coverage count"]
+    img = np.asarray(Image.open(BytesIO(base64.b64decode(cov["uri"].split(",", 1)[1])))
+                     .convert("RGBA"))
+    (south, west), (north, east) = cov["bounds"]
+    h, w = img.shape[:2]
+
+    def merc(lat):
+        return math.log(math.tan(math.pi / 4 + math.radians(lat) / 2))
+
+    def pixel(x, y):
+        lon, lat = plan3.terrain.frame.to_wgs84(x, y)
+        col = int((float(lon) - west) / (east - west) * w)
+        row = int((merc(north) - merc(float(lat))) / (merc(north) - merc(south)) * h)
+        return img[row, col]
+
+    red = np.array([int(COUNT_COLOURS[0][k:k + 2], 16) for k in (1, 3, 5)])
+    piece = max(shapely.get_parts(plan3.certificate.uncovered), key=lambda g: g.area)
+    p = piece.representative_point()
+    assert pixel(p.x, p.y)[3] > 0 and np.all(pixel(p.x, p.y)[:3] == red)
+    seen = 0
+    for (x, y) in plan3.vantage.xy_m:
+        if not plan3.terrain.region.buffer(-3).contains(shapely.Point(x, y)):
+            continue
+        if any(o.footprint.buffer(3).contains(shapely.Point(x, y))
+               for o in plan3.terrain.obstacles):
+            continue
+        px = pixel(x, y)
+        assert px[3] > 0 and not np.all(px[:3] == red)
+        seen += 1
+    assert seen >= 5
+
+
+def test_dem_hillshade_layer_is_on_and_spans_the_dem_range():
+    plan = make_plan(uavs=1, dem=True)
+    data = _page_data(html_document(plan))
+    (hill,) = [r for r in data["rasters"] if r["name"].startswith("terrain")]
+    assert hill["on"]
+    lo, hi = hill["range_m"]
+    assert 900.0 <= lo < 905.0 and 955.0 < hi <= 960.0  # the fixture's 60 m hill on 900 m
+    assert not [r for r in data["rasters"] if r["name"] == "coverage count"][0]["on"]

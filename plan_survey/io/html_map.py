@@ -5,8 +5,9 @@ its images as data: URIs, so the file opens from a USB stick in the field with n
 Base tiles are off by default; pass ``tile_url`` (or set ``PLAN_SURVEY_TILE_URL``) to add a
 tile layer (then, of course, the tiles need the network).
 
-Layers: areas (with holes), obstacles (shaded by height), no-fly zones, uncovered ground
-(if any), vantage points (SVG circle markers of class ``vantage-marker``, coloured by
+Layers: DEM hillshade (when there is a DEM), coverage count (how many vantage points see
+each cell, off by default), areas (with holes), obstacles (shaded by height), no-fly zones,
+uncovered ground (if any), vantage points (SVG circle markers of class ``vantage-marker``, coloured by
 altitude AGL), their footprints (class ``footprint``), each UAV's tour (class ``tour-line``,
 own colour, start marker and direction arrows), home. Clicking a vantage point shows its
 index, altitude, footprint radius, the ground it sees and the ground only it sees, and which
@@ -113,6 +114,103 @@ def _tour_data(plan, k: int, tour, mission) -> dict:
             "order": [int(i) for i in tour.order]}
 
 
+#: largest side (pixels) of the raster layers (hillshade, coverage count)
+RASTER_PX = 640
+#: colours of the coverage-count layer: index = count (last = that many or more); 0 = red
+COUNT_COLOURS = [UNCOVERED_COLOUR, "#d9f0a3", "#7fcdbb", "#41b6c4", "#2c7fb8", "#253494"]
+
+
+def _hex_rgb(h: str) -> tuple[int, int, int]:
+    return tuple(int(h[k:k + 2], 16) for k in (1, 3, 5))
+
+
+def _merc_y(lat_deg):
+    return np.log(np.tan(np.pi / 4 + np.radians(lat_deg) / 2))
+
+
+def _raster_grid(terrain, max_px: int = RASTER_PX, pad_frac: float = 0.05):
+    """Pixel centres of an image that Leaflet stretches over lat/lon bounds: uniform in
+    longitude and in Web-Mercator y (what Leaflet's imageOverlay assumes), converted to the
+    local frame. Returns (x (h, w), y (h, w), [[south, west], [north, east]], pixel size m)."""
+    minx, miny, maxx, maxy = terrain.region.bounds
+    pad = pad_frac * max(maxx - minx, maxy - miny, 1.0)
+    cx = np.array([minx - pad, maxx + pad, maxx + pad, minx - pad])
+    cy = np.array([miny - pad, miny - pad, maxy + pad, maxy + pad])
+    lon, lat = terrain.frame.to_wgs84(cx, cy)
+    west, east, south, north = float(min(lon)), float(max(lon)), float(min(lat)), float(max(lat))
+    yn, ys = float(_merc_y(north)), float(_merc_y(south))
+    xw, xe = np.radians(west), np.radians(east)
+    if (xe - xw) >= (yn - ys):
+        w, h = max_px, max(2, int(round(max_px * (yn - ys) / (xe - xw))))
+    else:
+        h, w = max_px, max(2, int(round(max_px * (xe - xw) / (yn - ys))))
+    lons = west + (np.arange(w) + 0.5) / w * (east - west)
+    mys = yn - (np.arange(h) + 0.5) / h * (yn - ys)  # row 0 is the northern edge
+    lats = np.degrees(2 * np.arctan(np.exp(mys)) - np.pi / 2)
+    LON, LAT = np.meshgrid(lons, lats)
+    x, y = terrain.frame.to_local(LON.ravel(), LAT.ravel())
+    x, y = np.asarray(x).reshape(h, w), np.asarray(y).reshape(h, w)
+    px_m = float(np.hypot(x[0, 1] - x[0, 0], y[0, 1] - y[0, 0]))
+    return x, y, [[south, west], [north, east]], px_m
+
+
+def hillshade(z: np.ndarray, x: np.ndarray, y: np.ndarray, azimuth_deg: float = 315.0,
+              altitude_deg: float = 45.0) -> np.ndarray:
+    """Lambertian shade in [0, 1] of the surface z(x, y) (local metres, any grid orientation)
+    lit from ``azimuth_deg`` (clockwise from north) at ``altitude_deg`` above the horizon."""
+    # gradient by the chain rule on the grid's own axes (rows, columns) -> east/north slopes
+    z_r, z_c = np.gradient(z)
+    x_r, x_c = np.gradient(x)
+    y_r, y_c = np.gradient(y)
+    det = x_c * y_r - x_r * y_c
+    det = np.where(np.abs(det) < 1e-12, 1e-12, det)
+    dzdx = (z_c * y_r - z_r * y_c) / det
+    dzdy = (z_r * x_c - z_c * x_r) / det
+    az, alt = np.radians(azimuth_deg), np.radians(altitude_deg)
+    light = np.array([np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt)])
+    norm = np.sqrt(dzdx ** 2 + dzdy ** 2 + 1.0)
+    shade = (-dzdx * light[0] - dzdy * light[1] + light[2]) / norm
+    return np.clip(shade, 0.0, 1.0)
+
+
+def _rasters(plan, coverage) -> list[dict]:
+    """Image layers: the DEM hillshade (when there is a DEM) and the coverage count."""
+    from .png import png_data_uri
+
+    t = plan.terrain
+    if t.is_flat and coverage is None:
+        return []
+    x, y, bounds, px_m = _raster_grid(t)
+    out = []
+    if not t.is_flat:
+        z = t.ground_amsl(x.ravel(), y.ravel()).reshape(x.shape)
+        ok = np.isfinite(z)
+        shade = hillshade(np.where(ok, z, np.nanmin(z) if ok.any() else 0.0), x, y)
+        rgba = np.zeros(x.shape + (4,), np.uint8)
+        rgba[..., :3] = (40 + 215 * shade[..., None]).astype(np.uint8)
+        rgba[..., 3] = np.where(ok, 170, 0)
+        out.append({"name": "terrain (DEM hillshade)", "uri": png_data_uri(rgba),
+                    "bounds": bounds, "on": True, "opacity": 1.0,
+                    "range_m": [float(np.nanmin(z)), float(np.nanmax(z))]})
+    if coverage is not None:
+        res = coverage.resolution_m
+        j = np.floor((x - (coverage.x_m[0] - res / 2)) / res).astype(int)
+        i = np.floor((y - (coverage.y_m[0] - res / 2)) / res).astype(int)
+        ny, nx = coverage.count.shape
+        valid = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+        ic, jc = np.clip(i, 0, ny - 1), np.clip(j, 0, nx - 1)
+        inside = valid & coverage.inside[ic, jc]
+        count = np.minimum(coverage.count[ic, jc], len(COUNT_COLOURS) - 1)
+        palette = np.array([_hex_rgb(c) for c in COUNT_COLOURS], np.uint8)
+        rgba = np.zeros(x.shape + (4,), np.uint8)
+        rgba[..., :3] = palette[count]
+        rgba[..., 3] = np.where(inside, 190, 0)
+        out.append({"name": "coverage count", "uri": png_data_uri(rgba), "bounds": bounds,
+                    "on": False, "opacity": 1.0, "colours": COUNT_COLOURS,
+                    "method": coverage.method, "resolution_m": res})
+    return out
+
+
 def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
     """Everything the page draws, as plain JSON-able data (lat/lon, metres, seconds)."""
     t, v, c = plan.terrain, plan.vantage, plan.certificate
@@ -153,6 +251,7 @@ def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
         "home": _latlon(t, [t.home_xy_m])[0],
         "vantage": vantage,
         "tours": tours,
+        "rasters": _rasters(plan, coverage),
     }
 
 
@@ -246,6 +345,13 @@ _PAGE_JS = r"""
   var aMax = Math.max.apply(null, alts.length ? alts : [1]);
   function altColour(a) { return ramp(VIRIDIS, aMax > aMin ? (a - aMin) / (aMax - aMin) : 0.5); }
 
+  map.createPane("rasters").style.zIndex = 350;  // under the vector layers (400)
+  data.rasters.forEach(function (r) {
+    var layer = L.imageOverlay(r.uri, r.bounds, { pane: "rasters", opacity: r.opacity,
+                                                  className: "raster", interactive: false });
+    overlays[r.name] = layer;
+    if (r.on) layer.addTo(map);
+  });
   var areas = data.areas.map(function (rings, k) {
     return L.polygon(rings, { className: "area", color: cfg.area_edge, weight: 2,
                               fillColor: cfg.area_fill, fillOpacity: 0.35 })
@@ -338,6 +444,14 @@ _PAGE_JS = r"""
   legend.innerHTML = '<div>vantage altitude (m AGL)</div><div class="bar" style="background:' +
     "linear-gradient(to right," + VIRIDIS.join(",") + ')"></div><div class="ends"><span>' +
     aMin.toFixed(1) + "</span><span>" + aMax.toFixed(1) + "</span></div>";
+  data.rasters.forEach(function (r) {
+    if (!r.colours) return;
+    legend.innerHTML += '<div style="margin-top:8px">coverage count layer (' + r.method +
+      ", " + r.resolution_m.toFixed(1) + " m cells)</div>" + r.colours.map(function (c, k) {
+        return '<span class="swatch" style="background:' + c + '"></span>' +
+               (k === r.colours.length - 1 ? "≥" + k : k);
+      }).join(" ");
+  });
   window.planSurveyMap = map;  // for scripted checks
   document.body.setAttribute("data-ready", "1");
 })();
