@@ -169,3 +169,64 @@ def test_bad_obstacles_are_input_errors():
     vs = colouring_vantage_set(ok, cam, lim, resolution_m=2.0)
     assert vs.notes["certificate"].fraction_seen == 1.0
     assert shapely.Point(0, 0).within(box(-1, -1, 1, 1))
+
+
+# -- bad terrain input through the CLI: exit 2 and one line ---------------------------------
+
+def _cli(argv, capsys):
+    from plan_survey.cli import main
+
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    return code, err
+
+
+def _katoomba_dem(path, x0_off, nodata_block=False):
+    import rasterio
+    from rasterio.transform import from_origin
+
+    from terrain_files import FRAME, ORIGIN_M
+
+    z = np.full((60, 60), 950.0, dtype="float32")
+    if nodata_block:
+        z[20:40, 20:40] = -32768
+    with rasterio.open(path, "w", driver="GTiff", width=60, height=60, count=1,
+                       dtype="float32", crs=FRAME.crs.to_wkt(), nodata=-32768,
+                       transform=from_origin(ORIGIN_M[0] + x0_off, ORIGIN_M[1] + 500, 10, 10)
+                       ) as dst:
+        dst.write(z, 1)
+
+
+@pytest.mark.parametrize("case", ["corrupt", "not-covering", "all-nodata", "tall-obstacle",
+                                  "top-outside"])
+def test_bad_terrain_input_exits_2_with_one_line(tmp_path, capsys, case):
+    from terrain_files import box_m, collection, feature, polygon, write
+
+    feats = [feature(polygon(box_m(100, 100, 300, 300)), role="area")]
+    if case == "tall-obstacle":
+        feats.append(feature(polygon(box_m(150, 150, 170, 170)), role="obstacle", height_m=118))
+    if case == "top-outside":
+        feats.append(feature(polygon(box_m(150, 150, 170, 170)), role="obstacle", height_m=10,
+                             top=polygon(box_m(160, 160, 180, 165))["coordinates"]))
+    terrain_path = write(tmp_path, collection(*feats))
+    argv = [str(terrain_path), "--out", str(tmp_path / "out"), "--quiet"]
+    dem = tmp_path / "dem.tif"
+    if case == "corrupt":
+        dem.write_bytes(b"II*\x00" + b"\xff" * 300)
+        argv += ["--dem", str(dem)]
+    elif case == "not-covering":
+        _katoomba_dem(dem, x0_off=200.0)   # raster starts inside the area
+        argv += ["--dem", str(dem)]
+    elif case == "all-nodata":
+        _katoomba_dem(dem, x0_off=0.0, nodata_block=True)
+        argv = [str(write(tmp_path, collection(
+            feature(polygon(box_m(215, 215, 385, 285)), role="area")), "small.geojson")),
+            "--out", str(tmp_path / "out"), "--quiet", "--dem", str(dem)]
+    code, err = _cli(argv, capsys)
+    assert code == 2, err
+    assert len(err) == 1 and "Traceback" not in err[0]
+    expected = {"corrupt": "DEM", "not-covering": "does not cover",
+                "all-nodata": "all nodata", "tall-obstacle": "see over",
+                "top-outside": "not inside its footprint"}[case]
+    assert expected in err[0], err[0]
+    assert not (tmp_path / "out").exists()
