@@ -230,3 +230,15 @@ def test_bad_terrain_input_exits_2_with_one_line(tmp_path, capsys, case):
                 "top-outside": "not inside its footprint"}[case]
     assert expected in err[0], err[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_touching_obstacles_fall_back_to_repair_and_still_certify():
+    # one obstacle touches the boundary at a vertex, two touch each other at a corner
+    t = terrain(box(0, 0, 30, 30), [([(0, 15), (6, 12), (6, 18)], None, 4.0),
+                                    ([(10, 10), (14, 10), (14, 14), (10, 14)], None, 3.0),
+                                    ([(14, 14), (18, 14), (18, 18)], None, 5.0)])
+    cam = Camera(fov_deg=70)
+    lim = Limits(min_alt_m=4, max_alt_m=15, delta_m=0.25, separation_m=1, clearance_m=0.5)
+    vs = colouring_vantage_set(t, cam, lim, resolution_m=0.5)
+    assert vs.notes["pieces_not_coloured"] == 1
+    _check(vs, t, cam, lim)

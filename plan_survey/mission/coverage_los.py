@@ -21,6 +21,7 @@ whose cells are all seen by others. Every point kept obeys the safety envelope o
 """
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import replace
 from typing import Optional
@@ -184,8 +185,21 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
             for x, y in pts:
                 consider(float(x), float(y), float(alt))
 
-    rounds = 0
-    while uncovered.any() and rounds < max_rounds:
+    # lazy greedy: gains only shrink as cells get covered and the c1 conflicts only grow as
+    # points are added, so a popped candidate whose fresh gain still tops the heap is the
+    # true best, and one too close to a chosen point can be dropped for good
+    heap: list[tuple[int, int]] = []
+    pushed = 0
+
+    def push_new():
+        nonlocal pushed
+        for i in range(pushed, len(pool)):
+            heapq.heappush(heap, (-len(pool[i][4]), i))
+        pushed = len(pool)
+
+    push_new()
+    rounds = stalled = 0
+    while uncovered.any() and rounds < max_rounds and stalled < 3:
         rounds += 1
         # fresh candidates straight above a spread sample of the unseen cells, at the lowest
         # safe altitude and at two higher ones (bigger footprint, same guaranteed cell)
@@ -195,31 +209,23 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
         for c in pick:
             x, y = float(grid.x_m[c]), float(grid.y_m[c])
             lo = min_safe_alt_agl_m(x, y, terrain, occ, limits)
-            for alt in {lo, 0.5 * (lo + limits.max_alt_m), limits.max_alt_m}:
+            for alt in sorted({lo, 0.5 * (lo + limits.max_alt_m), limits.max_alt_m}):
                 consider(x, y, float(alt))
+        push_new()
         progress = False
-        while uncovered.any():
-            gains = np.array([np.count_nonzero(uncovered[c[4]]) for c in pool]) if pool else []
-            if not len(gains):
-                break
-            order = np.argsort(-gains, kind="stable")
-            chosen_one = None
-            for i in order:
-                if gains[i] <= 0:
-                    break
-                if cov.separated(pool[i][3]):
-                    chosen_one = int(i)
-                    break
-            if chosen_one is None:
-                break
-            x, y, a, p, cells = pool.pop(chosen_one)
+        while uncovered.any() and heap:
+            neg, i = heapq.heappop(heap)
+            x, y, a, p, cells = pool[i]
+            gain = int(np.count_nonzero(uncovered[cells]))
+            if gain == 0 or not cov.separated(p):
+                continue
+            if heap and gain < -heap[0][0]:
+                heapq.heappush(heap, (-gain, i))
+                continue
             cov.add(x, y, a, p, cells)
             uncovered[cells] = False
             progress = True
-            # drop spent candidates so the gain scan stays short
-            pool = [c for c in pool if np.any(uncovered[c[4]])]
-        if not progress and not uncovered.any():
-            break
+        stalled = 0 if progress else stalled + 1
 
     # prune: points whose every cell is seen by another point go, fewest cells first
     keep = np.ones(len(cov.chosen), bool)

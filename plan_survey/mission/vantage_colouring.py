@@ -216,8 +216,16 @@ def algorithm3_points(terrain: Terrain, camera: Camera, limits: Limits, *,
     notes = {"pieces": 0, "triangles": 0, "colour_class_sizes": [], "bound": [],
              "capped_at_max_alt": 0, "raised_for_clearance": 0}
     fps = [ob.footprint.boundary for ob in terrain.obstacles]
+    notes["pieces_not_coloured"] = 0
     for piece in _pieces(region):
-        ct = triangulate_and_colour(piece)
+        try:
+            ct = triangulate_and_colour(piece)
+        except ValueError:
+            # rings touching at a vertex (an obstacle touching the boundary at a point) have
+            # no simple-polygon cut of the thesis' kind; this piece gets no seeds and the
+            # certificate-driven repair covers it alone (counted, not hidden)
+            notes["pieces_not_coloured"] += 1
+            continue
         notes["pieces"] += 1
         notes["triangles"] += len(ct.triangles)
         notes["colour_class_sizes"].append(len(ct.chosen))
