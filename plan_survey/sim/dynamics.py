@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 GRAVITY_M_S2 = 9.80665
 
@@ -37,6 +38,8 @@ class State:
     roll: float = 0.0
     pitch: float = 0.0
     yaw_rate: float = 0.0
+    #: fixed wing: the target for which we fly straight to gain room (see FixedWingDynamics)
+    extend_for: Optional[tuple] = None
 
     @property
     def ground_speed(self) -> float:
@@ -121,9 +124,9 @@ class FixedWingDynamics:
         return speed_m_s / self.omega_max
 
     def _fly(self, s: State, desired_heading: float, omega_cap: float, tz: float,
-             speed_m_s: float, dt_s: float) -> None:
+             speed_m_s: float, dt_s: float, omega_ff: float = 0.0) -> None:
         err = _wrap_pi(desired_heading - s.heading)
-        omega = max(-omega_cap, min(omega_cap, self.k_heading * err))
+        omega = max(-omega_cap, min(omega_cap, omega_ff + self.k_heading * err))
         s.heading = (s.heading + omega * dt_s) % (2.0 * math.pi)
         s.yaw_rate = omega
         s.vx = speed_m_s * math.sin(s.heading)
@@ -152,8 +155,17 @@ class FixedWingDynamics:
         side = 1.0 if err > 0 else -1.0   # +1: turn right (clockwise)
         cx = s.x + side * r * math.cos(s.heading)
         cy = s.y - side * r * math.sin(s.heading)
-        if math.hypot(tx - cx, ty - cy) < r * 0.999 and abs(err) > 1e-3:
-            omega_cap = 0.0  # unreachable by turning now: straight on until it is
+        d = math.hypot(dx, dy)
+        if s.extend_for == (tx, ty):
+            # extending: straight on until the target is 2.2 ρ away; from there it lies
+            # outside both turning circles and a max-rate turn then a straight line reach it
+            if d >= 2.2 * r:
+                s.extend_for = None
+            else:
+                omega_cap = 0.0
+        elif math.hypot(tx - cx, ty - cy) < r * 0.999 and abs(err) > 1e-3:
+            s.extend_for = (tx, ty)   # unreachable by turning now
+            omega_cap = 0.0
         self._fly(s, bearing, omega_cap, tz, v, dt_s)
 
     def orbit(self, s: State, cx: float, cy: float, radius_m: float, tz: float,
@@ -167,4 +179,6 @@ class FixedWingDynamics:
         tx_, ty_ = uy, -ux  # clockwise tangent (east-north frame)
         corr = 1.5 * (radius_m - rr) / max(radius_m, 1e-6)
         hx, hy = tx_ + corr * ux, ty_ + corr * uy
-        self._fly(s, math.atan2(hx, hy), self.omega_max, tz, speed_m_s, dt_s)
+        # feed-forward of the circle's own turn rate v/R removes the steady radius error
+        self._fly(s, math.atan2(hx, hy), self.omega_max, tz, speed_m_s, dt_s,
+                  omega_ff=speed_m_s / max(radius_m, 1e-6))
