@@ -354,3 +354,47 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
                        min_separation_rule=SEPARATION_RULE, waypoints=checks, flavour=flavour,
                        speedup=speedup, achieved_speedup=world.achieved_speedup,
                        wall_time_s=wall_s, uploads=uploads, sync_start_t_s=sync_t)
+
+
+def tracks_for_certificate(result: FlownResult) -> list[np.ndarray]:
+    """Tracks as (k, 4) arrays t_s, x_m, y_m, alt_agl_m (mission/flown.py's layout)."""
+    return [np.column_stack([tr.t_s, tr.xyz_m[:, 0], tr.xyz_m[:, 1], tr.alt_agl_m])
+            for tr in result.tracks]
+
+
+def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
+                         progress=None) -> dict:
+    """Fly a pipeline.SurveyPlan in the simulator; the report's ``flown`` section.
+
+    The flown coverage is the plan's own certifier applied to camera positions sampled
+    along the flown tracks (mission/flown.py), counting samples at or above the lowest
+    planned vantage altitude minus δ (take-off and landing below it do not count), spaced
+    max(0.5 m, min(2δ, R_min/10)) apart (R_min the smallest planned footprint radius: the
+    samples must be dense enough that one lies near every vantage point the UAV passed).
+    """
+    from ..mission.flown import flown_certificate
+    from ..pipeline import choose_certifier
+
+    result = simulate_plan(plan.missions, plan.terrain, plan.vehicle, flavour=flavour,
+                           speedup=speedup, progress=progress, fleet=plan.fleet)
+    limits = plan.limits
+    alts = np.asarray(plan.vantage.alt_m, float)
+    radii = np.asarray(plan.vantage.footprint_radius_m, float)
+    min_alt = float(alts.min()) - limits.delta_m if len(alts) else limits.min_alt_m
+    r_min = float(radii.min()) if len(radii) else limits.delta_m
+    spacing = max(0.5, min(2.0 * limits.delta_m, 0.1 * r_min))
+    cert = flown_certificate(tracks_for_certificate(result), plan.terrain, plan.camera,
+                             choose_certifier(plan.terrain), min_alt_m=min_alt,
+                             spacing_m=spacing)
+    out = result.to_report()
+    out.update({
+        "coverage_fraction": float(cert.fraction_seen),
+        "coverage_certified": bool(cert.certified),
+        "uncovered_area_m2": float(cert.uncovered_area_m2),
+        "coverage_method": cert.method,
+        "coverage_sample_spacing_m": spacing,
+        "coverage_min_alt_agl_m": min_alt,
+        "mission_time_s": out["flown_mission_time_s"],
+        "uploads_verified": [bool(u.ok and u.verified) for u in result.uploads],
+    })
+    return out
