@@ -1,7 +1,8 @@
 """What the CLI prints: a summary for people, progress only at a terminal, JSON only with --json.
 
-Each test runs the real command in a subprocess (so stdout really is a pipe, or really a
-terminal through a pseudo-terminal) on an example terrain.
+Terminal behaviour is tested on the real command in a subprocess on a pseudo-terminal;
+output into a pipe with ``main()`` in-process under capsys (whose stdout/stderr are not
+terminals, as with a pipe), which saves the interpreter start-up of a subprocess.
 """
 from __future__ import annotations
 
@@ -26,9 +27,22 @@ def _cmd(out: Path, *extra: str) -> list[str]:
             "--out", str(out), *extra]
 
 
-def _run(out: Path, *extra: str) -> subprocess.CompletedProcess:
-    return subprocess.run(_cmd(out, *extra), capture_output=True, text=True, timeout=120,
-                          cwd=REPO)
+class _Result:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+@pytest.fixture
+def run(capsys):
+    """main() in-process with stdout/stderr captured (not terminals)."""
+    from plan_survey.cli import main
+
+    def go(out: Path, *extra: str) -> _Result:
+        capsys.readouterr()
+        code = main(_cmd(out, *extra)[3:])
+        cap = capsys.readouterr()
+        return _Result(code, cap.out, cap.err)
+    return go
 
 
 def _run_in_terminal(cmd: list[str]) -> tuple[int, str]:
@@ -54,9 +68,9 @@ def _run_in_terminal(cmd: list[str]) -> tuple[int, str]:
     return proc.wait(timeout=60), b"".join(chunks).decode("utf-8", "replace")
 
 
-def test_summary_on_a_pipe_agrees_with_the_report_and_has_no_progress(tmp_path):
+def test_summary_on_a_pipe_agrees_with_the_report_and_has_no_progress(tmp_path, run):
     out = tmp_path / "o"
-    r = _run(out)
+    r = run(out)
     assert r.returncode == 0, r.stderr
     assert r.stderr == ""  # no progress, no escape codes into a pipe
     text = r.stdout
@@ -79,15 +93,15 @@ def test_summary_on_a_pipe_agrees_with_the_report_and_has_no_progress(tmp_path):
     assert "plan.png" not in files_line and not (out / "plan.png").exists()
 
 
-def test_quiet_prints_nothing(tmp_path):
-    r = _run(tmp_path / "o", "--quiet", "--plot")
+def test_quiet_prints_nothing(tmp_path, run):
+    r = run(tmp_path / "o", "--quiet", "--plot")
     assert r.returncode == 0, r.stderr
     assert (r.stdout, r.stderr) == ("", "")
     assert (tmp_path / "o" / "plan.png").stat().st_size > 10_000
 
 
-def test_json_prints_only_the_report(tmp_path):
-    r = _run(tmp_path / "o", "--json")
+def test_json_prints_only_the_report(tmp_path, run):
+    r = run(tmp_path / "o", "--json")
     assert r.returncode == 0, r.stderr
     assert r.stderr == ""
     doc = json.loads(r.stdout)  # the whole of stdout is one JSON document
@@ -122,18 +136,20 @@ def test_no_plot_no_matplotlib_and_no_terminal_no_rich(tmp_path):
     code = ("import sys; from plan_survey.cli import main; rc = main(sys.argv[1:]); "
             "sys.stderr.write(repr(sorted({m.split('.')[0] for m in sys.modules} "
             "& {'matplotlib', 'rich'})))")
-    r = subprocess.run([sys.executable, "-c", code, *_cmd(tmp_path / "o")[3:], "--quiet"],
+    r = subprocess.run([sys.executable, "-c", code, *_cmd(tmp_path / "o")[3:]],
                        capture_output=True, text=True, timeout=120, cwd=REPO)
     assert r.returncode == 0, r.stderr
     assert r.stderr == "[]"
+    assert r.stdout.startswith("plan-survey: holed-area.geojson")  # the summary, no progress
 
 
 @pytest.mark.parametrize("flag", ["--json", "--quiet", None])
-def test_bad_input_is_one_line_on_stderr_whatever_the_mode(tmp_path, flag):
+def test_bad_input_is_one_line_on_stderr_whatever_the_mode(tmp_path, capsys, flag):
+    from plan_survey.cli import main
+
     bad = tmp_path / "bad.geojson"
     bad.write_text('{"type": "FeatureCollection", "features": [')
-    cmd = [sys.executable, "-m", "plan_survey.cli", str(bad), "--out", str(tmp_path / "o")]
-    r = subprocess.run(cmd + ([flag] if flag else []), capture_output=True, text=True,
-                       timeout=60, cwd=REPO)
-    assert r.returncode == 2 and r.stdout == ""
-    assert len(r.stderr.strip().splitlines()) == 1 and str(bad) in r.stderr
+    code = main([str(bad), "--out", str(tmp_path / "o")] + ([flag] if flag else []))
+    cap = capsys.readouterr()
+    assert code == 2 and cap.out == ""
+    assert len(cap.err.strip().splitlines()) == 1 and str(bad) in cap.err

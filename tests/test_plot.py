@@ -38,8 +38,14 @@ def plan2():
     return make_plan(uavs=2)
 
 
-def test_png_has_the_stated_size_and_is_not_blank(plan2, tmp_path):
-    path, img = _render(plan2, tmp_path)
+@pytest.fixture(scope="module")
+def full_png(plan2, tmp_path_factory):
+    """plan2 rendered once: (path, RGBA float image)."""
+    return _render(plan2, tmp_path_factory.mktemp("png"))
+
+
+def test_png_has_the_stated_size_and_is_not_blank(full_png):
+    path, img = full_png
     assert path.stat().st_size > 20_000
     assert img.shape[:2] == (8 * 110, 17 * 110)  # figsize × dpi
     grey = img[..., :3].mean(axis=-1)
@@ -47,10 +53,10 @@ def test_png_has_the_stated_size_and_is_not_blank(plan2, tmp_path):
     assert (grey < 0.95).mean() > 0.05  # a real share of the page is drawn on
 
 
-def test_each_tour_is_drawn_in_its_own_colour(plan2, tmp_path):
+def test_each_tour_is_drawn_in_its_own_colour(plan2, full_png, tmp_path):
     """Differential oracle: the same plan rendered without tours has (almost) none of the
     tour colours; with tours each colour covers many pixels."""
-    _, with_tours = _render(plan2, tmp_path, "a.png")
+    _, with_tours = full_png
     bare = dataclasses.replace(plan2, fleet=FleetPlan(tours=[], mode="partition"))
     _, without = _render(bare, tmp_path, "b.png")
     for k in range(2):
@@ -59,8 +65,8 @@ def test_each_tour_is_drawn_in_its_own_colour(plan2, tmp_path):
         assert _pixels_near(without, c) < 0.05 * _pixels_near(with_tours, c), c
 
 
-def test_uncovered_ground_is_red_only_when_there_is_some(plan2, tmp_path):
-    _, full = _render(plan2, tmp_path, "full.png")
+def test_uncovered_ground_is_red_only_when_there_is_some(full_png, tmp_path):
+    _, full = full_png
     holed = make_plan(uavs=2, drop=5)
     assert holed.certificate.uncovered_area_m2 > 100
     _, gap = _render(holed, tmp_path, "gap.png")

@@ -73,8 +73,12 @@ def certificate_of(terrain: Terrain, vantage: VantageSet) -> CoverageCertificate
     region = terrain.region
     rest = region.difference(disks)
     area = region.area
+    # a stated resolution (as a raster certificate has) keeps the views' line-of-sight maps
+    # coarse, hence quick, on the DEM/obstacle fixtures
+    res = 2.0 if (terrain.obstacles or not terrain.is_flat) else None
     return CoverageCertificate(fraction_seen=1.0 - rest.area / area, uncovered_area_m2=rest.area,
-                               area_m2=area, method="test-disk-union", uncovered=rest)
+                               area_m2=area, method="test-disk-union", uncovered=rest,
+                               resolution_m=res)
 
 
 def make_plan(*, uavs: int = 2, drop: int | None = None, **terrain_kw) -> SurveyPlan:
