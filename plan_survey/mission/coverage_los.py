@@ -137,12 +137,15 @@ def _altitude_levels(limits: Limits, k: int = 4) -> np.ndarray:
 def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Limits, *,
                resolution_m: Optional[float] = None, seed: int = 0,
                max_candidates_per_round: int = 400, max_rounds: int = 60,
-               lattice_levels: int = 4) -> tuple[VantageSet, CoverageCertificate]:
+               lattice_levels: int = 4, extra_candidates=()
+               ) -> tuple[VantageSet, CoverageCertificate]:
     """Repair ``vantage`` until :func:`certify_los` reaches 1.0, then prune; return the new
     set and its (recomputed) certificate.
 
     Seeds are made safe first (raised to their clearance altitude, dropped if that is above
     the ceiling, outside the allowed positions, or closer than c1 to an earlier seed).
+    ``extra_candidates`` (x, y, alt AGL) triples join the candidate pool (e.g. an optimised
+    flat-ground lattice at Z_max).
     Status EXACT when certified, INFEASIBLE otherwise (with the unseen count in notes).
     """
     rng = np.random.default_rng(seed)
@@ -177,6 +180,8 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
 
     uncovered = cov.count == 0
     if uncovered.any():
+        for x, y, alt in extra_candidates:
+            consider(float(x), float(y), float(alt))
         for alt in _altitude_levels(limits, lattice_levels):
             spacing = max(math.sqrt(3) * camera.footprint_radius_m(alt), grid.res_m)
             pts = _lattice(region, spacing, rng)

@@ -270,7 +270,8 @@ def algorithm3_points(terrain: Terrain, camera: Camera, limits: Limits, *,
 
 def colouring_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                           seed: int = 0, resolution_m: Optional[float] = None,
-                          even_ground_m: float = 0.0, repair: bool = True) -> VantageSet:
+                          even_ground_m: float = 0.0, repair: bool = True,
+                          lattice_candidates: bool = True) -> VantageSet:
     """Algorithm 3 vantage set, certified by line of sight and repaired until 1.0.
 
     Raises InputError for obstacles no plan can handle (:func:`check_obstacles`). The
@@ -286,8 +287,36 @@ def colouring_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                      notes={**notes, "algorithm3_points": len(xy)})
     if not repair:
         return raw
-    out, cert = repair_los(raw, terrain, camera, limits, resolution_m=resolution_m, seed=seed)
-    return replace(out, notes={**out.notes, "certificate": cert})
+    if not lattice_candidates:
+        out, cert = repair_los(raw, terrain, camera, limits, resolution_m=resolution_m,
+                               seed=seed)
+        return replace(out, notes={**out.notes, "certificate": cert, "variant": "colouring"})
+    # The optimised flat-ground lattice at Z_max (§5.2.2.1) helps on open stretches. It is
+    # tried two ways — as extra candidates of the greedy cover, and as seeds next to the
+    # colouring's — and the certified set with fewer points is kept (ties: the first).
+    from .vantage_lattice import lattice_vantage_set
+
+    lat = lattice_vantage_set(terrain, camera,
+                              limits.model_copy(update={"altitude_m": limits.max_alt_m}),
+                              seed=seed)
+    extra = [(x, y, a) for (x, y), a in zip(lat.xy_m, lat.alt_m)]
+    best = None
+    for variant in ("lattice-candidates", "lattice-seeds"):
+        if variant == "lattice-candidates":
+            out, cert = repair_los(raw, terrain, camera, limits, resolution_m=resolution_m,
+                                   seed=seed, extra_candidates=extra)
+        else:
+            seeds = replace(raw, xy_m=np.vstack([raw.xy_m, lat.xy_m]),
+                            alt_m=np.concatenate([raw.alt_m, lat.alt_m]),
+                            footprint_radius_m=np.concatenate([raw.footprint_radius_m,
+                                                               lat.footprint_radius_m]))
+            out, cert = repair_los(seeds, terrain, camera, limits, resolution_m=resolution_m,
+                                   seed=seed)
+        key = (not cert.certified, len(out))
+        if best is None or key < best[0]:
+            best = (key, out, cert, variant)
+    _, out, cert, variant = best
+    return replace(out, notes={**out.notes, "certificate": cert, "variant": variant})
 
 
 def certificate_of(vantage: VantageSet) -> Optional[CoverageCertificate]:
