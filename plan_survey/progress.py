@@ -15,6 +15,10 @@ A plain callable sees only the message, once; a :class:`ProgressReporter` (what 
 passes when stdout and stderr are terminals) draws a live bar on stderr. ``--quiet``,
 ``--json`` or output that is not a terminal get ``None``: nothing is drawn and stdout stays
 clean. ``track`` is cheap when ``progress`` is None, so inner loops may call it freely.
+
+Functions whose signature is a fixed contract (the planners) can report without a
+``progress`` argument: ``track(current(), "SOM epochs", total=n)`` — the CLI makes its
+reporter current; library callers opt in with ``with reporting(my_callable): ...``.
 """
 from __future__ import annotations
 
@@ -22,9 +26,29 @@ import atexit
 import sys
 import threading
 from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Callable, Iterator, Optional, TextIO
 
 Progress = Optional[Callable[[str], None]]
+
+#: the progress of the run in hand, for inner loops whose signature is a fixed contract
+#: (planner functions): ``track(current(), "lattice candidates", total=n)``
+_CURRENT: ContextVar = ContextVar("plan_survey_progress", default=None)
+
+
+def current() -> Progress:
+    """The progress callable set by :func:`reporting` (the CLI sets its own), or None."""
+    return _CURRENT.get()
+
+
+@contextmanager
+def reporting(progress: Progress):
+    """Make ``progress`` the :func:`current` one inside the block (library callers)."""
+    token = _CURRENT.set(progress)
+    try:
+        yield progress
+    finally:
+        _CURRENT.reset(token)
 
 
 class Step:
@@ -192,6 +216,7 @@ def cli_progress(args) -> Optional[ProgressReporter]:
     if reporter is None:
         reporter = ProgressReporter(sys.stderr)
         setattr(args, "_progress_reporter", reporter)
+        _CURRENT.set(reporter)  # the CLI run is one context: inner loops may report too
     return reporter
 
 
@@ -200,6 +225,8 @@ def close_cli_progress(args) -> None:
     reporter = getattr(args, "_progress_reporter", None)
     if reporter is not None:
         reporter.close()
+        if _CURRENT.get() is reporter:
+            _CURRENT.set(None)
 
 
 def close_all() -> None:
