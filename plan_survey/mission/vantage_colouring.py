@@ -36,7 +36,6 @@ its repair: with a DEM the colouring only seeds the candidate set.
 """
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass, replace
 from typing import Optional

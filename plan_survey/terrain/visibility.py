@@ -224,7 +224,8 @@ def blocked_by_obstacles(p: np.ndarray, gx, gy, gz, slabs: Sequence[Slab]) -> np
         c = np.nonzero(cand)[0]
         d = dz[c]
         ta = np.clip((pz - slab.z_hi_m) / d, 0.0, 1.0)
-        tb = np.ones_like(d) if slab.z_lo_m == -math.inf else np.clip((pz - slab.z_lo_m) / d, 0.0, 1.0)
+        tb = (np.ones_like(d) if slab.z_lo_m == -math.inf
+              else np.clip((pz - slab.z_lo_m) / d, 0.0, 1.0))
         live = ta <= tb
         if not live.any():
             continue
