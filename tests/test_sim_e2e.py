@@ -1,0 +1,97 @@
+"""Plan → upload → download equals → fly → every vantage point's δ-neighbourhood reached,
+flown coverage 1.0; shared loops keep c1; the CLI's --upload/--simulate paths and exit 4.
+
+All traffic is real UDP on loopback between our client and the built-in simulator.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from plan_survey import load_terrain, plan_survey
+from plan_survey.cli import main
+from plan_survey.io.mavlink_defs import M
+from plan_survey.models import Camera, Limits, Multirotor
+from plan_survey.sim.fleet_runner import simulate_plan
+from simhelpers import sim_world
+from terrain_files import box_m, collection, feature, point, polygon, write
+
+CAMERA = Camera(fov_deg=90.0)
+LIMITS = Limits(min_alt_m=20.0, max_alt_m=40.0)
+VEHICLE = Multirotor(v_hor_m_s=8.0, a_hor_m_s2=2.0, v_ver_m_s=3.0, a_ver_m_s2=1.0)
+
+
+@pytest.fixture(scope="module")
+def terrain_path(tmp_path_factory):
+    d = tmp_path_factory.mktemp("e2e")
+    return write(d, collection(feature(polygon(box_m(0, 0, 260, 180)), role="area"),
+                               feature(point(-10, -10), role="home")))
+
+
+def _vantage_reached(plan, result):
+    t = plan.terrain
+    pts = plan.vantage.points_m
+    amsl = pts[:, 2] + t.ground_amsl(pts[:, 0], pts[:, 1])
+    target = np.column_stack([pts[:, :2], amsl])
+    flown = np.vstack([tr.xyz_m for tr in result.tracks])
+    d = np.array([np.linalg.norm(flown - p, axis=1).min() for p in target])
+    return d
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_plan_upload_fly_reaches_every_vantage_point(terrain_path, flavour):
+    terrain = load_terrain(terrain_path)
+    plan = plan_survey(terrain, camera=CAMERA, vehicle=VEHICLE, limits=LIMITS)
+    assert plan.certificate.certified
+    r = simulate_plan(plan.missions, terrain, VEHICLE, flavour=flavour, speedup=200,
+                      fleet=plan.fleet)
+    assert all(u.ok and u.verified for u in r.uploads)
+    d = _vantage_reached(plan, r)
+    assert d.max() <= LIMITS.delta_m + 1e-6, d.max()
+
+
+def test_cli_simulate_writes_flown_coverage(terrain_path, tmp_path):
+    out = tmp_path / "out"
+    rc = main([str(terrain_path), "--out", str(out), "--fov", "90", "--min-alt", "20",
+               "--max-alt", "40", "--uavs", "3", "--simulate", "--speedup", "200", "--quiet"])
+    assert rc == 0
+    flown = json.loads((out / "report.json").read_text())["flown"]
+    assert flown["coverage_fraction"] == 1.0 and flown["coverage_certified"]
+    assert flown["waypoints_reached"] == flown["waypoints_total"]
+    assert flown["min_separation_m"] >= Limits().separation_m
+    assert all(flown["uploads_verified"])
+
+
+def test_shared_loop_three_uavs_keep_c1(terrain_path):
+    terrain = load_terrain(terrain_path)
+    plan = plan_survey(terrain, camera=CAMERA, vehicle=VEHICLE, limits=LIMITS, uavs=3,
+                       fleet="shared-loop")
+    r = simulate_plan(plan.missions, terrain, VEHICLE, speedup=200, fleet=plan.fleet)
+    assert r.min_separation_m >= LIMITS.separation_m
+    assert _vantage_reached(plan, r).max() <= LIMITS.delta_m + 1e-6
+
+
+def test_cli_upload_to_two_vehicles_and_link_failure(terrain_path, tmp_path, capsys):
+    with sim_world(2, flavour="ardupilot") as w:
+        urls = f"{w.url(0)},{w.url(1)}"
+        rc = main([str(terrain_path), "--out", str(tmp_path / "a"), "--fov", "90",
+                   "--min-alt", "20", "--max-alt", "40", "--uavs", "2", "--upload", urls,
+                   "--quiet"])
+        assert rc == 0
+        for k, v in enumerate(w.vehicles):
+            doc = json.loads((tmp_path / "a" / f"uav-{k + 1}.plan").read_text())
+            planned = [it for it in doc["mission"]["items"] if it["command"] == 16]
+            stored = [it for it in v.server.mission[1:] if it.command == M.MAV_CMD_NAV_WAYPOINT]
+            assert len(stored) == len(planned) > 0
+            for p, s in zip(planned, stored):
+                assert abs(s.x - round(p["params"][4] * 1e7)) <= 1
+                assert abs(s.y - round(p["params"][5] * 1e7)) <= 1
+        capsys.readouterr()
+        rc = main([str(terrain_path), "--out", str(tmp_path / "b"), "--fov", "90",
+                   "--min-alt", "20", "--max-alt", "40", "--uavs", "2",
+                   "--upload", f"{w.url(0)},udpout:127.0.0.1", "--quiet"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 4
+        assert len(err) == 1 and "uav-2" in err[0] and "malformed" in err[0]
