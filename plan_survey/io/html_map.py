@@ -303,7 +303,8 @@ dt { color: #555; } dd { margin: 0; }
 table { border-collapse: collapse; width: 100%; }
 th, td { border-bottom: 1px solid #ddd; padding: 3px 4px; text-align: right; }
 th:first-child, td:first-child, th:last-child, td:last-child { text-align: left; }
-tr.uav-row { cursor: pointer; } td { white-space: nowrap; } tr.uav-row:hover { background: #eef; }
+tr.uav-row { cursor: pointer; } td { white-space: nowrap; }
+td:last-child { white-space: normal; font-size: 11px; } tr.uav-row:hover { background: #eef; }
 .swatch { display: inline-block; width: 10px; height: 10px; margin-right: 4px;
           border: 1px solid #333; }
 .note { color: #666; font-size: 12px; }
@@ -383,9 +384,11 @@ _PAGE_JS = r"""
   });
   group("footprints", footprints);
   var tourLayers = {};
-  data.tours.forEach(function (t) {
+  data.tours.forEach(function (t, k) {
+    // tours sharing one loop overlap: earlier UAVs are drawn wider beneath (as in plan.png)
+    var widen = data.fleet_mode === "shared-loop" ? data.tours.length - 1 - k : 0;
     var line = L.polyline(t.path, { className: "tour-line uav-" + t.uav, color: t.colour,
-                                    weight: 3, opacity: 0.9 })
+                                    weight: 3 + 4 * widen, opacity: 0.9 })
       .bindTooltip("uav-" + t.uav + ": " + (t.length_m / 1000).toFixed(2) + " km, " +
                    (t.time_s / 60).toFixed(1) + " min, " + t.items + " items", { sticky: true });
     var parts = [line];
