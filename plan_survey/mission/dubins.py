@@ -233,3 +233,15 @@ def sample_path(q0, word_index: int, segments_m, rho_m: float, step_m: float, *,
 def segment_turns(word_index: int) -> np.ndarray:
     """Turn direction of the three segments of a word: +1 left, −1 right, 0 straight."""
     return _SEG_TURN[word_index].copy()
+
+
+def fast_lengths(q0, q1, rho_m: float) -> np.ndarray:
+    """Same as :func:`lengths` (broadcasting pose arrays (..., 3)), computed by the compiled
+    kernel in ``_dubins_kernels``: for the planners' many small calls."""
+    from ._dubins_kernels import lengths_flat
+
+    a, b = np.broadcast_arrays(np.asarray(q0, float), np.asarray(q1, float))
+    shape = a.shape[:-1]
+    out = lengths_flat(np.ascontiguousarray(a.reshape(-1, 3)),
+                       np.ascontiguousarray(b.reshape(-1, 3)), float(rho_m))
+    return out.reshape(shape)

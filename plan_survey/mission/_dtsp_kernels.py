@@ -1,0 +1,385 @@
+"""Compiled local search for the sampled Dubins TSP with neighbourhoods (``dtsp.DTSPNSolver``).
+
+Each node has S candidate poses ``states[node, s]`` (positions in its disc × a heading grid,
+position-major so ``flip[s]`` — the same position, heading + π — is a permutation of the
+grid). A tour is ``seq`` (node order, cyclic, ``seq[0]`` never moves) and ``st[node]`` (the
+chosen state). A move (2-opt reversal or Or-opt relocation) is scored exactly on the chain
+of tour it changes: the nodes within ``w`` legs of a changed leg get their states re-chosen
+by dynamic programming, the others keep theirs (reversed nodes take the flipped state, whose
+legs have the same length: a Dubins path read backwards with headings flipped is one). Leg
+lengths between a node and its K nearest neighbours are tabulated (``table[i, kk, s, r]``
+for ``nb[i, kk]``), others computed on the fly.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._dubins_kernels import dubins_len
+
+
+@njit(cache=True)
+def build_dense_table(states, rho):
+    m, S, _ = states.shape
+    table = np.empty((m, m, S, S))
+    for i in range(m):
+        for j in range(m):
+            for s in range(S):
+                a = states[i, s]
+                for r in range(S):
+                    b = states[j, r]
+                    table[i, j, s, r] = dubins_len(a[0], a[1], a[2], b[0], b[1], b[2], rho)
+    return table
+
+
+@njit(cache=True)
+def build_table(states, nb, rho):
+    m, S, _ = states.shape
+    K = nb.shape[1]
+    table = np.empty((m, K, S, S))
+    for i in range(m):
+        for kk in range(K):
+            j = nb[i, kk]
+            for s in range(S):
+                a = states[i, s]
+                for r in range(S):
+                    b = states[j, r]
+                    table[i, kk, s, r] = dubins_len(a[0], a[1], a[2], b[0], b[1], b[2], rho)
+    return table
+
+
+@njit(cache=True, inline="always")
+def _nb_index(a, b, nb):
+    if nb.shape[1] == 0:          # dense table: table[a, b]
+        return b
+    for kk in range(nb.shape[1]):
+        if nb[a, kk] == b:
+            return kk
+    return -1
+
+
+@njit(cache=True, inline="always")
+def _cost(i, s, j, r, states, nb, table, rho):
+    kk = _nb_index(i, j, nb)
+    if kk >= 0:
+        return table[i, kk, s, r]
+    a = states[i, s]
+    b = states[j, r]
+    return dubins_len(a[0], a[1], a[2], b[0], b[1], b[2], rho)
+
+
+@njit(cache=True)
+def tour_cost(seq, st, states, nb, table, rho):
+    k = seq.shape[0]
+    tot = 0.0
+    for t in range(k):
+        a = seq[t]
+        b = seq[(t + 1) % k]
+        tot += _cost(a, st[a], b, st[b], states, nb, table, rho)
+    return tot
+
+
+@njit(cache=True)
+def _leg_matrix(a, b, states, nb, table, rho, scratch):
+    """The (S, S) leg-length matrix a -> b: a table view, or computed into ``scratch``."""
+    kk = _nb_index(a, b, nb)
+    if kk >= 0:
+        return table[a, kk]
+    S = states.shape[1]
+    for s in range(S):
+        p = states[a, s]
+        for r in range(S):
+            q = states[b, r]
+            scratch[s, r] = dubins_len(p[0], p[1], p[2], q[0], q[1], q[2], rho)
+    return scratch
+
+
+@njit(cache=True)
+def _chain_dp(nodes, fixed, L, states, nb, table, rho, out):
+    """Min cost along chain elements 0..L-1; ``fixed[t]`` is the state of element t or -1
+    (free: any of the S states). Elements 0 and L-1 must be fixed. Writes chosen states."""
+    S = states.shape[1]
+    cost = np.empty(S)
+    newc = np.empty(S)
+    scratch = np.empty((S, S))
+    back = np.full((L, S), -1, np.int64)
+    prev_free = False
+    prev_state = fixed[0]
+    cur = 0.0
+    for t in range(1, L):
+        a = nodes[t - 1]
+        b = nodes[t]
+        if fixed[t] >= 0 and not prev_free:
+            cur = cur + _cost(a, prev_state, b, fixed[t], states, nb, table, rho)
+            prev_state = fixed[t]
+            continue
+        kk = _nb_index(a, b, nb)
+        if fixed[t] >= 0:
+            # free -> fixed: one column of the leg matrix
+            r = fixed[t]
+            q = states[b, r]
+            best = math.inf
+            arg = -1
+            for s in range(S):
+                if kk >= 0:
+                    d = table[a, kk, s, r]
+                else:
+                    p = states[a, s]
+                    d = dubins_len(p[0], p[1], p[2], q[0], q[1], q[2], rho)
+                v = cost[s] + d
+                if v < best:
+                    best = v
+                    arg = s
+            back[t, 0] = arg
+            cur = best
+            prev_free = False
+            prev_state = r
+        elif prev_free:
+            M = _leg_matrix(a, b, states, nb, table, rho, scratch)
+            for r in range(S):
+                newc[r] = math.inf
+            for s in range(S):
+                cs = cost[s]
+                for r in range(S):
+                    v = cs + M[s, r]
+                    if v < newc[r]:
+                        newc[r] = v
+                        back[t, r] = s
+            for r in range(S):
+                cost[r] = newc[r]
+            prev_free = True
+        else:
+            # fixed -> free: one row
+            p = states[a, prev_state]
+            for r in range(S):
+                if kk >= 0:
+                    d = table[a, kk, prev_state, r]
+                else:
+                    q = states[b, r]
+                    d = dubins_len(p[0], p[1], p[2], q[0], q[1], q[2], rho)
+                cost[r] = cur + d
+            prev_free = True
+    total = cur
+    for t in range(L):
+        out[t] = fixed[t]
+    t = L - 1
+    while t > 0:
+        if fixed[t - 1] < 0:
+            idx = 0 if fixed[t] >= 0 else out[t]
+            out[t - 1] = back[t, idx]
+        t -= 1
+    return total
+
+
+@njit(cache=True)
+def _mark_free(free, L, e, w):
+    lo = max(1, e - (w - 1))
+    hi = min(L - 2, e + (w - 1))
+    for t in range(lo, hi + 1):
+        free[t] = True
+
+
+@njit(cache=True)
+def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
+    """2-opt and Or-opt with chain-DP scoring until no improving move (in place).
+    Returns the number of moves applied."""
+    k = seq.shape[0]
+    m, S, _ = states.shape
+    K = cand.shape[1]
+    if k < 2 * w + 5:
+        return 0
+    pos = np.empty(m, np.int64)
+    nodes = np.empty(2 * k + 2 * w + 8, np.int64)
+    fixed = np.empty(2 * k + 2 * w + 8, np.int64)
+    free = np.zeros(2 * k + 2 * w + 8, np.bool_)
+    out = np.empty(2 * k + 2 * w + 8, np.int64)
+    ec = np.empty(k)
+    moves = 0
+    eps = 1e-9 * max(1.0, rho)
+    for _pass in range(max_passes):
+        improved = False
+        for t in range(k):
+            pos[seq[t]] = t
+        for t in range(k):
+            a = seq[t]
+            b = seq[(t + 1) % k]
+            ec[t] = _cost(a, st[a], b, st[b], states, nb, table, rho)
+        # ------------------------------------------------------------- 2-opt
+        for i in range(1, k - 1):
+            a = seq[i - 1]
+            for kk in range(K):
+                j = pos[cand[a, kk]]
+                if j <= i or j > k - 1:
+                    continue
+                L = (j - i + 1) + 2 * (w + 1)   # w+1 before, the segment, w+1 after
+                if L > k:
+                    continue
+                # chain: old positions i-1-w .. i-1, then j..i reversed, then j+1 .. j+1+w
+                c = 0
+                for p in range(i - 1 - w, i):
+                    nd = seq[p % k]
+                    nodes[c] = nd
+                    fixed[c] = st[nd]
+                    c += 1
+                for p in range(j, i - 1, -1):
+                    nd = seq[p]
+                    nodes[c] = nd
+                    fixed[c] = flip[st[nd]]
+                    c += 1
+                for p in range(j + 1, j + 2 + w):
+                    nd = seq[p % k]
+                    nodes[c] = nd
+                    fixed[c] = st[nd]
+                    c += 1
+                for t in range(L):
+                    free[t] = False
+                e1 = w          # element seq[i-1]; changed legs (e1, e1+1) and (e2, e2+1)
+                e2 = w + (j - i) + 1
+                _mark_free(free, L, e1, w)
+                _mark_free(free, L, e1 + 1, w)
+                _mark_free(free, L, e2, w)
+                _mark_free(free, L, e2 + 1, w)
+                for t in range(L):
+                    if free[t]:
+                        fixed[t] = -1
+                old = 0.0
+                for p in range(i - 1 - w, j + 1 + w):
+                    old += ec[p % k]
+                new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out)
+                if new < old - eps:
+                    # apply: reverse, then take the chain's states
+                    lo = i
+                    hi = j
+                    while lo < hi:
+                        tmp = seq[lo]
+                        seq[lo] = seq[hi]
+                        seq[hi] = tmp
+                        lo += 1
+                        hi -= 1
+                    for t in range(L):
+                        st[nodes[t]] = out[t]
+                    for t in range(k):
+                        pos[seq[t]] = t
+                    for t in range(k):
+                        x = seq[t]
+                        y = seq[(t + 1) % k]
+                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho)
+                    moves += 1
+                    improved = True
+                    a = seq[i - 1]
+        # ------------------------------------------------------------- Or-opt (one node)
+        for v0 in range(1, k):
+            v = seq[v0]
+            p = pos[v]
+            if p == 0:
+                continue
+            for kk in range(2 * K):
+                u = cand[v, kk // 2]
+                cpos = pos[u] if kk % 2 == 0 else pos[u] - 1   # insert after position cpos
+                if cpos < 0:
+                    cpos += k
+                if cpos == p or cpos == p - 1:
+                    continue
+                if cpos > p:
+                    L = (cpos - p) + 2 * w + 3
+                    if L > k:
+                        continue
+                    c = 0
+                    for q in range(p - 1 - w, p):
+                        nd = seq[q % k]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    for q in range(p + 1, cpos + 1):
+                        nd = seq[q]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    ev = c
+                    nodes[c] = v
+                    fixed[c] = st[v]
+                    c += 1
+                    for q in range(cpos + 1, cpos + 2 + w):
+                        nd = seq[q % k]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    L = c
+                    for t in range(L):
+                        free[t] = False
+                    _mark_free(free, L, w, w)          # seq[p-1]
+                    _mark_free(free, L, w + 1, w)      # seq[p+1]
+                    _mark_free(free, L, ev - 1, w)
+                    _mark_free(free, L, ev, w)
+                    _mark_free(free, L, ev + 1, w)
+                    old = 0.0
+                    for q in range(p - 1 - w, cpos + 1 + w):
+                        old += ec[q % k]
+                else:
+                    # cpos < p - 1: chain old positions cpos-w .. p+1+w
+                    if p - cpos + 2 * w + 2 > k:
+                        continue
+                    c = 0
+                    for q in range(cpos - w, cpos + 1):
+                        nd = seq[q % k]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    ev = c
+                    nodes[c] = v
+                    fixed[c] = st[v]
+                    c += 1
+                    for q in range(cpos + 1, p):
+                        nd = seq[q % k]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    er = c - 1
+                    for q in range(p + 1, p + 2 + w):
+                        nd = seq[q % k]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    L = c
+                    if L > k:
+                        continue
+                    for t in range(L):
+                        free[t] = False
+                    _mark_free(free, L, ev - 1, w)
+                    _mark_free(free, L, ev, w)
+                    _mark_free(free, L, ev + 1, w)
+                    _mark_free(free, L, er, w)
+                    _mark_free(free, L, er + 1, w)
+                    old = 0.0
+                    for q in range(cpos - w, p + 1 + w):
+                        old += ec[q % k]
+                for t in range(L):
+                    if free[t]:
+                        fixed[t] = -1
+                new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out)
+                if new < old - eps:
+                    # apply the relocation
+                    if cpos > p:
+                        for q in range(p, cpos):
+                            seq[q] = seq[q + 1]
+                        seq[cpos] = v
+                    else:
+                        for q in range(p, cpos + 1, -1):
+                            seq[q] = seq[q - 1]
+                        seq[cpos + 1] = v
+                    for t in range(L):
+                        st[nodes[t]] = out[t]
+                    for t in range(k):
+                        pos[seq[t]] = t
+                    for t in range(k):
+                        x = seq[t]
+                        y = seq[(t + 1) % k]
+                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho)
+                    moves += 1
+                    improved = True
+                    break
+        if not improved:
+            break
+    return moves

@@ -1,0 +1,420 @@
+"""Fixed-wing tours (§5.2.2.2): closed Dubins loops from home through the δ-neighbourhood of
+every vantage point, for a vehicle at constant speed with minimum turn radius ρ.
+
+Planners (each ``plan(points_m (n, 3), home_m (3,), vehicle: FixedWing, limits, *, seed=0,
+home_heading_rad=0.0) -> Tour``; the loop starts and ends at home with the home heading, so it
+can be flown again and again):
+
+- ``alternating`` — Savla, Frazzoli & Bullo (2008): a short Euclidean TSP order
+  (``etsp.solve_etsp``: the fast-tsp Or-opt/Lin–Kernighan search, exact below 21 nodes —
+  faster than OR-Tools' routing solver at equal quality for plain ETSP), every other leg
+  straight, the others Dubins paths;
+- ``spiral`` — the chain of nested convex hulls, anticlockwise, headings along the chain;
+- ``csa`` — clustered spiral-alternating (the thesis's proposal, [256]): clusters by the rule
+  of :func:`dtsp.cluster_points` (single linkage at 2ρ, clusters wider than 8ρ split by
+  2-means), a spiral inside each cluster, clusters in Euclidean TSP order joined by straight
+  legs (alternating rule), Dubins paths elsewhere;
+- ``best`` — a Dubins TSP with neighbourhoods solver (:class:`dtsp.DTSPNSolver`): headings and
+  entry points inside the δ/2-discs by dynamic programming, the sequence improved by 2-opt and
+  Or-opt scored on Dubins lengths, iterated local search; started from the ETSP and the spiral
+  orders, the shorter kept;
+- :func:`plan_auto` — runs all four and returns the shortest (``notes['candidates_m']``).
+
+The flown path is the chain of Dubins paths between consecutive poses. ``Tour.path_m`` samples
+it every ≤ ρ/10 (and at every segment junction); the altitude goes linearly along each leg
+from one vantage altitude to the next (home: ``home_m[2]``). Waypoints follow the rule of
+:func:`path_waypoints` (docs/fixed-wing.md): a waypoint at every junction of an arc and a
+straight segment, and along arcs every ≤ 30° of turn, so that an autopilot flying straight
+between consecutive waypoints stays within ρ(1 − cos 15°) ≈ 0.034ρ of the arc.
+
+Vantage waypoints are placed where the path passes (within δ/2 of the vantage point for the
+``best`` planner, at the point itself for the others) and carry ``acceptance_radius_m`` =
+δ − that offset, so reaching a waypoint's acceptance circle implies passing within δ of its
+vantage point. Status: EXACT when sampling the path finds every vantage point within δ,
+INFEASIBLE otherwise (``notes['missed']`` lists them).
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import InputError
+from ..models import FixedWing, Limits
+from . import dtsp, dubins
+from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint
+
+#: largest turn between two consecutive waypoints on an arc (rad)
+ARC_WAYPOINT_STEP_RAD = math.radians(30.0)
+#: margin (m) by which a loop may leave the area's bounding box while turning
+DEFAULT_TURN_MARGIN_M = 100.0
+
+
+# --------------------------------------------------------------------------- cycle planners
+# Each works on discs (centres (n, 2), radii (n,)) and an optional anchor pose (home) that
+# becomes node n, and returns a dtsp.DTSPNResult (seq over node indices, poses in seq order).
+
+def _anchor_seq(n: int, order: Sequence[int], has_anchor: bool) -> list[int]:
+    order = [int(i) for i in order]
+    if has_anchor:
+        k = order.index(n)
+        return order[k:] + order[:k]
+    return order
+
+
+def alternating_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
+                      order: Sequence[int] | None = None) -> dtsp.DTSPNResult:
+    """Alternating algorithm on the disc centres (radii unused: it visits the centres)."""
+    c = np.asarray(centres_m, float).reshape(-1, 2)
+    n = len(c)
+    nodes = c if anchor_pose is None else np.vstack([c, np.asarray(anchor_pose, float)[:2]])
+    if order is None:
+        order = dtsp.etsp_cycle(nodes, start=n if anchor_pose is not None else 0)
+    seq = _anchor_seq(n, order, anchor_pose is not None)
+    h, _ = dtsp.alternating_headings(nodes[seq], fixed_first=None if anchor_pose is None
+                                     else float(anchor_pose[2]))
+    poses = np.column_stack([nodes[seq], h])
+    return dtsp.DTSPNResult(seq, poses, dtsp.poses_length(poses, rho_m))
+
+
+def _spiral_headings(xy_seq: np.ndarray, anchor_heading: float | None) -> np.ndarray:
+    h = dtsp.tangent_headings(xy_seq, closed=True)
+    if anchor_heading is not None:
+        h[0] = anchor_heading
+    return h
+
+
+def spiral_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0) -> dtsp.DTSPNResult:
+    """Spiral algorithm: nested convex hulls from the outside in, entered near home."""
+    c = np.asarray(centres_m, float).reshape(-1, 2)
+    n = len(c)
+    entry = c.mean(axis=0) if anchor_pose is None else np.asarray(anchor_pose, float)[:2]
+    order = dtsp.spiral_order(c, entry)
+    if anchor_pose is not None:
+        nodes = np.vstack([c, np.asarray(anchor_pose, float)[:2]])
+        seq = [n] + order
+        h = _spiral_headings(nodes[seq], float(anchor_pose[2]))
+    else:
+        nodes, seq = c, order
+        h = _spiral_headings(nodes[seq], None)
+    poses = np.column_stack([nodes[seq], h])
+    return dtsp.DTSPNResult(seq, poses, dtsp.poses_length(poses, rho_m))
+
+
+def csa_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0) -> dtsp.DTSPNResult:
+    """Clustered spiral-alternating: spiral per cluster, clusters in ETSP order of their
+    centroids, each inter-cluster leg flown straight (both end headings along it)."""
+    c = np.asarray(centres_m, float).reshape(-1, 2)
+    n = len(c)
+    if n == 0:
+        return spiral_cycle(c, radii_m, rho_m, anchor_pose=anchor_pose, seed=seed)
+    labels = dtsp.cluster_points(c, rho_m, seed=seed)
+    ids = np.unique(labels)
+    cent = np.array([c[labels == i].mean(axis=0) for i in ids])
+    if anchor_pose is not None:
+        cnodes = np.vstack([cent, np.asarray(anchor_pose, float)[:2]])
+        corder = dtsp.etsp_cycle(cnodes, start=len(ids))[1:]
+        cur = np.asarray(anchor_pose, float)[:2]
+    else:
+        corder = dtsp.etsp_cycle(cent, start=0)
+        cur = cent[corder[-1]]
+    seq: list[int] = []
+    straight_into: set[int] = set()      # positions in seq entered by a straight leg
+    for ci in corder:
+        members = np.flatnonzero(labels == ids[ci])
+        local = dtsp.spiral_order(c[members], cur)
+        if seq:
+            straight_into.add(len(seq))
+        seq.extend(int(members[j]) for j in local)
+        cur = c[seq[-1]]
+    if anchor_pose is None and len(corder) > 1:
+        straight_into.add(0)             # the closing leg joins the last cluster to the first
+    nodes = c if anchor_pose is None else np.vstack([c, np.asarray(anchor_pose, float)[:2]])
+    if anchor_pose is not None:
+        seq = [n] + seq
+        straight_into = {p + 1 for p in straight_into}
+    xy = nodes[seq]
+    h = dtsp.tangent_headings(xy, closed=True)
+    k = len(seq)
+    for p in sorted(straight_into):
+        a, b = (p - 1) % k, p
+        d = xy[b] - xy[a]
+        if np.hypot(*d) > 0:
+            h[a] = h[b] = math.atan2(d[1], d[0])
+    if anchor_pose is not None:
+        h[0] = float(anchor_pose[2])
+    poses = np.column_stack([xy, h])
+    return dtsp.DTSPNResult(seq, poses, dtsp.poses_length(poses, rho_m),
+                            notes={"clusters": int(len(ids))})
+
+
+def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
+               **solver_kw) -> dtsp.DTSPNResult:
+    """DTSPN solver started from the ETSP order and from the spiral order; the shorter."""
+    c = np.asarray(centres_m, float).reshape(-1, 2)
+    n = len(c)
+    nodes = c if anchor_pose is None else np.vstack([c, np.asarray(anchor_pose, float)[:2]])
+    starts = {"etsp": dtsp.etsp_cycle(nodes, start=n if anchor_pose is not None else 0)}
+    entry = c.mean(axis=0) if anchor_pose is None else np.asarray(anchor_pose, float)[:2]
+    sp = dtsp.spiral_order(c, entry)
+    starts["spiral"] = ([n] + sp) if anchor_pose is not None else sp
+    solver = dtsp.DTSPNSolver(c, radii_m, rho_m, anchor_pose=anchor_pose, seed=seed)
+    res = solver.solve(list(starts.values()), **solver_kw)
+    res.notes["start"] = list(starts)[res.notes.get("best_start", 0)]
+    return res
+
+
+# --------------------------------------------------------------------------- path and tour
+
+def path_waypoints(q0, q1, rho_m: float, *, arc_step_rad: float = ARC_WAYPOINT_STEP_RAD):
+    """Shaping waypoints (x, y) along the shortest Dubins path q0 → q1, excluding q1 itself:
+    at every junction between segments and along every arc every ≤ ``arc_step_rad`` of turn.
+    Returns (points (k, 2), arc length from q0 of each (k,))."""
+    p = dubins.shortest_path(q0, q1, rho_m)
+    turns = dubins.segment_turns(dubins.WORDS.index(p.word))
+    x, y, h = (float(v) for v in q0)
+    pts, s_at = [], []
+    s0 = 0.0
+    total = p.length_m
+    for turn, seg in zip(turns, p.segments_m):
+        if seg <= 1e-9:
+            continue
+        sub = 1 if turn == 0 else max(1, int(math.ceil(seg / rho_m / arc_step_rad - 1e-9)))
+        for j in range(1, sub + 1):
+            s = seg * j / sub
+            xx, yy, _ = dubins._advance(x, y, h, turn, s, rho_m)
+            if s0 + s < total - 1e-6 * max(1.0, rho_m):
+                pts.append((xx, yy))
+                s_at.append(s0 + s)
+        x, y, h = dubins._advance(x, y, h, turn, seg, rho_m)
+        s0 += seg
+    return np.array(pts).reshape(-1, 2), np.array(s_at)
+
+
+def sharp_turns(path_m: np.ndarray, rho_m: float, *, window_factor: float = 2.0,
+                threshold_rad: float = math.pi / 2) -> int:
+    """Number of sharp turns on a sampled closed path: places where the heading changes by
+    more than ``threshold_rad`` (90°) within ``window_factor``·ρ (2ρ) of path length.
+    Overlapping windows count once."""
+    p = np.asarray(path_m, float)[:, :2]
+    d = np.diff(p, axis=0)
+    step = np.hypot(*d.T)
+    keep = step > 1e-9
+    d, step = d[keep], step[keep]
+    if len(d) < 2:
+        return 0
+    h = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    s = np.concatenate([[0.0], np.cumsum(step)])[:-1]
+    win = window_factor * rho_m
+    j = np.searchsorted(s, s + win, side="right") - 1
+    change = np.abs(h[j] - h)
+    flagged = np.flatnonzero(change > threshold_rad)
+    count, end = 0, -math.inf
+    for i in flagged:
+        if s[i] > end:
+            count += 1
+            end = s[j[i]]
+        else:
+            end = max(end, s[j[i]])
+    return count
+
+
+def _coverage_missed(path_xy: np.ndarray, points_xy: np.ndarray, delta_m: float) -> list[int]:
+    if len(points_xy) == 0:
+        return []
+    dist, _ = cKDTree(path_xy).query(points_xy)
+    return [int(i) for i in np.flatnonzero(dist > delta_m * (1 + 1e-9) + 1e-9)]
+
+
+def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
+               vehicle: FixedWing, limits: Limits, planner: str, *, notes: dict | None = None) -> Tour:
+    """Turn a solved cycle (anchor = home = node n first) into a Tour: dense path, waypoints,
+    time at cruise speed, coverage status by sampling."""
+    pts = np.asarray(points_m, float).reshape(-1, 3)
+    home = np.asarray(home_m, float).reshape(3)
+    n = len(pts)
+    rho = vehicle.min_turn_radius_m
+    delta = limits.delta_m
+    seq = list(res.seq)
+    assert seq[0] == n, "the anchor (home) must be first"
+    poses = np.vstack([res.poses, res.poses[:1]])
+    alt = np.array([home[2] if v == n else pts[v, 2] for v in seq] + [home[2]])
+    step = rho / 10.0
+    path, wps = [], []
+    speed_set = False
+    total = 0.0
+    for j in range(len(seq)):
+        q0, q1 = poses[j], poses[j + 1]
+        dp = dubins.shortest_path(q0, q1, rho)
+        L = dp.length_m
+        samp = dp.sample(step, include_end=False) if L > 0 else poses[j:j + 1]
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(samp[:, :2], axis=0).T))])
+        frac = s / L if L > 0 else np.zeros(len(s))
+        z = alt[j] + (alt[j + 1] - alt[j]) * np.clip(frac, 0, 1)
+        path.append(np.column_stack([samp[:, :2], z]))
+        sh, s_at = path_waypoints(q0, q1, rho)
+        for (x, y), sa in zip(sh, s_at):
+            za = alt[j] + (alt[j + 1] - alt[j]) * (sa / L if L > 0 else 0.0)
+            wps.append(TourWaypoint(x_m=float(x), y_m=float(y), alt_m=float(za),
+                                    speed_m_s=None if speed_set else vehicle.speed_m_s))
+            speed_set = True
+        if j + 1 < len(seq):
+            v = seq[j + 1]
+            off = float(np.hypot(*(q1[:2] - pts[v, :2])))
+            wps.append(TourWaypoint(x_m=float(q1[0]), y_m=float(q1[1]), alt_m=float(pts[v, 2]),
+                                    vantage_index=int(v),
+                                    speed_m_s=None if speed_set else vehicle.speed_m_s,
+                                    acceptance_radius_m=max(delta - off, 1e-3 * delta)))
+            speed_set = True
+        total += L
+    path.append(np.array([[home[0], home[1], home[2]]]))
+    path_m = np.vstack(path)
+    missed = _coverage_missed(path_m[:, :2], pts[:, :2], delta)
+    status = PlannerStatus.EXACT if not missed else PlannerStatus.INFEASIBLE
+    out_notes = {"rho_m": rho, "speed_m_s": vehicle.speed_m_s, "sample_step_m": step,
+                 "waypoint_rule": "arc junctions + every <= 30 deg of turn",
+                 "sharp_turns": sharp_turns(path_m, rho), "missed": missed,
+                 "home_heading_rad": float(poses[0, 2])}
+    out_notes.update(res.notes)
+    out_notes.update(notes or {})
+    return Tour(path_m=path_m, waypoints=wps, order=[v for v in seq[1:]], length_m=float(total),
+                time_s=float(total) / vehicle.speed_m_s, planner=planner, status=status,
+                notes=out_notes)
+
+
+def _make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) -> Callable:
+    def plan(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
+             seed: int = 0, home_heading_rad: float = 0.0) -> Tour:
+        if not isinstance(vehicle, FixedWing):
+            raise InputError("--vehicle", f"planner '{name}' is for a fixed-wing vehicle")
+        pts = np.asarray(points_m, float).reshape(-1, 3)
+        home = np.asarray(home_m, float).reshape(3)
+        rho = vehicle.min_turn_radius_m
+        anchor = (float(home[0]), float(home[1]), float(home_heading_rad))
+        radii = np.full(len(pts), disc_fraction * limits.delta_m)
+        res = cycle_fn(pts[:, :2], radii, rho, anchor_pose=anchor, seed=seed)
+        return build_tour(res, pts, home, vehicle, limits, name)
+
+    plan.__name__ = f"plan_{name}"
+    plan.__doc__ = f"Fixed-wing '{name}' tour (see module docstring)."
+    return plan
+
+
+plan_alternating = _make_planner(alternating_cycle, "alternating")
+plan_spiral = _make_planner(spiral_cycle, "spiral")
+plan_csa = _make_planner(csa_cycle, "csa")
+# entry points within δ/2 of each vantage point: the waypoint's acceptance radius δ/2 then
+# still guarantees passing within δ
+plan_best = _make_planner(best_cycle, "best", disc_fraction=0.5)
+
+FIXED_WING_PLANNERS: dict[str, Callable] = {
+    "alternating": plan_alternating,
+    "spiral": plan_spiral,
+    "csa": plan_csa,
+    "best": plan_best,
+}
+
+
+def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
+              seed: int = 0, home_heading_rad: float = 0.0,
+              planners: Sequence[str] = ("alternating", "spiral", "csa", "best")) -> Tour:
+    """Run the named planners and return the shortest tour that covers every point
+    (``notes['candidates_m']`` records each length)."""
+    tours = {name: FIXED_WING_PLANNERS[name](points_m, home_m, vehicle, limits, seed=seed,
+                                             home_heading_rad=home_heading_rad)
+             for name in planners}
+    ok = {k: t for k, t in tours.items() if t.status is PlannerStatus.EXACT} or tours
+    name = min(ok, key=lambda k: ok[k].length_m)
+    t = ok[name]
+    notes = dict(t.notes)
+    notes["candidates_m"] = {k: v.length_m for k, v in tours.items()}
+    notes["chosen"] = name
+    return Tour(path_m=t.path_m, waypoints=t.waypoints, order=t.order, length_m=t.length_m,
+                time_s=t.time_s, planner=f"auto:{name}", status=t.status, notes=notes)
+
+
+# --------------------------------------------------------------------------- validation
+
+def check_fixed_wing_feasible(terrain_or_region_bounds, vehicle: FixedWing, limits: Limits, *,
+                              margin_m: float = DEFAULT_TURN_MARGIN_M) -> None:
+    """Raise InputError unless a fixed wing can fly loops over the area.
+
+    Accepts a Terrain (its region's bounds), a shapely geometry, or bounds
+    (min_x, min_y, max_x, max_y) in metres. Rules: speed and turn radius > 0; and a full
+    turn circle (diameter 2ρ) must fit inside the area's bounding box grown by ``margin_m``
+    on every side (default 100 m: how far the aircraft may stray outside the area while
+    turning), i.e. 2ρ ≤ min(width, height) + 2·margin.
+    """
+    if not isinstance(vehicle, FixedWing):
+        return
+    if not vehicle.speed_m_s > 0:
+        raise InputError("--speed", f"speed must be positive, got {vehicle.speed_m_s} m/s")
+    rho = vehicle.min_turn_radius_m
+    if not (rho > 0 and math.isfinite(rho)):
+        raise InputError("--turn-radius", f"turn radius must be positive, got {rho} m")
+    b = terrain_or_region_bounds
+    if hasattr(b, "region"):
+        b = b.region
+    if hasattr(b, "bounds"):
+        b = b.bounds
+    minx, miny, maxx, maxy = (float(v) for v in b)
+    width, height = maxx - minx, maxy - miny
+    limit = min(width, height) + 2.0 * margin_m
+    if 2.0 * rho > limit:
+        raise InputError("--turn-radius",
+                         f"turn radius {rho:.1f} m is too large: a full turn (diameter "
+                         f"{2 * rho:.1f} m) does not fit in the area's {width:.0f} m x "
+                         f"{height:.0f} m bounds plus a {margin_m:.0f} m margin")
+
+
+# --------------------------------------------------------------------------- several areas
+
+def _remap(t: Tour, idx: np.ndarray) -> Tour:
+    wps = [TourWaypoint(w.x_m, w.y_m, w.alt_m,
+                        None if w.vantage_index is None else int(idx[w.vantage_index]),
+                        w.speed_m_s, w.acceptance_radius_m) for w in t.waypoints]
+    notes = dict(t.notes)
+    notes["missed"] = [int(idx[i]) for i in t.notes.get("missed", [])]
+    return Tour(path_m=t.path_m, waypoints=wps, order=[int(idx[i]) for i in t.order],
+                length_m=t.length_m, time_s=t.time_s, planner=t.planner, status=t.status,
+                notes=notes)
+
+
+def plan_areas(points_m: np.ndarray, area_labels: Sequence[int], home_m: np.ndarray,
+               vehicle: FixedWing, limits: Limits, uavs: int, *, planner: str = "auto",
+               seed: int = 0, home_heading_rad: float = 0.0) -> FleetPlan:
+    """Several disjoint areas (§5.2.3.2): with ``uavs`` ≥ number of areas, one UAV per area
+    (mode ``per-area``, each tour from home over its area's points, remaining UAVs idle);
+    otherwise one UAV tours all areas (mode ``single``). Vantage indices in the tours refer
+    to ``points_m`` rows."""
+    pts = np.asarray(points_m, float).reshape(-1, 3)
+    labels = np.asarray(area_labels)
+    fn = plan_auto if planner == "auto" else FIXED_WING_PLANNERS[planner]
+    areas = list(dict.fromkeys(labels.tolist()))
+    if uavs >= len(areas) and len(areas) > 1:
+        tours = []
+        for a in areas:
+            idx = np.flatnonzero(labels == a)
+            t = fn(pts[idx], home_m, vehicle, limits, seed=seed, home_heading_rad=home_heading_rad)
+            tours.append(_remap(t, idx))
+        return FleetPlan(tours=tours, mode="per-area", start_offsets_s=[0.0] * len(tours),
+                         revisit_period_s=max(t.time_s for t in tours))
+    t = fn(pts, home_m, vehicle, limits, seed=seed, home_heading_rad=home_heading_rad)
+    return FleetPlan(tours=[t], mode="single", start_offsets_s=[0.0], revisit_period_s=t.time_s)
+
+
+def plan_partition(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing,
+                   limits: Limits, uavs: int, *, planner: str = "auto", seed: int = 0,
+                   home_heading_rad: float = 0.0) -> FleetPlan:
+    """``--fleet partition`` for a fixed wing: the generic time-balanced split of
+    ``fleet.partition`` with this module's planner for each part."""
+    from .fleet import partition
+
+    fn = plan_auto if planner == "auto" else FIXED_WING_PLANNERS[planner]
+
+    def plan_one(p, h, v, lim, *, seed=0):
+        return fn(p, h, v, lim, seed=seed, home_heading_rad=home_heading_rad)
+
+    return partition(points_m, home_m, uavs, plan_one, vehicle, limits, seed=seed)
