@@ -39,6 +39,19 @@ def _files_line(written: Sequence[Path]) -> list[str]:
     return ["  files         " + ", ".join(str(p) for p in paths)]
 
 
+def low_waypoint_warnings(plan: "SurveyPlan") -> list[str]:
+    """A line per UAV whose waypoints go below the lowest survey altitude (--min-alt, AGL):
+    crews should see that before they fly (e.g. a transit over rising ground)."""
+    floor = float(plan.limits.min_alt_m)
+    out = []
+    for tour, m in zip(plan.fleet.tours, plan.missions):
+        low = [w.alt_m for w in tour.waypoints if w.alt_m < floor - 1e-6]
+        if low:
+            out.append(f"  WARNING       uav-{m.uav_id}: {len(low)} waypoint(s) below --min-alt "
+                       f"{floor:g} m AGL (lowest {min(low):.1f} m AGL)")
+    return out
+
+
 def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
                  uploaded_to: Optional[Sequence[str]] = None) -> str:
     """What was planned: area, vantage points, altitude range, coverage, per UAV length, time,
@@ -70,6 +83,7 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
                      f"{min(alts):.1f}–{max(alts):.1f}" if alts else "–"])
     lines += table(["UAV", "planner", "length m", "time min", "items", "alt m AGL"], rows,
                    right=(2, 3, 4))
+    lines += low_waypoint_warnings(plan)
     if plan.fleet.mode == "shared-loop" and plan.fleet.revisit_period_s:
         lines.append(f"  shared loop   revisit period {plan.fleet.revisit_period_s:.0f} s")
     if plan.flown:
