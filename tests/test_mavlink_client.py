@@ -277,3 +277,48 @@ def test_upload_missions_concurrently_and_errors():
         with pytest.raises(LinkError, match="uav-2") as ei:
             upload_missions(bad, missions)
         assert [r.ok for r in ei.value.results] == [True, False, True]
+
+
+@pytest.mark.slow
+def test_hundred_seeded_lossy_uploads():
+    """MAVSDK's transfer-suite condition: 20 % loss with duplicates and reordering, 100 seeded
+    uploads (25 vehicles at a time): each succeeds with the right mission or fails clearly."""
+    from plan_survey.models import Multirotor
+    from plan_survey.sim.vehicle import SimVehicle
+    from plan_survey.sim.world import SimWorld
+
+    mission = make_mission(TERRAIN, PTS)
+    outcomes = {}
+    for rnd in range(4):
+        w = SimWorld(speedup=1.0)
+        for k in range(25):
+            w.add_vehicle(SimVehicle(k + 1, Multirotor(), flavour=FLAVOURS[k % 2],
+                                     home_lat_deg=LAT0, home_lon_deg=LON0,
+                                     home_amsl_m=HOME_AMSL))
+        w.start()
+        proxies = [LossyProxy(w.ports[k], drop=0.2, duplicate=0.1, reorder=0.1,
+                              seed=rnd * 25 + k).start() for k in range(25)]
+
+        def one(k, seed):
+            try:
+                with connect(proxies[k].url, timeout_s=5) as link:
+                    res = link.upload_mission(mission)
+                outcomes[seed] = ("ok", res.ok and stored_matches(w.vehicles[k], mission))
+            except LinkError as exc:
+                outcomes[seed] = ("error", str(exc))
+
+        threads = [threading.Thread(target=one, args=(k, rnd * 25 + k)) for k in range(25)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        for p in proxies:
+            p.stop()
+        w.stop()
+    assert len(outcomes) == 100
+    for seed, (kind, detail) in outcomes.items():
+        if kind == "ok":
+            assert detail is True, f"seed {seed}: false success"
+        else:
+            assert "retries" in detail, detail
+    assert sum(k == "ok" for k, _ in outcomes.values()) >= 90
