@@ -268,6 +268,9 @@ def _summary_html(data: dict, plan) -> str:
             f'<td>{tour["items"]}</td>'
             f'<td>{tour["alt_min_m"]:.1f}–{tour["alt_max_m"]:.1f}</td>'
             f'<td>{html.escape(tour["planner"])} ({html.escape(tour["status"])})</td></tr>')
+    from .summary import low_waypoint_warnings
+    warnings = "".join(f'<p class="warn">{html.escape(w.strip())}</p>'
+                       for w in low_waypoint_warnings(plan))
     return f"""
 <h1>{html.escape(Path(data["source"]).name)}</h1>
 <dl>
@@ -285,7 +288,7 @@ def _summary_html(data: dict, plan) -> str:
 <th>alt m AGL</th><th>planner</th></tr></thead>
 <tbody>{"".join(rows)}</tbody>
 </table>
-<div id="legend"></div>
+{warnings}<div id="legend"></div>
 <p class="note">Click a vantage point for what it sees; click a row to zoom to a tour.
 Altitudes above the ground beneath (AGL).</p>
 """
@@ -308,6 +311,7 @@ td:last-child { white-space: normal; font-size: 11px; } tr.uav-row:hover { backg
 .swatch { display: inline-block; width: 10px; height: 10px; margin-right: 4px;
           border: 1px solid #333; }
 .note { color: #666; font-size: 12px; }
+.warn { color: #a00; font-weight: bold; }
 .tour-arrow { font-size: 14px; line-height: 14px; text-align: center;
               text-shadow: 0 0 2px #fff; }
 .start-icon { border-radius: 50%; color: #fff; font-weight: bold; font-size: 11px;
