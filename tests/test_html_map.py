@@ -61,7 +61,8 @@ def test_page_data_matches_the_plan(plan3):
     lat = [p["lat"] for p in data["vantage"]]
     lon = [p["lon"] for p in data["vantage"]]
     x, y = plan3.terrain.frame.to_local(lon, lat)
-    assert max(abs(x - plan3.vantage.xy_m[:, 0]).max(), abs(y - plan3.vantage.xy_m[:, 1]).max()) < 0.01
+    assert abs(x - plan3.vantage.xy_m[:, 0]).max() < 0.01
+    assert abs(y - plan3.vantage.xy_m[:, 1]).max() < 0.01
 
 
 def test_tile_layer_is_off_unless_asked(plan3, monkeypatch):

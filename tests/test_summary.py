@@ -14,8 +14,8 @@ def test_summary_states_the_plan():
     v = plan.vantage
     assert f"{plan.terrain.area_m2 / 1e6:.4f} km² in 1 part (2 obstacle(s), 1 no-fly zone(s))" \
         in text
-    assert f"{len(v)} points (test-grid), altitude {v.alt_m.min():.1f}–{v.alt_m.max():.1f} m AGL" \
-        in text
+    alt = f"altitude {v.alt_m.min():.1f}–{v.alt_m.max():.1f} m AGL"
+    assert f"{len(v)} points (test-grid), {alt}" in text
     assert f"coverage      {100 * plan.certificate.fraction_seen:.4f} % NOT certified" in text
     rows = [ln.split() for ln in text.splitlines() if ln.strip().startswith("uav-")]
     assert len(rows) == 3
@@ -35,8 +35,8 @@ def test_waypoints_below_the_survey_floor_are_flagged():
                                                    dataclasses.replace(tour, waypoints=low)])
     text = plan_summary(dataclasses.replace(plan, fleet=fleet))
     warn = [ln for ln in text.splitlines() if "WARNING" in ln]
-    assert warn == ["  WARNING       uav-2: 2 waypoint(s) below --min-alt 20 m AGL "
-                    "(lowest 4.0 m AGL)"]
+    assert warn == [("  WARNING       uav-2: 2 waypoint(s) below --min-alt 20 m AGL "
+                     "(lowest 4.0 m AGL)")]
 
 
 def test_table_aligns_columns():

@@ -7,9 +7,9 @@ tile layer (then, of course, the tiles need the network).
 
 Layers: DEM hillshade (when there is a DEM), coverage count (how many vantage points see
 each cell, off by default), areas (with holes), obstacles (shaded by height), no-fly zones,
-uncovered ground (if any), vantage points (SVG circle markers of class ``vantage-marker``, coloured by
-altitude AGL), their footprints (class ``footprint``), each UAV's tour (class ``tour-line``,
-own colour, start marker and direction arrows), home. Clicking a vantage point shows its
+uncovered ground (if any), vantage points (SVG circle markers of class ``vantage-marker``,
+coloured by altitude AGL), their footprints (class ``footprint``), each UAV's tour (class
+``tour-line``, own colour, start marker and direction arrows), home. Clicking a vantage point shows its
 index, altitude, footprint radius, the ground it sees and the ground only it sees, and which
 UAV visits it. A table (plain HTML, readable without JavaScript) lists per UAV the tour
 length, time, mission item count and altitude range.
@@ -343,7 +343,8 @@ _PAGE_JS = r"""
     var x = t * (stops.length - 1), i = Math.min(stops.length - 2, Math.floor(x)), f = x - i;
     function c(h) { return [1, 3, 5].map(function (k) { return parseInt(h.substr(k, 2), 16); }); }
     var a = c(stops[i]), b = c(stops[i + 1]);
-    return "rgb(" + a.map(function (v, k) { return Math.round(v + f * (b[k] - v)); }).join(",") + ")";
+    var mix = a.map(function (v, k) { return Math.round(v + f * (b[k] - v)); });
+    return "rgb(" + mix.join(",") + ")";
   }
   var alts = data.vantage.map(function (p) { return p.alt_m; });
   var aMin = Math.min.apply(null, alts.length ? alts : [0]);
@@ -363,7 +364,8 @@ _PAGE_JS = r"""
       .bindTooltip("area " + (k + 1));
   });
   group("areas", areas);
-  var hMax = Math.max.apply(null, data.obstacles.map(function (o) { return o.height_m; }).concat([1]));
+  var heights = data.obstacles.map(function (o) { return o.height_m; });
+  var hMax = Math.max.apply(null, heights.concat([1]));
   group("obstacles", data.obstacles.map(function (o, k) {
     var shade = ramp(["#f3e0c8", "#7a4a1e", "#2b1606"], o.height_m / hMax);
     return L.polygon(o.rings, { className: "obstacle", color: "#222", weight: 1,
@@ -426,7 +428,9 @@ _PAGE_JS = r"""
       color: "#111", weight: 1, fillColor: altColour(p.alt_m), fillOpacity: 1 });
     m.bindPopup(popup(p));
     m.on("click", function () {
-      if (selected !== null) footprints[selected].setStyle({ weight: 1, opacity: 0.6, fill: false });
+      if (selected !== null) {
+        footprints[selected].setStyle({ weight: 1, opacity: 0.6, fill: false });
+      }
       footprints[k].setStyle({ weight: 3, opacity: 1, fill: true, fillOpacity: 0.15 });
       selected = k;
     });
