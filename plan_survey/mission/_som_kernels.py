@@ -417,3 +417,50 @@ def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, 
             if ang < 1e-3:
                 break
     return t_cur, sweeps
+
+
+@njit(cache=True)
+def tour_cost(P, o, wz):
+    n = o.shape[0]
+    c = 0.0
+    for i in range(n):
+        c += _d(P, o[i], o[(i + 1) % n], wz)
+    return c
+
+
+@njit(cache=True)
+def iterated_local_search(P, order, kicks, wz, seed):
+    """Iterated 2-opt/Or-opt: ``kicks`` double-bridge perturbations of the best tour, each
+    followed by local search, kept when shorter (distance of :func:`_d`). order[0] stays
+    first. Deterministic for ``seed`` (numba's own generator)."""
+    np.random.seed(seed)
+    n = order.shape[0]
+    best = two_opt(P, order, 50, wz)
+    if n < 8:
+        return best
+    bc = tour_cost(P, best, wz)
+    for _ in range(kicks):
+        # three cut points 1 ≤ a < b < c < n: best = S A B C  ->  S B A C ... (double bridge)
+        a = 1 + np.random.randint(0, n - 3)
+        b = a + 1 + np.random.randint(0, n - a - 2)
+        c = b + 1 + np.random.randint(0, n - b - 1)
+        cand = np.empty(n, np.int64)
+        k = 0
+        for q in range(0, a):
+            cand[k] = best[q]
+            k += 1
+        for q in range(b, c):
+            cand[k] = best[q]
+            k += 1
+        for q in range(a, b):
+            cand[k] = best[q]
+            k += 1
+        for q in range(c, n):
+            cand[k] = best[q]
+            k += 1
+        cand = two_opt(P, cand, 50, wz)
+        cc = tour_cost(P, cand, wz)
+        if cc < bc - 1e-9:
+            best = cand
+            bc = cc
+    return best

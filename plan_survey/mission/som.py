@@ -89,6 +89,12 @@ def _som_order(targets, radii, rng, n_neurons_factor=2.0):
     return order.astype(np.int64), nu[winner[order]], int(epochs)
 
 
+def _metric_cost(P, wz):
+    """Closed-tour cost in the cruise-time metric (horizontal metres)."""
+    d = np.diff(np.vstack([P, P[:1]]), axis=0)
+    return float(np.maximum(np.linalg.norm(d[:, :2], axis=1), wz * np.abs(d[:, 2])).sum())
+
+
 def _lk_order(targets, wz):
     """fast-tsp tour over the targets (row 0 first) in the cruise-time metric (wz > 0,
     vertical stretched by wz) or the Euclidean one; None if fast-tsp is missing."""
@@ -247,16 +253,18 @@ def _visited(path_m, targets_m, delta_m, waypoints_m) -> bool:
 def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
              *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
              lio_sweeps: int = 40, ball_fraction: float = 0.9,
-             restarts: Optional[int] = None, tsp_orders: bool = True,
+             restarts: Optional[int] = None, tsp_orders: bool = True, shortlist: int = 3,
+             ils_kicks: Optional[int] = None,
              wp_tolerance_m: Optional[float] = None) -> Tour:
     """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
     vantage point (x, y, alt AGL; metres), at rest at home at both ends.
 
-    ``restarts`` SOM runs (default 2 up to 150 points, else 1), each order polished in the
-    cruise-time metric and in the Euclidean one; every distinct candidate gets a short
-    LIO and the fastest is optimised fully; with ``tsp_orders`` the Lin–Kernighan ETSP
-    orders of fast-tsp (cruise-time and Euclidean metrics) compete too
-    (``notes['order_source']`` says which won). Deterministic for a given ``seed`` (it only
+    ``restarts`` SOM runs (default 6 up to 100 points, 3 up to 400, else 1), each order
+    polished in the cruise-time metric (iterated 2-opt/Or-opt with ``ils_kicks``
+    double-bridge kicks, default min(1000, 4·10⁶/n²), 50 below 20 points) and in the Euclidean one; up to 19 points
+    (``tsp_orders``) the exact TSP orders of fast-tsp in both metrics compete too. The
+    ``shortlist`` candidates of least cruise-time tour cost get a short LIO and the
+    fastest is optimised fully (``notes['order_source']`` says which won). Deterministic for a given ``seed`` (it only
     seeds the SOM's presentation orders).
     Status EXACT when every vantage point's δ-ball is visited (always, by construction:
     the curves pass through waypoints inside the balls; checked).
@@ -279,7 +287,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     wz = vehicle.v_hor_m_s / vehicle.v_ver_m_s
     scale = np.array([1.0, 1.0, wz])
     if restarts is None:
-        restarts = 2 if n <= 150 else 1
+        restarts = 6 if n <= 100 else (3 if n <= 400 else 1)
     tgrid = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, lio_samples + 1)))
     lim_a = np.asarray(lim, float)
     candidates, seen = [], set()
@@ -290,14 +298,22 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         order0, winners, ep = _som_order(targets * scale, radii, rng)
         epochs = max(epochs, ep)
         winners = winners / scale
-        variants = ([K.two_opt(targets, order0, 50, wz), K.two_opt(targets, order0, 50, 0.0)]
-                    if polish else [order0])
+        if polish:
+            # iterated local search, budget in kicks (not seconds): deterministic
+            kicks = int(min(1000, 4e6 / max(n, 1) ** 2)) if ils_kicks is None else ils_kicks
+            if ils_kicks is None and tsp_orders and n + 1 <= 20:
+                kicks = 50          # the exact orders below cover small instances
+            variants = [K.iterated_local_search(targets, order0, kicks, wz, seed * 7919 + r),
+                        K.two_opt(targets, order0, 50, 0.0)]
+        else:
+            variants = [order0]
         runs.append((order0, winners, [("som", v) for v in variants]))
-    if polish and tsp_orders:
-        # Lin–Kernighan-style ETSP orders (fast-tsp; exact up to 20 nodes) in the cruise-
-        # time metric and the Euclidean one: further candidates, ranked like the SOM's
+    if polish and tsp_orders and n + 1 <= 20:
+        # exact TSP orders (fast-tsp solves ≤ 20 nodes exactly, hence deterministically;
+        # beyond, its search stops on a clock) in the cruise-time and Euclidean metrics
         extra = [("lk-time", _lk_order(targets, wz)), ("lk-euclid", _lk_order(targets, 0.0))]
         runs.append((runs[0][0], runs[0][1], [(k, o) for k, o in extra if o is not None]))
+    pool = []
     for order0, winners, variants in runs:
         for source, order in variants:
             order = K.two_opt(targets, order, 50, wz) if source.startswith("lk") else order
@@ -305,18 +321,22 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
             if key in seen:
                 continue
             seen.add(key)
-            P = targets[order]
-            R = radii[order] * ball_fraction
-            W = P.copy() if polish else winners[np.argsort(np.argsort(order0))][order].copy()
-            # clip into the balls, then seat at the alternate locations
-            d = np.linalg.norm(W - P, axis=1)
-            far = d > R
-            W[far] = P[far] + (R[far] / np.maximum(d[far], 1e-300))[:, None] * (W[far] - P[far])
-            W = K.seat_waypoints(P, R, np.ascontiguousarray(W), 3)
-            th, ps, la, lb = _initial_chain(W)
-            # a short LIO ranks the candidates; the best one is then optimised fully
-            t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, 4, 0.3, 0.4, 0.5, 1e-4)
-            candidates.append((t_q, order, W, P, R, th, ps, la, lb, source))
+            pool.append((_metric_cost(targets[order], wz), source, order, order0, winners))
+    # rank by the cruise-time tour cost; a short LIO decides among the best few
+    pool.sort(key=lambda c: c[0])
+    for _, source, order, order0, winners in pool[:shortlist]:
+        P = targets[order]
+        R = radii[order] * ball_fraction
+        W = P.copy() if polish else winners.copy()   # unpolished: the SOM's own winners
+        # clip into the balls, then seat at the alternate locations
+        d = np.linalg.norm(W - P, axis=1)
+        far = d > R
+        W[far] = P[far] + (R[far] / np.maximum(d[far], 1e-300))[:, None] * (W[far] - P[far])
+        W = K.seat_waypoints(P, R, np.ascontiguousarray(W), 3)
+        th, ps, la, lb = _initial_chain(W)
+        # a short LIO ranks the candidates; the best one is then optimised fully
+        t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, 4, 0.3, 0.4, 0.5, 1e-4)
+        candidates.append((t_q, order, W, P, R, th, ps, la, lb, source))
     t_q, order, W, P, R, th, ps, la, lb, source = min(candidates, key=lambda c: c[0])
     t_lio, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, lio_sweeps, 0.15, 0.2, 0.25, 1e-4)
     H = headings_from_angles(th, ps)
