@@ -220,3 +220,17 @@ def test_dem_hillshade_layer_is_on_and_spans_the_dem_range():
     lo, hi = hill["range_m"]
     assert 900.0 <= lo < 905.0 and 955.0 < hi <= 960.0  # the fixture's 60 m hill on 900 m
     assert not [r for r in data["rasters"] if r["name"] == "coverage count"][0]["on"]
+
+
+def test_a_failing_coverage_view_still_writes_the_page(plan3, monkeypatch):
+    """The missions are what is flown: a failing view detail must not stop the files."""
+    import plan_survey.mission.coverage_map as cm
+
+    def broken(*a, **k):
+        raise RuntimeError("boom")
+    monkeypatch.setattr(cm, "coverage_map", broken)
+    text = html_document(plan3)
+    data = _page_data(text)
+    assert data["notes"] == ["coverage details not computed (RuntimeError: boom)"]
+    assert "seen_m2" not in data["vantage"][0]
+    assert "coverage details not computed" in text and len(data["vantage"]) == len(plan3.vantage)

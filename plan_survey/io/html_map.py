@@ -214,10 +214,16 @@ def _rasters(plan, coverage) -> list[dict]:
 def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
     """Everything the page draws, as plain JSON-able data (lat/lon, metres, seconds)."""
     t, v, c = plan.terrain, plan.vantage, plan.certificate
+    notes = []
     if coverage is None and len(v):
         from ..mission.coverage_map import coverage_map, view_resolution_m
-        coverage = coverage_map(t, v, plan.camera,
-                                resolution_m=view_resolution_m(t, c, 250, finest_cells=300))
+        try:
+            coverage = coverage_map(t, v, plan.camera,
+                                    resolution_m=view_resolution_m(t, c, 250, finest_cells=300))
+        except Exception as exc:  # noqa: BLE001 - a view must not stop the mission files
+            # the page is still written (the missions are what is flown), and says why
+            notes.append(f"coverage details not computed ({type(exc).__name__}: {exc})")
+            coverage = None
     tours = [_tour_data(plan, k, tour, m)
              for k, (tour, m) in enumerate(zip(plan.fleet.tours, plan.missions))]
     visit: dict[int, tuple[int, int]] = {}
@@ -252,6 +258,7 @@ def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
         "vantage": vantage,
         "tours": tours,
         "rasters": _rasters(plan, coverage),
+        "notes": notes,
     }
 
 
@@ -270,7 +277,7 @@ def _summary_html(data: dict, plan) -> str:
             f'<td>{html.escape(tour["planner"])} ({html.escape(tour["status"])})</td></tr>')
     from .summary import low_waypoint_warnings
     warnings = "".join(f'<p class="warn">{html.escape(w.strip())}</p>'
-                       for w in low_waypoint_warnings(plan))
+                       for w in low_waypoint_warnings(plan) + data.get("notes", []))
     return f"""
 <h1>{html.escape(Path(data["source"]).name)}</h1>
 <dl>
