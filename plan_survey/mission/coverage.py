@@ -131,14 +131,66 @@ def _candidates(uncovered, allowed, radius_m: float, sep_m: float, existing: np.
     return cand
 
 
+def _greedy_cover(cand: np.ndarray, uncovered, radius_m: float, sep_m: float) -> list[int]:
+    """Lazy greedy set cover of ``uncovered`` by footprint polygons around ``cand``.
+
+    Gains (area newly covered) only shrink as points are picked (submodularity), so a
+    candidate is re-evaluated only when it reaches the top of the heap. The uncovered set is
+    kept cut into square tiles of side 2R so each evaluation only touches the few tiles under
+    one footprint. Picks stay at least ``sep_m`` apart. Returns the picked indices in order.
+    """
+    import heapq
+
+    disks = shapely.buffer(shapely.points(cand), radius_m, quad_segs=CERT_QUAD_SEGS)
+    side = 2.0 * radius_m
+    x0, y0, x1, y1 = uncovered.bounds
+    nx = max(1, int(math.ceil((x1 - x0) / side)))
+    ny = max(1, int(math.ceil((y1 - y0) / side)))
+    tiles = np.array([shapely.clip_by_rect(uncovered, x0 + a * side, y0 + b * side,
+                                           x0 + (a + 1) * side, y0 + (b + 1) * side)
+                      for b in range(ny) for a in range(nx)], dtype=object)
+
+    def under(i):
+        cx, cy = cand[i]
+        a0 = max(0, int((cx - radius_m - x0) // side))
+        a1 = min(nx - 1, int((cx + radius_m - x0) // side))
+        b0 = max(0, int((cy - radius_m - y0) // side))
+        b1 = min(ny - 1, int((cy + radius_m - y0) // side))
+        return [b * nx + a for b in range(b0, b1 + 1) for a in range(a0, a1 + 1)]
+
+    def gain(i):
+        t = under(i)
+        return float(shapely.area(shapely.intersection(disks[i], tiles[t])).sum()) if t else 0.0
+
+    heap = [(-gain(i), i) for i in range(len(cand))]
+    heap = [h for h in heap if h[0] < 0]
+    heapq.heapify(heap)
+    picks: list[int] = []
+    tiny = 1e-9 * max(radius_m, 1.0) ** 2
+    while heap:
+        _, i = heapq.heappop(heap)
+        if picks and np.min(np.hypot(*(cand[picks] - cand[i]).T)) < sep_m:
+            continue
+        g = gain(i)
+        if g <= tiny:
+            continue
+        if heap and g < -heap[0][0]:
+            heapq.heappush(heap, (-g, i))
+            continue
+        picks.append(i)
+        t = under(i)
+        tiles[t] = shapely.difference(tiles[t], disks[i])
+    return picks
+
+
 def repair_and_prune(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Limits,
                      certify: Certifier = certify_flat, *, seed: int = 0,
                      max_rounds: int = 200, max_prune_all: int = 150) -> VantageSet:
     """Add points until ``certify`` passes, then drop points it does not need.
 
-    Repair is greedy set cover: each round, among the candidate positions
-    (:func:`_candidates`), add the one whose footprint removes the most uncovered area, then
-    re-certify. New points take the vantage set's altitude (the lowest one if it varies) and
+    Repair is greedy set cover: each round, over the candidate positions
+    (:func:`_candidates`) around what the certificate reports uncovered, pick points by lazy
+    greedy (largest newly covered area first) until the pieces are covered, then re-certify. New points take the vantage set's altitude (the lowest one if it varies) and
     respect the waypoint constraints: over the area, outside no-fly zones, at least
     ``limits.separation_m`` from the others. Pruning then tries removing each point (smallest
     own contribution first) and keeps the removal if the certificate still passes.
@@ -162,20 +214,23 @@ def repair_and_prune(vantage: VantageSet, terrain: Terrain, camera: Camera, limi
     rounds = 0
     while not cert.certified and rounds < max_rounds:
         rounds += 1
-        cand = _candidates(cert.uncovered, allowed, radius, limits.separation_m, xy, rng)
+        before = cert.uncovered_area_m2
+        unc = cert.uncovered
+        if unc is None or unc.is_empty:  # a certifier without geometry: search the whole area
+            unc = terrain.region
+        cand = _candidates(unc, allowed, radius, limits.separation_m, xy, rng)
         if len(cand) == 0:
             break
-        unc = cert.uncovered
-        disks = shapely.buffer(shapely.points(cand), radius, quad_segs=CERT_QUAD_SEGS)
-        gain = shapely.area(shapely.intersection(disks, unc))
-        best = int(np.argmax(gain))
-        if gain[best] <= 0:
+        picks = _greedy_cover(cand, unc, radius, limits.separation_m)
+        if not picks:
             break
-        xy = np.vstack([xy, cand[best]])
-        alts = np.append(alts, alt)
-        radii = np.append(radii, radius)
-        added += 1
+        xy = np.vstack([xy, cand[picks]])
+        alts = np.append(alts, np.full(len(picks), alt))
+        radii = np.append(radii, np.full(len(picks), radius))
+        added += len(picks)
         cert = certify(make(xy, alts, radii), terrain, camera)
+        if cert.uncovered_area_m2 >= before * (1.0 - 1e-9) and not cert.certified:
+            break  # a round that sees nothing new: the rest is out of reach
     if not cert.certified:
         return make(xy, alts, radii, status=PlannerStatus.INFEASIBLE,
                     notes={**vantage.notes, "repair_added": added, "repair_rounds": rounds,

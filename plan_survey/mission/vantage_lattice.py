@@ -120,6 +120,8 @@ def _lattice_params(region: BaseGeometry, radius_m: float, rng: np.random.Genera
         lam = float(rng.uniform(0.0, math.pi / 3))
         params.append((lam, *offset(lam)))
     edges = []
+    if aligned_edges <= 0:
+        return params
     for poly in shapely.get_parts(region):
         c = np.asarray(poly.exterior.coords)
         d = np.diff(c, axis=0)
@@ -216,12 +218,18 @@ def _prune(pb: _Problem, sites: np.ndarray) -> np.ndarray:
     return sites[alive]
 
 
-def _fill(pb: _Problem, sites: np.ndarray, max_add: int = 10_000) -> np.ndarray:
+def _fill(pb: _Problem, sites: np.ndarray, max_add: int | None = None) -> np.ndarray:
     """Farthest-point insertion until covered: put a site at the vertex of the clipped cell
-    farthest from its site (moved into the allowed set), polish a little, repeat."""
+    farthest from its site (moved to the nearest allowed point), polish a little, repeat.
+
+    Stops without covering when the farthest vertex is more than R from every allowed
+    position (e.g. deep inside a no-fly zone): no waypoint can see it.
+    """
     if len(sites) == 0:
         rp = pb.allowed.representative_point()
         sites = np.array([[rp.x, rp.y]])
+    if max_add is None:
+        max_add = 4 * len(sites) + 100
     for _ in range(max_add):
         cells = clipped_cells(sites, pb.region, pb.r)
         coords, idx = shapely.get_coordinates(cells, return_index=True)
@@ -230,6 +238,8 @@ def _fill(pb: _Problem, sites: np.ndarray, max_add: int = 10_000) -> np.ndarray:
         if d[k] <= pb.tol:
             return sites
         new = project_inside(coords[k:k + 1], pb.allowed, pb.inner)
+        if np.hypot(*(new[0] - coords[k])) > pb.tol:
+            return sites  # unreachable from any allowed position
         sites = np.vstack([sites, new])
         _, polished, _ = pb.polish(sites, 5)
         if len(polished) == len(sites):
