@@ -13,7 +13,8 @@ can be flown again and again):
 - ``csa`` — clustered spiral-alternating (the thesis's proposal, [256]): clusters by the rule
   of :func:`dtsp.cluster_points` (single linkage at 2ρ, clusters wider than 8ρ split by
   2-means), a spiral inside each cluster, clusters in Euclidean TSP order joined by straight
-  legs (alternating rule), Dubins paths elsewhere;
+  legs (alternating rule), Dubins paths elsewhere; the split extent is tried at 4, 8, 16ρ
+  and unsplit, the shortest kept;
 - ``best`` — a Dubins TSP with neighbourhoods solver (:class:`dtsp.DTSPNSolver`): headings and
   entry points inside the δ/2-discs by dynamic programming, the sequence improved by 2-opt and
   Or-opt scored on Dubins lengths, iterated local search; started from the ETSP and the spiral
@@ -103,14 +104,32 @@ def spiral_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: in
     return dtsp.DTSPNResult(seq, poses, dtsp.poses_length(poses, rho_m))
 
 
-def csa_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0) -> dtsp.DTSPNResult:
+#: cluster extents tried by the CSA planner, in units of ρ (inf: single linkage only)
+CSA_EXTENTS = (4.0, 8.0, 16.0, math.inf)
+
+
+def csa_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
+              extents: Sequence[float] = CSA_EXTENTS) -> dtsp.DTSPNResult:
     """Clustered spiral-alternating: spiral per cluster, clusters in ETSP order of their
-    centroids, each inter-cluster leg flown straight (both end headings along it)."""
+    centroids, each inter-cluster leg flown straight (both end headings along it).
+
+    Clustering rule (:func:`dtsp.cluster_points`): single linkage at 2ρ, then clusters wider
+    than E·ρ split by 2-means; E is tried in ``extents`` and the shortest tour kept
+    (``notes['extent_rho']``)."""
+    best = None
+    for e in extents:
+        res = _csa_cycle_one(centres_m, rho_m, anchor_pose=anchor_pose, seed=seed, extent=e)
+        if best is None or res.length_m < best.length_m - 1e-9:
+            best = res
+    return best
+
+
+def _csa_cycle_one(centres_m, rho_m, *, anchor_pose, seed, extent) -> dtsp.DTSPNResult:
     c = np.asarray(centres_m, float).reshape(-1, 2)
     n = len(c)
     if n == 0:
-        return spiral_cycle(c, radii_m, rho_m, anchor_pose=anchor_pose, seed=seed)
-    labels = dtsp.cluster_points(c, rho_m, seed=seed)
+        return spiral_cycle(c, None, rho_m, anchor_pose=anchor_pose, seed=seed)
+    labels = dtsp.cluster_points(c, rho_m, seed=seed, max_extent_factor=extent)
     ids = np.unique(labels)
     cent = np.array([c[labels == i].mean(axis=0) for i in ids])
     if anchor_pose is not None:
@@ -147,7 +166,7 @@ def csa_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int =
         h[0] = float(anchor_pose[2])
     poses = np.column_stack([xy, h])
     return dtsp.DTSPNResult(seq, poses, dtsp.poses_length(poses, rho_m),
-                            notes={"clusters": int(len(ids))})
+                            notes={"clusters": int(len(ids)), "extent_rho": extent})
 
 
 def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
