@@ -90,10 +90,12 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     name, plan_one = resolve_planner(vehicle, planner)
     points = vantage.points_m
     home = home_pose_m(terrain, vantage)
-    if isinstance(vehicle, FixedWing) and hasattr(fleet_stage, "plan_fixed_wing_fleet"):
-        return fleet_stage.plan_fixed_wing_fleet(vantage, terrain, vehicle, limits,
-                                                 plan_one=plan_one, uavs=uavs, fleet=fleet,
-                                                 seed=seed)
+    if isinstance(vehicle, FixedWing):
+        from .mission import tours_fixedwing
+        fw_fleet = getattr(fleet_stage, "plan_fixed_wing_fleet",
+                           tours_fixedwing.plan_fixed_wing_fleet)
+        return fw_fleet(vantage, terrain, vehicle, limits, plan_one=plan_one, uavs=uavs,
+                        fleet=fleet, seed=seed)
     if uavs == 1:
         return fleet_stage.single(plan_one(points, home, vehicle, limits, seed=seed))
     if fleet == "partition":

@@ -437,3 +437,64 @@ def plan_partition(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing,
         return fn(p, h, v, lim, seed=seed, home_heading_rad=home_heading_rad)
 
     return partition(points_m, home_m, uavs, plan_one, vehicle, limits, seed=seed)
+
+
+def default_home_heading_rad(points_m: np.ndarray, home_m: np.ndarray) -> float:
+    """Heading from home towards the centroid of the vantage points (0 if none or on top):
+    the loop starts and ends with the aircraft pointing at the area."""
+    pts = np.asarray(points_m, float).reshape(-1, 3)
+    if len(pts) == 0:
+        return 0.0
+    d = pts[:, :2].mean(axis=0) - np.asarray(home_m, float)[:2]
+    return float(math.atan2(d[1], d[0])) if np.hypot(*d) > 1e-9 else 0.0
+
+
+def area_labels(points_xy: np.ndarray, areas) -> np.ndarray:
+    """Index of the area (polygon) each point lies in, or the nearest one."""
+    import shapely
+
+    pts = shapely.points(np.asarray(points_xy, float).reshape(-1, 2))
+    if len(areas) <= 1:
+        return np.zeros(len(pts), int)
+    dist = np.column_stack([shapely.distance(a, pts) for a in areas])
+    return np.argmin(dist, axis=1)
+
+
+def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, *,
+                          plan_one: Callable, uavs: int = 1, fleet: str = "shared-loop",
+                          seed: int = 0) -> FleetPlan:
+    """The fleet stage for a fixed wing (what ``pipeline.plan_fleet`` calls).
+
+    Checks the vehicle against the area (:func:`check_fixed_wing_feasible`); home heading
+    towards the area. ``fleet='partition'``: ``fleet.partition`` split by mission time.
+    Otherwise, several disjoint areas and ``uavs`` ≥ their number: one UAV per area
+    (``per-area``); else one loop over everything, flown by one UAV (``single``) or shared
+    by all evenly spaced (``fleet.shared_loop``)."""
+    from . import fleet as fleet_stage
+    from ..pipeline import home_pose_m
+
+    check_fixed_wing_feasible(terrain, vehicle, limits)
+    pts = vantage.points_m
+    home = home_pose_m(terrain, vantage)
+    heading = default_home_heading_rad(pts, home)
+
+    def one(p, h, v, lim, *, seed=0):
+        return plan_one(p, h, v, lim, seed=seed, home_heading_rad=heading)
+
+    if fleet == "partition" and uavs > 1:
+        return fleet_stage.partition(pts, home, uavs, one, vehicle, limits, seed=seed)
+    areas = list(getattr(terrain, "areas", []) or [])
+    if len(areas) > 1 and uavs >= len(areas):
+        labels = area_labels(pts[:, :2], areas)
+        tours = []
+        for a in range(len(areas)):
+            idx = np.flatnonzero(labels == a)
+            if len(idx) == 0:
+                continue
+            tours.append(_remap(one(pts[idx], home, vehicle, limits, seed=seed), idx))
+        return FleetPlan(tours=tours, mode="per-area", start_offsets_s=[0.0] * len(tours),
+                         revisit_period_s=max(t.time_s for t in tours))
+    tour = one(pts, home, vehicle, limits, seed=seed)
+    if uavs <= 1:
+        return fleet_stage.single(tour)
+    return fleet_stage.shared_loop(tour, uavs, vehicle, limits)
