@@ -193,6 +193,7 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
         sims.append(v)
     first = 1 if flavour == ARDUPILOT else 0   # vehicle seq of Mission item 0
     links: list[MavlinkLink] = []
+    world.pause_at(0.0)   # the clock stays frozen while we connect and upload
     world.start()
     try:
         urls = [world.url(k) for k in range(m)]
@@ -203,20 +204,25 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
                                  name=f"uav-{missions[k].uav_id} ({urls[k]})"))
         sync_t = None
         started = [False] * m
+        t_deploy = world.sim_t
         if shared:
             order = sorted(range(m), key=lambda k: (notes[k] or {}).get("deploy_rank", k))
             for k in order:
                 hold = _hold_index(missions[k], notes[k])
                 if hold is None:
                     continue
+                # the clock is frozen here (at 0, or at the previous UAV's breakpoint)
                 sims[k].break_on_reach = hold + first
                 links[k].start()
                 started[k] = True
-                _wait_break(world, sims[k], links, wall0 + wall_timeout_s, max_sim_time_s)
+                world.resume()
+                _wait_break(world, sims[k], links, wall0 + wall_timeout_s,
+                            t_deploy + max_sim_time_s)
                 links[k].set_mode("LOITER")
                 sims[k].break_on_reach = None
                 sims[k].break_hit = False
-                world.resume()
+                world.pause_at(world.sim_t)   # stays frozen until the next start
+                world.wait_paused(5.0)
             # synchronised start: freeze the clock, release everyone, run again
             world.pause_at(world.sim_t)
             world.wait_paused(5.0)
@@ -229,20 +235,22 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
                     started[k] = True
             world.resume()
         else:
+            # the clock is frozen while a group of UAVs is started, so that UAVs with the
+            # same offset start at the same simulated instant whatever the speed-up
+            world.pause_at(world.sim_t)
+            world.wait_paused(5.0)
             t0 = world.sim_t
-            for k in sorted(range(m), key=lambda k: offsets[k]):
-                t_start = t0 + offsets[k]
-                if world.sim_t < t_start:
-                    world.pause_at(t_start)
+            for off in sorted(set(offsets)):
+                if world.sim_t < t0 + off - 1e-9:
+                    world.pause_at(t0 + off)
                     _wait_until_paused(world, links, wall0 + wall_timeout_s)
-                else:
-                    world.pause_at(world.sim_t)
-                    world.wait_paused(5.0)
-                links[k].start()
-                started[k] = True
+                for k in range(m):
+                    if offsets[k] == off:
+                        links[k].start()
+                        started[k] = True
                 world.resume()
-        _fly_until_landed(world, sims, links, max_sim_time_s, wall0 + wall_timeout_s,
-                          progress)
+        _fly_until_landed(world, sims, links, world.sim_t + max_sim_time_s,
+                          wall0 + wall_timeout_s, progress)
     finally:
         for ln in links:
             ln.close()
@@ -296,8 +304,8 @@ def _fly_until_landed(world, sims, links, max_sim_time_s, wall_deadline, progres
             last_t = world.sim_t
             if world.sim_t > max_sim_time_s:
                 late = [f"uav-{k + 1}" for k in range(len(sims)) if not done[k]]
-                raise LinkError(", ".join(late), f"mission not completed within "
-                                                 f"{max_sim_time_s:.0f} simulated s")
+                raise LinkError(", ".join(late), f"mission not completed by simulated time "
+                                                 f"{max_sim_time_s:.0f} s")
             if time.monotonic() > wall_deadline:
                 raise LinkError("simulator", "wall-clock timeout while flying the missions")
 

@@ -201,7 +201,10 @@ class SimVehicle:
                 continue
             if msg.get_srcSystem() == self.sysid:
                 continue
+            new_partner = addr not in self.partners
             self.partners[addr] = wall_now
+            if new_partner:   # greet at once, whatever the clock (it may be frozen)
+                self._send(self._heartbeat_msg(), addr)
             try:
                 self._dispatch(msg, addr, wall_now)
             except Exception as exc:  # a malformed but well-framed message must not kill us
@@ -696,20 +699,23 @@ class SimVehicle:
             self._last_hb_wall = wall_now
             self._send_message(M.MAVLINK_MSG_ID_HEARTBEAT)
 
+    def _heartbeat_msg(self):
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if self.mode in (MISSION, RTL, LAND, TAKEOFF, HOLD):
+            base |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.armed:
+            base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+        mtype = M.MAV_TYPE_FIXED_WING if self.is_plane else M.MAV_TYPE_QUADROTOR
+        ap = M.MAV_AUTOPILOT_PX4 if self.flavour == PX4 else M.MAV_AUTOPILOT_ARDUPILOTMEGA
+        status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
+        return self.mav.heartbeat_encode(mtype, ap, base, self.custom_mode(), status, 3)
+
     def _send_message(self, mid: int) -> None:
         s = self.state
         mav = self.mav
         t_ms = int(self.sim_t * 1000) & 0xFFFFFFFF
         if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
-            if self.mode in (MISSION, RTL, LAND, TAKEOFF, HOLD):
-                base |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED
-            if self.armed:
-                base |= M.MAV_MODE_FLAG_SAFETY_ARMED
-            mtype = M.MAV_TYPE_FIXED_WING if self.is_plane else M.MAV_TYPE_QUADROTOR
-            ap = M.MAV_AUTOPILOT_PX4 if self.flavour == PX4 else M.MAV_AUTOPILOT_ARDUPILOTMEGA
-            status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
-            msg = mav.heartbeat_encode(mtype, ap, base, self.custom_mode(), status, 3)
+            msg = self._heartbeat_msg()
         elif mid == M.MAVLINK_MSG_ID_SYS_STATUS:
             sensors = 0x3F | 0x8000 | 0x200000  # gyro..gps, motors, prearm ok (nominal)
             msg = mav.sys_status_encode(sensors, sensors, sensors, 200, 16800, -1, 100, 0, 0,
