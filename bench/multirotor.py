@@ -163,12 +163,20 @@ def scaling_child(n: int) -> None:
     side = 20.0 * math.sqrt(n / 10.0)         # constant density: 10 points per 400 m²
     pts = np.column_stack([rng.uniform(0, side, (n, 2)), rng.uniform(0, side / 4, n)])
     warm_up(veh)
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss0 = _vm_hwm_kib()
     tour, dt = _timed(plan_som, pts[1:], pts[0], veh, limits_for(0.5))
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss1 = _vm_hwm_kib()
     print(json.dumps({"n": n, "planning_time_s": round(dt, 3), "mission_time_s":
                       round(tour.time_s, 1), "peak_rss_mib": round(rss1 / 1024, 1),
-                      "rss_before_mib": round(rss0 / 1024, 1)}))
+                      "peak_rss_before_planning_mib": round(rss0 / 1024, 1)}))
+
+
+def _vm_hwm_kib() -> float:
+    """Peak resident set of this process (kB) from /proc (ru_maxrss survives exec)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return float(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
 def builtin(args) -> None:

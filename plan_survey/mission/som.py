@@ -259,9 +259,10 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
     vantage point (x, y, alt AGL; metres), at rest at home at both ends.
 
-    ``restarts`` SOM runs (default 6 up to 100 points, 3 up to 400, else 1), each order
+    ``restarts`` SOM runs (default 6 up to 50 points, 3 up to 400, else 1), each order
     polished in the cruise-time metric (iterated 2-opt/Or-opt with ``ils_kicks``
-    double-bridge kicks, default min(1000, 4·10⁶/n²), 50 below 20 points) and in the Euclidean one; up to 19 points
+    double-bridge kicks per restart, default min(2000, 10⁷/n²) shared by the
+    restarts, 50 below 20 points) and in the Euclidean one; up to 19 points
     (``tsp_orders``) the exact TSP orders of fast-tsp in both metrics compete too. The
     ``shortlist`` candidates of least cruise-time tour cost get a short LIO and the
     fastest is optimised fully (``notes['order_source']`` says which won). Deterministic for a given ``seed`` (it only
@@ -287,7 +288,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     wz = vehicle.v_hor_m_s / vehicle.v_ver_m_s
     scale = np.array([1.0, 1.0, wz])
     if restarts is None:
-        restarts = 6 if n <= 100 else (3 if n <= 400 else 1)
+        restarts = 6 if n <= 50 else (3 if n <= 400 else 1)
     tgrid = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, lio_samples + 1)))
     lim_a = np.asarray(lim, float)
     candidates, seen = [], set()
@@ -300,7 +301,8 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         winners = winners / scale
         if polish:
             # iterated local search, budget in kicks (not seconds): deterministic
-            kicks = int(min(1000, 4e6 / max(n, 1) ** 2)) if ils_kicks is None else ils_kicks
+            kicks = (int(min(2000, 1e7 / max(n, 1) ** 2) / max(1, restarts))
+                     if ils_kicks is None else ils_kicks)
             if ils_kicks is None and tsp_orders and n + 1 <= 20:
                 kicks = 50          # the exact orders below cover small instances
             variants = [K.iterated_local_search(targets, order0, kicks, wz, seed * 7919 + r),
