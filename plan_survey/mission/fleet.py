@@ -16,6 +16,8 @@ Two methods of §5.3.2.2:
   ``notes['loop_path_m']`` / ``notes['loop_t_s']`` (t from the synchronised start).
   The first metres after the start are flown from hover, which delays every UAV by about
   the same start-up time; ``notes['startup_skew_s']`` states the largest difference.
+  The timing works for a fixed wing too (constant speed), but it cannot hover: its hold
+  at q_k has to be a loiter, which is the fixed-wing fleet stage's business.
 * :func:`partition` — the vantage set is split into m parts balanced by mission time
   (min–max objective: OR-Tools routing with a global span cost on a time dimension, and
   the split of the one-UAV tour into m time-balanced runs from home; the better is kept),
