@@ -322,3 +322,68 @@ def test_hundred_seeded_lossy_uploads():
         else:
             assert "retries" in detail, detail
     assert sum(k == "ok" for k, _ in outcomes.values()) >= 90
+
+
+def test_silent_vehicle_upload_fails_after_the_retries(monkeypatch):
+    """A vehicle that heartbeats but never answers the mission protocol: LinkError after
+    MAX_RETRIES resends of MISSION_COUNT (timeouts shortened to keep the test fast)."""
+    import plan_survey.io.mavlink_client as mc
+
+    monkeypatch.setattr(mc, "DEFAULT_TIMEOUT_S", 0.1)
+    vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    vehicle.bind(("127.0.0.1", 0))
+    vehicle.settimeout(0.05)
+    mav = M.MAVLink(None, srcSystem=7, srcComponent=1)
+    counts = []
+    stop = threading.Event()
+
+    def run():
+        peer = None
+        while not stop.is_set():
+            try:
+                data, peer = vehicle.recvfrom(4096)
+                for m in mav.parse_buffer(data) or []:
+                    if m.get_type() == "MISSION_COUNT":
+                        counts.append(time.monotonic())
+            except socket.timeout:
+                pass
+            if peer:
+                vehicle.sendto(mav.heartbeat_encode(2, 12, 0, 0, 3).pack(mav), peer)
+
+    th = threading.Thread(target=run)
+    th.start()
+    try:
+        with connect(f"udpout:127.0.0.1:{vehicle.getsockname()[1]}", timeout_s=2) as link:
+            assert link.target_system == 7 and link.flavour == "px4"
+            with pytest.raises(LinkError, match="no MISSION_REQUEST after MISSION_COUNT "
+                                                "after 5 retries"):
+                link.upload_mission(make_mission(TERRAIN, PTS))
+    finally:
+        stop.set()
+        th.join()
+        vehicle.close()
+    # 1 + 5 retries per attempt, 2 attempts
+    assert len(counts) == 2 * (1 + mc.MAX_RETRIES)
+
+
+def test_deprecated_float_mission_item_is_stored_as_int():
+    """ArduPilot accepts the deprecated float MISSION_ITEM too; degrees become degE7."""
+    with sim_world(flavour="ardupilot") as w:
+        gcs = RawGCS(w.ports[0])
+        gcs.send(gcs.mav.mission_count_encode(1, 1, 2, 0))
+        for seq in range(2):
+            req = gcs.recv(lambda m: m.get_type() == "MISSION_REQUEST" and m.seq == seq)
+            assert req is not None
+            gcs.send(gcs.mav.mission_item_encode(1, 1, seq, 3, 16, 0, 1, 0, 2.0, 0, 0,
+                                                 LAT0 + 0.001, LON0 - 0.002, 30.0))
+        ack = gcs.recv(lambda m: m.get_type() == "MISSION_ACK")
+        assert ack.type == M.MAV_MISSION_ACCEPTED
+        stored = w.vehicles[0].server.mission[1]
+        import struct
+
+        def f32(v):  # MISSION_ITEM carries float32 degrees: ~1e-6 deg (cm) resolution
+            return struct.unpack("<f", struct.pack("<f", v))[0]
+
+        assert stored.x == round(f32(LAT0 + 0.001) * 1e7)
+        assert stored.y == round(f32(LON0 - 0.002) * 1e7)
+        gcs.close()

@@ -239,17 +239,24 @@ class MavlinkLink:
         """Wait up to ``timeout`` s for data and queue every message that arrived."""
         if time.monotonic() - self._last_hb_tx >= 1.0:
             self._send_heartbeat()  # GCS heartbeat at 1 Hz keeps udpout peers talking to us
-        try:
-            self.conn.select(max(0.0, timeout))
-        except Exception:
-            time.sleep(min(timeout, 0.01))
+        if not self._drain():      # nothing waiting: block until data or timeout
+            try:
+                self.conn.select(max(0.0, timeout))
+            except Exception:
+                time.sleep(min(timeout, 0.01))
+            self._drain()
+
+    def _drain(self) -> bool:
+        """Queue every message already received; True if there was any data."""
+        got = False
         for _ in range(512):
             try:
                 data = self.conn.recv()
             except OSError:
-                return
+                return got
             if not data:
-                return
+                return got
+            got = True
             if self.kind in ("udpout", "udpin"):
                 msgs = list(iter_msgs(self.mav, data))
             else:
@@ -262,6 +269,7 @@ class MavlinkLink:
                     continue
                 self._observe(m)
                 self._queue.append(m)
+        return got
 
     def _observe(self, m) -> None:
         if self.target_system is None or m.get_srcSystem() != self.target_system:
@@ -359,6 +367,7 @@ class MavlinkLink:
         for k, it in enumerate(items):
             if it.seq != k:
                 raise ValueError(f"item {k} has seq {it.seq}")
+        msgs = [it.to_msg(self.mav, ts, tc) for it in items]  # packed afresh on each send
         self._queue.clear()
         self.mav.mission_count_send(ts, tc, n, mission_type)
         last = None          # None: the COUNT; else the seq of the last item sent
@@ -379,7 +388,7 @@ class MavlinkLink:
                 if last is None:
                     self.mav.mission_count_send(ts, tc, n, mission_type)
                 else:
-                    self.mav.send(items[last].to_msg(self.mav, ts, tc))
+                    self.mav.send(msgs[last])
                 continue
             if m.get_type() == "MISSION_ACK":
                 code = int(m.type)
@@ -394,7 +403,7 @@ class MavlinkLink:
             seq = int(m.seq)
             if not 0 <= seq < n:
                 continue
-            self.mav.send(items[seq].to_msg(self.mav, ts, tc))
+            self.mav.send(msgs[seq])
             last = seq
             if seq == n - 1:
                 sent_last = True

@@ -302,6 +302,9 @@ def _fly_until_landed(world, sims, links, max_sim_time_s, wall_deadline, progres
                     done[k] = True
             step.advance(world.sim_t - last_t)
             last_t = world.sim_t
+            if all(done):
+                world.pause_at(world.sim_t)   # nothing left to fly: stop the clock
+                break
             if world.sim_t > max_sim_time_s:
                 late = [f"uav-{k + 1}" for k in range(len(sims)) if not done[k]]
                 raise LinkError(", ".join(late), f"mission not completed by simulated time "
@@ -315,6 +318,11 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
     first = 1 if flavour == ARDUPILOT else 0
     tracks, checks, per_uav = [], [], []
     n = min(len(v.track) for v in sims)
+    landed = [v.landed_t for v in sims if v.landed_t is not None]
+    if landed and len(landed) == len(sims) and n:
+        # drop the idle tail on the ground after the last landing (+ 5 s)
+        t_end = max(landed) + 5.0
+        n = min(n, 1 + sum(1 for row in sims[0].track[:n] if row[0] <= t_end))
     for mis, v in zip(missions, sims):
         arr = np.array(v.track[:n], float).reshape(-1, 4)
         xyz = arr[:, 1:4]
