@@ -371,3 +371,26 @@ def test_cli_port_in_use_exits_4(capsys):
         taken.close()
     assert rc == 4
     assert "in use" in capsys.readouterr().err
+
+
+def test_terrain_contact_is_recorded_over_a_ridge():
+    """A DEM ridge 50 m high between home and the waypoint: a 20 m relative-altitude mission
+    flies into it (recorded), a 70 m one clears it; AGL in the tracks follows the DEM."""
+    from dataclasses import replace
+
+    hx, hy = TERRAIN.home_xy_m
+
+    def ridge(x, y):
+        x = np.asarray(x, float)
+        return HOME_AMSL + 50.0 * np.exp(-(((x - hx - 100.0) / 20.0) ** 2))
+
+    hilly = replace(TERRAIN, elevation=ridge)
+    low = simulate_plan([make_mission(TERRAIN, [(200, 0)], alt_m=20.0)], hilly, MC, speedup=100)
+    high = simulate_plan([make_mission(TERRAIN, [(200, 0)], alt_m=70.0)], hilly, MC,
+                         speedup=100)
+    assert low.tracks[0].terrain_contacts > 0 and low.to_report()["terrain_contacts"] > 0
+    assert high.tracks[0].terrain_contacts == 0
+    tr = high.tracks[0]
+    expected_agl = tr.xyz_m[:, 2] - ridge(tr.xyz_m[:, 0], tr.xyz_m[:, 1])
+    assert np.allclose(tr.alt_agl_m, expected_agl)
+    assert tr.alt_agl_m.min() >= -1e-6

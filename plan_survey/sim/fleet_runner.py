@@ -60,6 +60,8 @@ class FlownTrack:
     start_t_s: Optional[float]
     landed_t_s: Optional[float]
     survey_window_s: tuple
+    #: simulated instants at which the UAV was below the ground (a plan into the terrain)
+    terrain_contacts: int = 0
 
 
 @dataclass
@@ -108,6 +110,7 @@ class FlownResult:
             "min_separation_airborne_m": (None if not math.isfinite(self.min_separation_airborne_m)
                                           else round(self.min_separation_airborne_m, 3)),
             "min_separation_rule": self.min_separation_rule,
+            "terrain_contacts": sum(t.terrain_contacts for t in self.tracks),
             "waypoints_reached": sum(w.reached for w in self.waypoints),
             "waypoints_total": len(self.waypoints),
             "speedup": self.speedup,
@@ -333,7 +336,7 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
         t_begin = sync_t if sync_t is not None else (min(nav_t) if nav_t else math.inf)
         window = (t_begin, max(nav_t) if nav_t else -math.inf)
         tracks.append(FlownTrack(mis.uav_id, arr[:, 0], xyz, xyz[:, 2] - g, reached,
-                                 v.start_t, v.landed_t, window))
+                                 v.start_t, v.landed_t, window, len(v.terrain_contacts)))
         per_uav.append((v.landed_t or math.nan) - (v.start_t or math.nan))
         for k in sorted(navs):
             it = mis.items[k]

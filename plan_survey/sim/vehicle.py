@@ -149,6 +149,8 @@ class SimVehicle:
         self.track: list[tuple] = []          # (t_s, x_m, y_m, z_amsl_m)
         self.reached: list[tuple] = []        # (seq, t_s, x_m, y_m, z_amsl_m)
         self.events: list[tuple] = []         # (t_s, text)
+        #: (t_s, x_m, y_m, z_m, ground_m) whenever the vehicle was pushed below the ground
+        self.terrain_contacts: list[tuple] = []
         self.start_t: Optional[float] = None
         #: harness breakpoint: freeze the simulated clock when this seq is reached, so that a
         #: ground station can react (e.g. switch to hold) with zero simulated latency
@@ -547,6 +549,9 @@ class SimVehicle:
                 return
         self._fly(dt)
         g = self.ground(s.x, s.y)
+        if s.z < g - 1e-6:
+            # flew into the ground (a plan below the terrain): recorded, then held on it
+            self.terrain_contacts.append((sim_t, s.x, s.y, s.z, g))
         if s.z <= g:
             s.z = g
             if s.vz < 0:
