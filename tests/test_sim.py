@@ -18,13 +18,13 @@ from hypothesis import strategies as st
 
 from plan_survey.io.mavlink_client import connect
 from plan_survey.io.mavlink_defs import M, PX4_AUTO_MISSION
-from plan_survey.mission.types import FleetPlan, Mission, MissionItem, Tour
+from plan_survey.mission.types import FleetPlan, Tour
 from plan_survey.models import Limits, Multirotor
 from plan_survey.sim.cli import run_sim
 from plan_survey.sim.dynamics import FixedWingDynamics, MultirotorDynamics, State
 from plan_survey.sim.fleet_runner import simulate_plan
 from plan_survey.sim.proxy import LossyProxy
-from simhelpers import (HOME_AMSL, LAT0, LON0, RawGCS, fixed_wing, latlon_of, make_mission,
+from simhelpers import (HOME_AMSL, RawGCS, fixed_wing, latlon_of, make_mission,
                         make_terrain, sim_world)
 
 TERRAIN = make_terrain()

@@ -29,7 +29,6 @@ is accepted too.
 from __future__ import annotations
 
 import errno
-import math
 import re
 import socket
 import threading
@@ -39,9 +38,9 @@ from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 from ..errors import InputError, LinkError
-from .mavlink_defs import (ARDUPILOT, GENERIC, M, PX4, WireItem, command_name,
+from .mavlink_defs import (ARDUPILOT, GENERIC, M, WireItem, command_name,
                            compare_downloads, flavour_of_autopilot, iter_msgs, mav_result_name,
-                           mission_result_name, px4_custom_mode, wire_items_from_mission,
+                           mission_result_name, wire_items_from_mission,
                            PX4_MAIN_AUTO, PX4_SUB_MISSION, COPTER_MODES, PLANE_MODES)
 
 DEFAULT_TIMEOUT_S = 1.5
@@ -477,7 +476,8 @@ class MavlinkLink:
                 raise LinkError(self.name, f"vehicle refused to clear the mission: "
                                            f"{mission_result_name(int(m.type))}")
             return
-        raise TransferTimeout(self.name, f"clear timed out: no MISSION_ACK after {MAX_RETRIES} retries")
+        raise TransferTimeout(self.name, f"clear timed out: no MISSION_ACK after "
+                                         f"{MAX_RETRIES} retries")
 
     def upload_mission(self, mission, progress=None, *, attempts: int = 2) -> UploadResult:
         """Upload a types.Mission, then download and compare. LinkError unless both succeed.

@@ -31,8 +31,8 @@ import math
 import time
 from typing import Callable, Optional
 
-from ..io.mavlink_defs import (AMSL_FRAMES, ARDUPILOT, COPTER_MODES, GLOBAL_FRAMES, M,
-                               PLANE_MODES, PX4, PX4_AUTO_LAND, PX4_AUTO_LOITER,
+from ..io.mavlink_defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M,
+                               PX4, PX4_AUTO_LAND, PX4_AUTO_LOITER,
                                PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_TAKEOFF, PX4_POSCTL,
                                RELATIVE_FRAMES, TERRAIN_FRAMES, WireItem, is_nav_command,
                                iter_msgs, px4_custom_mode)
@@ -106,7 +106,7 @@ class SimVehicle:
         self.state = State(self.home_xy[0], self.home_xy[1], self.ground(*self.home_xy))
         self.armed = False
         self.landed = True
-        self.mode = MANUAL if flavour == PX4 else (MANUAL if not self.is_plane else MANUAL)
+        self.mode = MANUAL   # PX4 POSCTL, ArduPilot STABILIZE/MANUAL at boot
         self.landed_since = None
         self.sim_t = 0.0
         # mission execution
@@ -242,8 +242,7 @@ class SimVehicle:
 
     # ================================================================== commands
     def _command(self, cmd: int, p: list, msg, addr, frame) -> None:
-        A, D, U, F = (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED,
-                      M.MAV_RESULT_FAILED)
+        A, D, U = M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED
         result = U
         after = None
         if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -356,9 +355,8 @@ class SimVehicle:
             return M.MAV_RESULT_DENIED
         if self.flavour == ARDUPILOT and self.mode != GUIDED and not self.is_plane:
             return M.MAV_RESULT_FAILED
-        home_rel = 2.5 if self.flavour == PX4 else 2.5
         if math.isnan(alt):
-            tz = self.home_amsl + home_rel
+            tz = self.home_amsl + 2.5                # PX4 MIS_TAKEOFF_ALT default
         elif self.flavour == PX4:
             tz = float(alt)                          # PX4: param7 is AMSL
         else:
@@ -759,7 +757,8 @@ class SimVehicle:
         elif mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             major, minor, patch = _VERSION[self.flavour]
             ver = (major << 24) | (minor << 16) | (patch << 8) | 255
-            caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+                    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                     | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
             msg = mav.autopilot_version_encode(caps, ver, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
                                                0, 0, self.sysid)
