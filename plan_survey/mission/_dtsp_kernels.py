@@ -8,7 +8,8 @@ of tour it changes: the nodes within ``w`` legs of a changed leg get their state
 by dynamic programming, the others keep theirs (reversed nodes take the flipped state, whose
 legs have the same length: a Dubins path read backwards with headings flipped is one). Leg
 lengths between a node and its K nearest neighbours are tabulated (``table[i, kk, s, r]``
-for ``nb[i, kk]``), others computed on the fly.
+for ``nb[i, kk]``; no ``nb`` columns: a dense table of all pairs), others computed once
+and cached in a bounded pool.
 """
 from __future__ import annotations
 
@@ -42,6 +43,8 @@ def build_table(states, nb, rho):
     for i in range(m):
         for kk in range(K):
             j = nb[i, kk]
+            if j < 0:
+                continue
             for s in range(S):
                 a = states[i, s]
                 for r in range(S):
@@ -61,43 +64,56 @@ def _nb_index(a, b, nb):
 
 
 @njit(cache=True, inline="always")
-def _cost(i, s, j, r, states, nb, table, rho):
+def _cost(i, s, j, r, states, nb, table, rho, cache, pool):
     kk = _nb_index(i, j, nb)
     if kk >= 0:
         return table[i, kk, s, r]
+    key = i * states.shape[0] + j
+    if key in cache:
+        return pool[cache[key], s, r]
     a = states[i, s]
     b = states[j, r]
     return dubins_len(a[0], a[1], a[2], b[0], b[1], b[2], rho)
 
 
 @njit(cache=True)
-def tour_cost(seq, st, states, nb, table, rho):
+def tour_cost(seq, st, states, nb, table, rho, cache, pool):
     k = seq.shape[0]
     tot = 0.0
     for t in range(k):
         a = seq[t]
         b = seq[(t + 1) % k]
-        tot += _cost(a, st[a], b, st[b], states, nb, table, rho)
+        tot += _cost(a, st[a], b, st[b], states, nb, table, rho, cache, pool)
     return tot
 
 
 @njit(cache=True)
-def _leg_matrix(a, b, states, nb, table, rho, scratch):
-    """The (S, S) leg-length matrix a -> b: a table view, or computed into ``scratch``."""
+def _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt):
+    """The (S, S) leg-length matrix a -> b: a table view, a cached matrix, or computed (and
+    cached while the pool has room)."""
     kk = _nb_index(a, b, nb)
     if kk >= 0:
         return table[a, kk]
+    key = a * states.shape[0] + b
+    if key in cache:
+        return pool[cache[key]]
+    out = scratch
+    if cnt[0] < pool.shape[0]:
+        slot = cnt[0]
+        cnt[0] += 1
+        cache[key] = slot
+        out = pool[slot]
     S = states.shape[1]
     for s in range(S):
         p = states[a, s]
         for r in range(S):
             q = states[b, r]
-            scratch[s, r] = dubins_len(p[0], p[1], p[2], q[0], q[1], q[2], rho)
-    return scratch
+            out[s, r] = dubins_len(p[0], p[1], p[2], q[0], q[1], q[2], rho)
+    return out
 
 
 @njit(cache=True)
-def _chain_dp(nodes, fixed, L, states, nb, table, rho, out):
+def _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt):
     """Min cost along chain elements 0..L-1; ``fixed[t]`` is the state of element t or -1
     (free: any of the S states). Elements 0 and L-1 must be fixed. Writes chosen states."""
     S = states.shape[1]
@@ -112,23 +128,17 @@ def _chain_dp(nodes, fixed, L, states, nb, table, rho, out):
         a = nodes[t - 1]
         b = nodes[t]
         if fixed[t] >= 0 and not prev_free:
-            cur = cur + _cost(a, prev_state, b, fixed[t], states, nb, table, rho)
+            cur = cur + _cost(a, prev_state, b, fixed[t], states, nb, table, rho, cache, pool)
             prev_state = fixed[t]
             continue
-        kk = _nb_index(a, b, nb)
         if fixed[t] >= 0:
             # free -> fixed: one column of the leg matrix
             r = fixed[t]
-            q = states[b, r]
             best = math.inf
             arg = -1
+            M = _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt)
             for s in range(S):
-                if kk >= 0:
-                    d = table[a, kk, s, r]
-                else:
-                    p = states[a, s]
-                    d = dubins_len(p[0], p[1], p[2], q[0], q[1], q[2], rho)
-                v = cost[s] + d
+                v = cost[s] + M[s, r]
                 if v < best:
                     best = v
                     arg = s
@@ -137,7 +147,7 @@ def _chain_dp(nodes, fixed, L, states, nb, table, rho, out):
             prev_free = False
             prev_state = r
         elif prev_free:
-            M = _leg_matrix(a, b, states, nb, table, rho, scratch)
+            M = _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt)
             for r in range(S):
                 newc[r] = math.inf
             for s in range(S):
@@ -152,14 +162,9 @@ def _chain_dp(nodes, fixed, L, states, nb, table, rho, out):
             prev_free = True
         else:
             # fixed -> free: one row
-            p = states[a, prev_state]
+            M = _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt)
             for r in range(S):
-                if kk >= 0:
-                    d = table[a, kk, prev_state, r]
-                else:
-                    q = states[b, r]
-                    d = dubins_len(p[0], p[1], p[2], q[0], q[1], q[2], rho)
-                cost[r] = cur + d
+                cost[r] = cur + M[prev_state, r]
             prev_free = True
     total = cur
     for t in range(L):
@@ -182,7 +187,7 @@ def _mark_free(free, L, e, w):
 
 
 @njit(cache=True)
-def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
+def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cache, pool, cnt):
     """2-opt and Or-opt with chain-DP scoring until no improving move (in place).
     Returns the number of moves applied."""
     k = seq.shape[0]
@@ -195,6 +200,10 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
     fixed = np.empty(2 * k + 2 * w + 8, np.int64)
     free = np.zeros(2 * k + 2 * w + 8, np.bool_)
     out = np.empty(2 * k + 2 * w + 8, np.int64)
+    nodes2 = np.empty(2 * w + 8, np.int64)
+    fixed2 = np.empty(2 * w + 8, np.int64)
+    free2 = np.zeros(2 * w + 8, np.bool_)
+    out2 = np.empty(2 * w + 8, np.int64)
     ec = np.empty(k)
     moves = 0
     eps = 1e-9 * max(1.0, rho)
@@ -205,7 +214,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
         for t in range(k):
             a = seq[t]
             b = seq[(t + 1) % k]
-            ec[t] = _cost(a, st[a], b, st[b], states, nb, table, rho)
+            ec[t] = _cost(a, st[a], b, st[b], states, nb, table, rho, cache, pool)
         # ------------------------------------------------------------- 2-opt
         for i in range(1, k - 1):
             a = seq[i - 1]
@@ -215,6 +224,83 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
                     continue
                 L = (j - i + 1) + 2 * (w + 1)   # w+1 before, the segment, w+1 after
                 if L > k:
+                    continue
+                if j - i >= 2 * w + 1:
+                    # long reversal: its inner legs keep their lengths (flipped states), so
+                    # score the two ends as separate chains, O(w) instead of O(j - i)
+                    c = 0
+                    for p in range(i - 1 - w, i):
+                        nd = seq[p % k]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    for p in range(j, j - w - 1, -1):
+                        nd = seq[p]
+                        nodes[c] = nd
+                        fixed[c] = flip[st[nd]]
+                        c += 1
+                    c2 = 0
+                    for p in range(i + w, i - 1, -1):
+                        nd = seq[p]
+                        nodes2[c2] = nd
+                        fixed2[c2] = flip[st[nd]]
+                        c2 += 1
+                    for p in range(j + 1, j + 2 + w):
+                        nd = seq[p % k]
+                        nodes2[c2] = nd
+                        fixed2[c2] = st[nd]
+                        c2 += 1
+                    for t in range(c):
+                        free[t] = False
+                        free2[t] = False
+                    _mark_free(free, c, w, w)
+                    _mark_free(free, c, w + 1, w)
+                    _mark_free(free2, c2, w, w)
+                    _mark_free(free2, c2, w + 1, w)
+                    for t in range(c):
+                        if free[t]:
+                            fixed[t] = -1
+                        if free2[t]:
+                            fixed2[t] = -1
+                    old = 0.0
+                    for p in range(i - 1 - w, i):
+                        old += ec[p % k]
+                    for p in range(j - w, j):
+                        old += ec[p]
+                    for p in range(i, i + w):
+                        old += ec[p]
+                    for p in range(j, j + w + 1):
+                        old += ec[p % k]
+                    new = _chain_dp(nodes, fixed, c, states, nb, table, rho, out, cache, pool, cnt)
+                    if new >= old - eps:
+                        continue
+                    new += _chain_dp(nodes2, fixed2, c2, states, nb, table, rho, out2, cache,
+                                     pool, cnt)
+                    if new < old - eps:
+                        for p in range(i, j + 1):
+                            nd = seq[p]
+                            st[nd] = flip[st[nd]]
+                        lo = i
+                        hi = j
+                        while lo < hi:
+                            tmp = seq[lo]
+                            seq[lo] = seq[hi]
+                            seq[hi] = tmp
+                            lo += 1
+                            hi -= 1
+                        for t in range(c):
+                            st[nodes[t]] = out[t]
+                        for t in range(c2):
+                            st[nodes2[t]] = out2[t]
+                        for t in range(k):
+                            pos[seq[t]] = t
+                        for t in range(k):
+                            x = seq[t]
+                            y = seq[(t + 1) % k]
+                            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+                        moves += 1
+                        improved = True
+                        a = seq[i - 1]
                     continue
                 # chain: old positions i-1-w .. i-1, then j..i reversed, then j+1 .. j+1+w
                 c = 0
@@ -247,7 +333,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
                 old = 0.0
                 for p in range(i - 1 - w, j + 1 + w):
                     old += ec[p % k]
-                new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out)
+                new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt)
                 if new < old - eps:
                     # apply: reverse, then take the chain's states
                     lo = i
@@ -265,7 +351,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
                     for t in range(k):
                         x = seq[t]
                         y = seq[(t + 1) % k]
-                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho)
+                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
                     moves += 1
                     improved = True
                     a = seq[i - 1]
@@ -281,6 +367,85 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
                 if cpos < 0:
                     cpos += k
                 if cpos == p or cpos == p - 1:
+                    continue
+                far = (cpos > p and cpos - p >= 2 * w + 2) or (cpos < p and p - cpos >= 2 * w + 3)
+                if far:
+                    # removal and insertion far apart: two independent chains, O(w) each
+                    span = (cpos - p) + 2 * w + 3 if cpos > p else p - cpos + 2 * w + 2
+                    if span > k:
+                        continue
+                    c = 0
+                    for q in range(p - 1 - w, p):
+                        nd = seq[q % k]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    for q in range(p + 1, p + 2 + w):
+                        nd = seq[q % k]
+                        nodes[c] = nd
+                        fixed[c] = st[nd]
+                        c += 1
+                    c2 = 0
+                    for q in range(cpos - w, cpos + 1):
+                        nd = seq[q % k]
+                        nodes2[c2] = nd
+                        fixed2[c2] = st[nd]
+                        c2 += 1
+                    nodes2[c2] = v
+                    fixed2[c2] = st[v]
+                    c2 += 1
+                    for q in range(cpos + 1, cpos + 2 + w):
+                        nd = seq[q % k]
+                        nodes2[c2] = nd
+                        fixed2[c2] = st[nd]
+                        c2 += 1
+                    for t in range(c):
+                        free[t] = False
+                    for t in range(c2):
+                        free2[t] = False
+                    _mark_free(free, c, w, w)
+                    _mark_free(free, c, w + 1, w)
+                    _mark_free(free2, c2, w, w)
+                    _mark_free(free2, c2, w + 1, w)
+                    _mark_free(free2, c2, w + 2, w)
+                    for t in range(c):
+                        if free[t]:
+                            fixed[t] = -1
+                    for t in range(c2):
+                        if free2[t]:
+                            fixed2[t] = -1
+                    old = 0.0
+                    for q in range(p - 1 - w, p + w + 1):
+                        old += ec[q % k]
+                    for q in range(cpos - w, cpos + w + 1):
+                        old += ec[q % k]
+                    new = _chain_dp(nodes, fixed, c, states, nb, table, rho, out, cache, pool, cnt)
+                    if new >= old - eps:
+                        continue
+                    new += _chain_dp(nodes2, fixed2, c2, states, nb, table, rho, out2, cache,
+                                     pool, cnt)
+                    if new < old - eps:
+                        if cpos > p:
+                            for q in range(p, cpos):
+                                seq[q] = seq[q + 1]
+                            seq[cpos] = v
+                        else:
+                            for q in range(p, cpos + 1, -1):
+                                seq[q] = seq[q - 1]
+                            seq[cpos + 1] = v
+                        for t in range(c):
+                            st[nodes[t]] = out[t]
+                        for t in range(c2):
+                            st[nodes2[t]] = out2[t]
+                        for t in range(k):
+                            pos[seq[t]] = t
+                        for t in range(k):
+                            x = seq[t]
+                            y = seq[(t + 1) % k]
+                            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+                        moves += 1
+                        improved = True
+                        break
                     continue
                 if cpos > p:
                     L = (cpos - p) + 2 * w + 3
@@ -358,7 +523,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
                 for t in range(L):
                     if free[t]:
                         fixed[t] = -1
-                new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out)
+                new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt)
                 if new < old - eps:
                     # apply the relocation
                     if cpos > p:
@@ -376,10 +541,19 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes):
                     for t in range(k):
                         x = seq[t]
                         y = seq[(t + 1) % k]
-                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho)
+                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
                     moves += 1
                     improved = True
                     break
         if not improved:
             break
     return moves
+
+
+def new_cache(n_slots: int, S: int):
+    """An empty leg-matrix cache (typed dict pair -> slot) with ``n_slots`` (S, S) slots."""
+    from numba import types
+    from numba.typed import Dict
+
+    cache = Dict.empty(key_type=types.int64, value_type=types.int64)
+    return cache, np.empty((max(0, int(n_slots)), S, S)), np.zeros(1, np.int64)

@@ -412,9 +412,13 @@ class DTSPNSolver:
             nb = np.zeros((self.m, 0), np.int64)            # dense table of all legs
             table = K.build_dense_table(states, self.rho)
         else:
-            nb = cand
+            nb = _symmetric_neighbours(cand)
             table = K.build_table(states, nb, self.rho)
         self.evals += table.size
+        # cache of leg matrices between pairs outside the table (bounded memory)
+        slots = 0 if nb.shape[1] == 0 else int(max_table_bytes / 2 / (S * S * 8))
+        cache, pool, cnt = K.new_cache(slots, S)
+        cc = (cache, pool)
         grid_list = [states[i] for i in range(self.m)]
         best_len, best_seq, best_st, best_start = math.inf, None, None, 0
         rounds_done = 0
@@ -424,16 +428,18 @@ class DTSPNSolver:
             st = np.zeros(self.m, np.int64)
             st[seq] = idx0
             cur_seq = np.asarray(seq, np.int64)
-            K.local_search(cur_seq, st, states, flip, cand, nb, table, self.rho, window, 50)
-            cur_len = K.tour_cost(cur_seq, st, states, nb, table, self.rho)
+            K.local_search(cur_seq, st, states, flip, cand, nb, table, self.rho, window, 50,
+                           cache, pool, cnt)
+            cur_len = K.tour_cost(cur_seq, st, states, nb, table, self.rho, *cc)
             cur_st = st
             if k >= 8:
                 # deterministic effort: fewer kicks on large tours (each costs O(k) moves)
                 for _ in range(min(ils_rounds, int(ils_budget / k))):
                     cseq = np.asarray(_double_bridge(list(cur_seq), self.rng), np.int64)
                     cst = cur_st.copy()
-                    K.local_search(cseq, cst, states, flip, cand, nb, table, self.rho, window, 50)
-                    L = K.tour_cost(cseq, cst, states, nb, table, self.rho)
+                    K.local_search(cseq, cst, states, flip, cand, nb, table, self.rho, window,
+                                   50, cache, pool, cnt)
+                    L = K.tour_cost(cseq, cst, states, nb, table, self.rho, *cc)
                     rounds_done += 1
                     if L < cur_len - 1e-9:
                         cur_len, cur_seq, cur_st = L, cseq, cst
@@ -469,6 +475,20 @@ class DTSPNSolver:
                                   "ils_rounds": rounds_done, "grid_length_m": float(best_len),
                                   "best_start": best_start,
                                   "dense_table": bool(nb.shape[1] == 0)})
+
+
+def _symmetric_neighbours(nb: np.ndarray) -> np.ndarray:
+    """Rows j ∈ KNN(i) ∪ {j : i ∈ KNN(j)}, padded with -1: the pairs local search meets."""
+    m = len(nb)
+    rows = [set(r.tolist()) for r in nb]
+    for i in range(m):
+        for j in nb[i]:
+            rows[int(j)].add(i)
+    width = max(len(r) for r in rows)
+    out = np.full((m, width), -1, np.int64)
+    for i, r in enumerate(rows):
+        out[i, :len(r)] = sorted(r)
+    return out
 
 
 def _double_bridge(seq: list, rng: np.random.Generator) -> list:

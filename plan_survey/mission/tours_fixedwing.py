@@ -169,16 +169,23 @@ def _csa_cycle_one(centres_m, rho_m, *, anchor_pose, seed, extent) -> dtsp.DTSPN
                             notes={"clusters": int(len(ids)), "extent_rho": extent})
 
 
+#: above this many points the best planner starts from the ETSP order only (the spiral start
+#: rarely wins on large sets and doubles the local-search time)
+SPIRAL_START_MAX_POINTS = 200
+
+
 def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
                **solver_kw) -> dtsp.DTSPNResult:
-    """DTSPN solver started from the ETSP order and from the spiral order; the shorter."""
+    """DTSPN solver started from the ETSP order and (up to 200 points) from the spiral
+    order; the shorter."""
     c = np.asarray(centres_m, float).reshape(-1, 2)
     n = len(c)
     nodes = c if anchor_pose is None else np.vstack([c, np.asarray(anchor_pose, float)[:2]])
     starts = {"etsp": dtsp.etsp_cycle(nodes, start=n if anchor_pose is not None else 0)}
-    entry = c.mean(axis=0) if anchor_pose is None else np.asarray(anchor_pose, float)[:2]
-    sp = dtsp.spiral_order(c, entry)
-    starts["spiral"] = ([n] + sp) if anchor_pose is not None else sp
+    if n <= SPIRAL_START_MAX_POINTS:
+        entry = c.mean(axis=0) if anchor_pose is None else np.asarray(anchor_pose, float)[:2]
+        sp = dtsp.spiral_order(c, entry)
+        starts["spiral"] = ([n] + sp) if anchor_pose is not None else sp
     solver = dtsp.DTSPNSolver(c, radii_m, rho_m, anchor_pose=anchor_pose, seed=seed)
     res = solver.solve(list(starts.values()), **solver_kw)
     res.notes["start"] = list(starts)[res.notes.get("best_start", 0)]
