@@ -49,6 +49,7 @@ class SimWorld:
         self._wall_run_s = 0.0
         self.steps = 0
         self._target = 0.0
+        self._run_since: Optional[float] = None
 
     # ------------------------------------------------------------------ setup
     def add_vehicle(self, vehicle: SimVehicle, port: int = 0) -> int:
@@ -100,7 +101,11 @@ class SimWorld:
 
     @property
     def achieved_speedup(self) -> float:
-        return self.sim_t / self._wall_run_s if self._wall_run_s > 0 else 0.0
+        """Simulated seconds per wall second while the clock was running (not frozen)."""
+        wall = self._wall_run_s
+        if self._run_since is not None:
+            wall += time.monotonic() - self._run_since
+        return self.sim_t / wall if wall > 0 else 0.0
 
     # ------------------------------------------------------------------ loop
     def start(self) -> "SimWorld":
@@ -157,8 +162,12 @@ class SimWorld:
                           and self.sim_t + self.dt_s > self._pause_at + 1e-9)
                 if paused:
                     self._paused.set()
+                    if self._run_since is not None:   # running -> frozen
+                        self._wall_run_s += now - self._run_since
+                        self._run_since = None
                 else:
-                    self._wall_run_s += elapsed
+                    if self._run_since is None:       # frozen -> running
+                        self._run_since = now
                     # accumulate the wanted simulated time; whole physics steps consume it
                     self._target = max(self._target, self.sim_t) + elapsed * self.speedup
                     if self._pause_at is not None:
