@@ -198,3 +198,31 @@ def test_several_areas_one_uav_each_or_one_for_all():
         assert max(line.distance(Point(pts[i, :2])) for i in t.order) <= LIM.delta_m + 1e-9
     one = T.plan_areas(pts, labels, home, VEH, LIM, uavs=1, planner="csa")
     assert one.mode == "single" and sorted(one.tours[0].order) == list(range(17))
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parent.parent / "examples"
+
+
+def test_fleet_stage_per_area_on_two_areas_and_bad_radius():
+    from plan_survey.io.geojson_in import load_terrain
+    from plan_survey.mission.types import VantageSet
+    from plan_survey.pipeline import plan_fleet
+
+    ter = load_terrain(EXAMPLES / "two-areas-600x600.geojson")
+    assert len(ter.areas) == 2
+    # a few vantage points inside each area (the fleet stage does not care how they came)
+    xy = []
+    for a in ter.areas:
+        c = np.array(a.representative_point().coords[0])
+        xy += [c, c + (20.0, 0.0), c + (0.0, 25.0)]
+    xy = np.array(xy)
+    vs = VantageSet(xy, np.full(len(xy), 60.0), np.full(len(xy), 30.0), "test")
+    veh = FixedWing(speed_m_s=15.0, turn_radius_m=30.0)
+    lim = Limits(altitude_m=60.0)
+    per = plan_fleet(vs, ter, veh, lim, planner="csa", uavs=2)
+    assert per.mode == "per-area" and len(per.tours) == 2
+    assert sorted(sum((list(t.order) for t in per.tours), [])) == list(range(6))
+    one = plan_fleet(vs, ter, veh, lim, planner="csa", uavs=1)
+    assert one.mode == "single" and sorted(one.tours[0].order) == list(range(6))
+    with pytest.raises(InputError, match="too large"):
+        plan_fleet(vs, ter, FixedWing(turn_radius_m=5000.0), lim, planner="csa", uavs=1)
