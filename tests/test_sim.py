@@ -202,6 +202,8 @@ def test_shared_loop_keeps_separation(m, flavour):
     assert own >= c1
     assert r.min_separation_m >= c1
     assert r.min_separation_m <= own + 1e-9
+    assert all(t > 0 for t in r.per_uav_time_s)          # every UAV started and landed
+    assert r.mission_time_s >= max(r.per_uav_time_s)
     # evenly spaced: chord between neighbours on the loop, up to start-up transients
     chord = 2 * 60.0 * math.sin(math.pi / m)
     assert own > 0.5 * chord

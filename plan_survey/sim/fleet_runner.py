@@ -100,15 +100,17 @@ class FlownResult:
         return all(w.reached for w in self.waypoints)
 
     def to_report(self) -> dict:
-        """JSON-ready summary for report.json."""
+        """JSON-ready summary for report.json (None where a value does not exist, e.g. the
+        separation of a single UAV)."""
+        def num(x):
+            return None if x is None or not math.isfinite(x) else round(float(x), 3)
+
         return {
             "flavour": self.flavour,
-            "flown_mission_time_s": round(self.mission_time_s, 3),
-            "per_uav_time_s": [round(t, 3) for t in self.per_uav_time_s],
-            "min_separation_m": (None if not math.isfinite(self.min_separation_m)
-                                 else round(self.min_separation_m, 3)),
-            "min_separation_airborne_m": (None if not math.isfinite(self.min_separation_airborne_m)
-                                          else round(self.min_separation_airborne_m, 3)),
+            "flown_mission_time_s": num(self.mission_time_s),
+            "per_uav_time_s": [num(t) for t in self.per_uav_time_s],
+            "min_separation_m": num(self.min_separation_m),
+            "min_separation_airborne_m": num(self.min_separation_airborne_m),
             "min_separation_rule": self.min_separation_rule,
             "terrain_contacts": sum(t.terrain_contacts for t in self.tracks),
             "waypoints_reached": sum(w.reached for w in self.waypoints),
@@ -337,7 +339,8 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
         window = (t_begin, max(nav_t) if nav_t else -math.inf)
         tracks.append(FlownTrack(mis.uav_id, arr[:, 0], xyz, xyz[:, 2] - g, reached,
                                  v.start_t, v.landed_t, window, len(v.terrain_contacts)))
-        per_uav.append((v.landed_t or math.nan) - (v.start_t or math.nan))
+        per_uav.append(math.nan if v.landed_t is None or v.start_t is None
+                       else v.landed_t - v.start_t)
         for k in sorted(navs):
             it = mis.items[k]
             x, y = frame.to_local(it.lon_deg, it.lat_deg)
