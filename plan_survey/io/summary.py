@@ -88,9 +88,11 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         lines.append(f"  shared loop   revisit period {plan.fleet.revisit_period_s:.0f} s")
     if plan.flown:
         f = plan.flown
+        sep = f.get("min_separation_m")  # None for a single UAV
+        sep_text = "–" if sep is None else f"{sep:.1f} m"
         lines.append(f"  flown         coverage {100.0 * f.get('coverage_fraction', 0):.4f} %, "
-                     f"min separation {f.get('min_separation_m', float('nan')):.1f} m, "
-                     f"{f.get('mission_time_s', 0) / 60.0:.1f} min")
+                     f"min separation {sep_text}, "
+                     f"{(f.get('mission_time_s') or 0) / 60.0:.1f} min")
     if uploaded_to:
         lines.append("  uploaded      and verified: " + ", ".join(uploaded_to))
     lines.append(f"  planned in    {plan.planning_time_s:.2f} s")
