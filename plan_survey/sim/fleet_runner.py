@@ -74,7 +74,8 @@ class WaypointCheck:
 
     @property
     def reached(self) -> bool:
-        return self.min_distance_m <= self.acceptance_m + 1e-6
+        # param2 travels as a float32: allow its rounding (relative 1e-6) on top
+        return self.min_distance_m <= self.acceptance_m * (1 + 1e-6) + 1e-6
 
 
 @dataclass
