@@ -344,7 +344,8 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
                        else v.landed_t - v.start_t)
         for k in sorted(navs):
             it = mis.items[k]
-            x, y = frame.to_local(it.lon_deg, it.lat_deg)
+            # the vehicle flies to the int32 degE7 position it was sent (≈1 cm rounding)
+            x, y = frame.to_local(round(it.lon_deg * 1e7) / 1e7, round(it.lat_deg * 1e7) / 1e7)
             if it.frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL):
                 z = it.z_m
             elif it.frame in (M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT):
