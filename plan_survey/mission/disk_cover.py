@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
+from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
 #: relative jitter of the sites fed to GEOS (lattice sites are co-circular by design, and
@@ -51,10 +52,15 @@ def clipped_cells(sites_m: np.ndarray, piece: BaseGeometry, scale_m: float) -> n
     cells = shapely.get_parts(diagram)
     if len(cells) != n:  # duplicated sites collapse in GEOS: fall back to assignment by point
         raise ValueError("duplicate sites: Voronoi diagram has fewer cells than sites")
+    # interior cells need no overlay: a prepared containment predicate is much cheaper
+    shapely.prepare(piece)
+    out = cells.copy()
+    edge = ~shapely.contains_properly(piece, cells)
     try:
-        return shapely.intersection(cells, piece)
+        out[edge] = shapely.intersection(cells[edge], piece)
     except shapely.errors.GEOSException:
-        return shapely.intersection(shapely.make_valid(cells), piece)
+        out[edge] = shapely.intersection(shapely.make_valid(cells[edge]), piece)
+    return out
 
 
 def cell_radii_m(sites_m: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -140,3 +146,161 @@ def minimax_polish(
             centres[~movable] = p[~movable]
         p = project_inside(centres, allowed, inner)
     return best_r, best_p, used
+
+
+# ------------------------------------------------------------ minimax by sequential LP ----
+def _circumradius(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from ``a`` to the circumcentre of triangles (a, b, c) (rows)."""
+    bx, by = (b - a).T
+    cx, cy = (c - a).T
+    den = 2.0 * (bx * cy - by * cx)
+    den = np.where(np.abs(den) < 1e-300, 1e-300, den)
+    b2, c2 = bx * bx + by * by, cx * cx + cy * cy
+    ux = (cy * b2 - by * c2) / den
+    uy = (bx * c2 - cx * b2) / den
+    return np.hypot(ux, uy)
+
+
+def _bisector_edge_distance(pi, pj, ea, eu):
+    """Distance from ``pi`` to where the bisector of (pi, pj) crosses the line ea + t·eu."""
+    den = 2.0 * np.einsum("ij,ij->i", eu, pj - pi)
+    den = np.where(np.abs(den) < 1e-300, 1e-300, den)
+    t = (np.einsum("ij,ij->i", pj - ea, pj - ea) - np.einsum("ij,ij->i", pi - ea, pi - ea)) / den
+    v = ea + t[:, None] * eu
+    return np.hypot(*(v - pi).T)
+
+
+def _vertex_model(sites, cells, edges_a, edges_u, scale_m):
+    """Every clipped-cell vertex as a differentiable function of the sites.
+
+    Returns (d, S, G): d[k] the vertex's distance to its owner site; S (V, 3) the indices of
+    the sites it depends on (−1: none) and G (V, 3, 2) the gradients of d[k] with respect to
+    them. A vertex is a region corner (one site), a bisector crossing a region edge (two
+    equidistant sites) or a Voronoi vertex (three); gradients of the last two by forward
+    differences of their closed forms (step 1e-6·R).
+    """
+    coords, owner = shapely.get_coordinates(cells, return_index=True)
+    V = len(coords)
+    d_own = np.hypot(*(coords - sites[owner]).T)
+    k = min(4, len(sites))
+    dist, idx = cKDTree(sites).query(coords, k=k)
+    dist = dist.reshape(V, k)
+    idx = idx.reshape(V, k)
+    ties = (dist <= d_own[:, None] + 1e-5 * scale_m).sum(axis=1)
+    # the other sites, nearest first, excluding the owner
+    not_owner = idx != owner[:, None]
+    order = np.argsort(~not_owner, axis=1, kind="stable")
+    others = np.take_along_axis(idx, order, axis=1)[:, : max(1, k - 1)]
+    if others.shape[1] < 2:
+        others = np.column_stack([others, others])
+    h = 1e-6 * scale_m
+    S = np.full((V, 3), -1, int)
+    G = np.zeros((V, 3, 2))
+    S[:, 0] = owner
+    one = ties <= 1
+    G[one, 0] = (sites[owner[one]] - coords[one]) / np.maximum(d_own[one], 1e-300)[:, None]
+    three = np.flatnonzero(ties >= 3)
+    if len(three):
+        tri = [owner[three], others[three, 0], others[three, 1]]
+        base = _circumradius(sites[tri[0]], sites[tri[1]], sites[tri[2]])
+        S[three, 1], S[three, 2] = tri[1], tri[2]
+        for slot in range(3):
+            for axis in range(2):
+                pts = [sites[t].copy() for t in tri]
+                pts[slot][:, axis] += h
+                G[three, slot, axis] = (_circumradius(*pts) - base) / h
+    two = np.flatnonzero(ties == 2)
+    if len(two) and len(edges_a):
+        v = coords[two]
+        ap = v[:, None, :] - edges_a[None, :, :]
+        t = np.clip(np.einsum("mej,ej->me", ap, edges_u)
+                    / np.maximum(np.einsum("ej,ej->e", edges_u, edges_u), 1e-300), 0.0, 1.0)
+        foot = edges_a[None] + t[..., None] * edges_u[None]
+        e = np.argmin(np.hypot(foot[..., 0] - v[:, None, 0], foot[..., 1] - v[:, None, 1]), axis=1)
+        o, oth = owner[two], others[two, 0]
+        ea, eu = edges_a[e], edges_u[e]
+        base = _bisector_edge_distance(sites[o], sites[oth], ea, eu)
+        S[two, 1] = oth
+        for slot in range(2):
+            for axis in range(2):
+                pi, pj = sites[o].copy(), sites[oth].copy()
+                (pi if slot == 0 else pj)[:, axis] += h
+                G[two, slot, axis] = (_bisector_edge_distance(pi, pj, ea, eu) - base) / h
+    return d_own, S, G
+
+
+def _edges(piece) -> tuple[np.ndarray, np.ndarray]:
+    """Start points and direction vectors of every boundary segment of ``piece``."""
+    a, u = [], []
+    for ring in shapely.get_parts(shapely.get_rings(shapely.get_parts(piece))):
+        c = np.asarray(ring.coords)
+        a.append(c[:-1])
+        u.append(np.diff(c, axis=0))
+    if not a:
+        return np.empty((0, 2)), np.empty((0, 2))
+    return np.vstack(a), np.vstack(u)
+
+
+def slp_polish(
+    sites_m: np.ndarray,
+    region: BaseGeometry,
+    allowed: BaseGeometry,
+    inner: BaseGeometry,
+    *,
+    target_radius_m: float | None,
+    scale_m: float,
+    iterations: int,
+    movable: np.ndarray | None = None,
+) -> tuple[float, np.ndarray, int]:
+    """Minimise the covering radius by sequential linear programming with a trust region.
+
+    Each step linearises every clipped-cell vertex distance in the site positions (corners,
+    bisector–edge crossings and Voronoi vertices each move with their sites), solves
+    ``min t  s.t. d_v + ∇d_v·Δ ≤ t, |Δ|∞ ≤ ρ`` with HiGHS, and accepts the step if the true
+    covering radius fell (ρ grows), else halves ρ. Unlike minimax-Lloyd it moves all sites
+    jointly, so it does not stall where one cell's radius is held up by its neighbours.
+    Returns (best covering radius m, its sites, iterations used).
+    """
+    from scipy.optimize import linprog
+    from scipy.sparse import coo_matrix
+
+    n = len(sites_m)
+    mov = np.ones(n, bool) if movable is None else movable
+    ea, eu = _edges(region)
+    p = sites_m.copy()
+    cells = clipped_cells(p, region, scale_m)
+    f = float(cell_radii_m(p, cells).max())
+    rho = 0.05 * scale_m
+    used = 0
+    for used in range(1, iterations + 1):
+        if target_radius_m is not None and f <= target_radius_m:
+            break
+        if rho < 1e-5 * scale_m:
+            break
+        d, S, G = _vertex_model(p, cells, ea, eu, scale_m)
+        keep = np.flatnonzero(d >= f - 4.0 * rho)
+        Sk, Gk = S[keep], G[keep]
+        use = (Sk >= 0) & mov[np.maximum(Sk, 0)]
+        r_idx = np.broadcast_to(np.arange(len(keep))[:, None, None], Gk.shape)
+        c_idx = 2 * np.maximum(Sk, 0)[:, :, None] + np.arange(2)[None, None, :]
+        m3 = np.broadcast_to(use[:, :, None], Gk.shape)
+        rows = np.concatenate([r_idx[m3], np.arange(len(keep))])
+        cols = np.concatenate([c_idx[m3], np.full(len(keep), 2 * n)])
+        vals = np.concatenate([Gk[m3], -np.ones(len(keep))])
+        A = coo_matrix((vals, (rows, cols)), shape=(len(keep), 2 * n + 1)).tocsr()
+        bounds = [(-rho, rho) if mov[i // 2] else (0.0, 0.0) for i in range(2 * n)] + [(None, None)]
+        c = np.zeros(2 * n + 1)
+        c[-1] = 1.0
+        res = linprog(c, A_ub=A, b_ub=-d[keep], bounds=bounds, method="highs")
+        if res.status != 0:
+            rho *= 0.5
+            continue
+        trial = project_inside(p + res.x[:2 * n].reshape(n, 2), allowed, inner)
+        tcells = clipped_cells(trial, region, scale_m)
+        ft = float(cell_radii_m(trial, tcells).max())
+        if ft < f:
+            p, cells, f = trial, tcells, ft
+            rho = min(rho * 1.5, 0.3 * scale_m)
+        else:
+            rho *= 0.5
+    return f, p, used

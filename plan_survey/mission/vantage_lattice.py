@@ -55,6 +55,7 @@ from .disk_cover import (
     covering_radius_m,
     minimax_polish,
     project_inside,
+    slp_polish,
 )
 from .types import PlannerStatus, VantageSet
 
@@ -248,7 +249,8 @@ def _fill(pb: _Problem, sites: np.ndarray, max_add: int | None = None) -> np.nda
 
 
 def _reduce(pb: _Problem, sites: np.ndarray, *, tries: int, iterations: int,
-            max_attempts: int, global_below: int, local_radius: float
+            max_attempts: int, global_below: int, local_radius: float,
+            slp_within: float = 1.03, slp_iterations: int = 40
             ) -> tuple[np.ndarray, int, int]:
     """Remove-and-repolish. Sets of fewer than ``global_below`` points re-polish all points;
     larger ones a local sub-problem of the points within ``local_radius``·R of the removed
@@ -290,6 +292,12 @@ def _reduce(pb: _Problem, sites: np.ndarray, *, tries: int, iterations: int,
                 continue
             rad, new, _ = pb.polish(loc, iterations, piece=piece, movable=movable,
                                     give_up=_GIVE_UP)
+            if pb.tol < rad <= pb.tol * slp_within:
+                # minimax-Lloyd stalls near local optima; the joint LP step often closes
+                # the last per cent
+                rad, new, _ = slp_polish(new, piece, pb.allowed, pb.inner,
+                                         target_radius_m=pb.tol, scale_m=pb.r,
+                                         iterations=slp_iterations, movable=movable)
             if rad <= pb.tol:
                 rest = np.setdiff1d(np.arange(len(sites)), near)
                 rest = np.setdiff1d(rest, fixed_idx)
@@ -344,7 +352,8 @@ _GIVE_UP = ((10, 1.06), (20, 1.025), (35, 1.012), (50, 1.006))
 #: effort presets: lattice restarts, removal tries per round, polish iterations per try,
 #: total removal attempts
 _EFFORT = dict(restarts=48, aligned_edges=4, aligned_offsets=8, keep_best=3,
-               tries=5, iterations=60, max_attempts=12, global_below=80, local_radius=3.2)
+               tries=5, iterations=60, max_attempts=12, global_below=80, local_radius=3.2,
+               slp_within=1.06, slp_iterations=40)
 
 
 def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: float,
@@ -374,7 +383,9 @@ def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: f
     sites, removed, attempts = _reduce(pb, best, tries=e["tries"], iterations=e["iterations"],
                                        max_attempts=e["max_attempts"],
                                        global_below=e["global_below"],
-                                       local_radius=e["local_radius"])
+                                       local_radius=e["local_radius"],
+                                       slp_within=e["slp_within"],
+                                       slp_iterations=e["slp_iterations"])
     if not pb.covers(sites):  # the reduction only accepts covering sub-solutions; belt and braces
         sites = _fill(pb, sites)
     sites, separated = _separate(pb, sites, separation_m)
