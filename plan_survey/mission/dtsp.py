@@ -372,7 +372,7 @@ class DTSPNSolver:
     def solve(self, seq0: list, *, k_headings: int = 16, m_positions: int = 4,
               neighbours: int = 8, window: int = 1, ils_rounds: int = 40,
               fine: tuple = (8, 4), refine_rounds: int = 6,
-              max_table_bytes: float = 2e8, ils_budget: float = 600.0) -> DTSPNResult:
+              max_table_bytes: float = 2e8, ils_budget: float = 1200.0) -> DTSPNResult:
         """Optimise the cyclic visiting sequence ``seq0`` (all nodes, anchor first if any),
         or several start sequences (a list of them): each is improved, the best kept.
 
