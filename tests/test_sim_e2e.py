@@ -64,6 +64,7 @@ def test_cli_simulate_writes_flown_coverage(terrain_path, tmp_path):
     assert all(flown["uploads_verified"])
 
 
+@pytest.mark.slow
 def test_shared_loop_three_uavs_keep_c1(terrain_path):
     terrain = load_terrain(terrain_path)
     plan = plan_survey(terrain, camera=CAMERA, vehicle=VEHICLE, limits=LIMITS, uavs=3,
