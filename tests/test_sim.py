@@ -396,3 +396,52 @@ def test_terrain_contact_is_recorded_over_a_ridge():
     expected_agl = tr.xyz_m[:, 2] - ridge(tr.xyz_m[:, 0], tr.xyz_m[:, 1])
     assert np.allclose(tr.alt_agl_m, expected_agl)
     assert tr.alt_agl_m.min() >= -1e-6
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_position_telemetry_at_a_held_waypoint(flavour):
+    """While holding at a waypoint, GLOBAL_POSITION_INT reports that waypoint: checked with a
+    haversine distance (independent of the simulator's and the planner's projections)."""
+    from dataclasses import replace
+
+    mission = make_mission(TERRAIN, [(80, -50)], alt_m=30.0, accept_m=1.0)
+    items = list(mission.items)
+    items[1] = replace(items[1], param1=60.0)        # hold 60 s at the waypoint
+    mission = replace(mission, items=items)
+    wp = items[1]
+    with sim_world(flavour=flavour, vehicle=MC, speedup=50) as w:
+        with connect(w.url(0), timeout_s=3) as link:
+            link.upload_mission(mission)
+            link.start()
+            target_seq = 1 + (1 if flavour == "ardupilot" else 0)
+            tel = link.telemetry
+
+            def holding():   # current item is the waypoint and the vehicle is at rest
+                p, mc = tel.position, tel.mission_current
+                return (mc is not None and mc.seq == target_seq and p is not None
+                        and p.relative_alt > 25_000 and math.hypot(p.vx, p.vy) < 5)  # cm/s
+
+            since = [None]
+
+            def held_for_a_while():   # at rest for 0.3 s wall = 15 simulated s
+                if not holding():
+                    since[0] = None
+                    return False
+                since[0] = since[0] or time.monotonic()
+                return time.monotonic() - since[0] >= 0.3
+
+            assert _wait_for(link, held_for_a_while, 10)
+            link.pump(0.3)
+            pos = link.telemetry.position
+            assert _hav(pos, wp) <= 1.0 + 0.05
+            assert pos.relative_alt / 1000.0 == pytest.approx(30.0, abs=1.0)
+            assert pos.alt / 1000.0 == pytest.approx(HOME_AMSL + 30.0, abs=1.0)
+
+
+def _hav(pos, item) -> float:
+    r = 6371008.8
+    la1, lo1 = math.radians(pos.lat / 1e7), math.radians(pos.lon / 1e7)
+    la2, lo2 = math.radians(item.lat_deg), math.radians(item.lon_deg)
+    a = (math.sin((la2 - la1) / 2) ** 2
+         + math.cos(la1) * math.cos(la2) * math.sin((lo2 - lo1) / 2) ** 2)
+    return 2 * r * math.asin(math.sqrt(a))
