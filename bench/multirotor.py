@@ -80,7 +80,7 @@ def run_instance(args) -> None:
     lim = limits_for(args.delta)
     t0 = time.perf_counter()
     tour = plan_som(targets[1:], targets[0], veh, lim, seed=args.seed,
-                    ball_fraction=args.ball_fraction)
+                    ball_fraction=args.ball_fraction, z_monotone=not args.free_altitude)
     dt = time.perf_counter() - t0
     print(f"targets={len(targets)} length_m={tour.length_m:.2f} status={tour.status} "
           f"jit_warmup_s={jit:.2f}")
@@ -218,6 +218,10 @@ def main() -> None:
     ap.add_argument("--delta", type=float, default=0.5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--ball-fraction", type=float, default=1.0)
+    ap.add_argument("--free-altitude", action="store_true",
+                    help="let curves overshoot their end altitudes (free 3-D space, no "
+                         "ceiling or ground: the CETSP setting); default is the product's "
+                         "z-monotone curves")
     ap.add_argument("--ea-budget", type=float, default=5.0, help="EA time budget per run (s)")
     ap.add_argument("--sizes", type=int, nargs="*", default=[10, 30, 100, 300, 1000])
     ap.add_argument("--no-scaling", action="store_true")

@@ -139,3 +139,20 @@ def test_bad_input_is_an_input_error():
         plan_som(np.array([[0.0, np.nan, 1.0]]), np.zeros(3), VEH, LIM)
     with pytest.raises(InputError):
         plan_som(np.ones((2, 3)), np.zeros(3), FixedWing(turn_radius_m=20.0), LIM)
+
+
+def test_altitude_never_leaves_the_band_of_its_waypoints():
+    # vantage points on the ceiling and at the floor: no curve may overshoot either
+    rng = np.random.default_rng(12)
+    lim = Limits(min_alt_m=20.0, max_alt_m=120.0, delta_m=2.0, separation_m=5.0,
+                 clearance_m=3.0)
+    pts = np.column_stack([rng.uniform(0, 300, (14, 2)), rng.choice([20.0, 70.0, 120.0], 14)])
+    veh = Multirotor()
+    tour = plan_som(pts, np.array([150.0, 150.0, 20.0]), veh, lim)
+    assert tour.path_m[:, 2].max() <= 120.0 + 1e-6
+    assert tour.path_m[:, 2].min() >= 20.0 - 1e-6
+    ctrl = tour.notes["ctrl_m"]
+    for c in ctrl:      # each curve between its end altitudes (convex hull of controls)
+        lo, hi = min(c[0, 2], c[3, 2]), max(c[0, 2], c[3, 2])
+        assert lo - 1e-6 <= c[1, 2] <= hi + 1e-6 and lo - 1e-6 <= c[2, 2] <= hi + 1e-6
+    assert all(20.0 - 1e-6 <= w.alt_m <= 120.0 + 1e-6 for w in tour.waypoints)

@@ -330,13 +330,63 @@ def _set_heading(H, k, th, ps):
 
 
 @njit(cache=True)
-def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, tol):
+def curve_z_ok(W, H, LA, LB, c, zmin, zmax, monotone):
+    """Curve c stays between its end altitudes (``monotone``; else within [zmin, zmax]):
+    both inner control points lie in the band, so by the convex-hull property the whole
+    curve does. Keeps the tour under the ceiling and, monotone, never dipping between
+    vantage points (towards roofs and terrain)."""
+    n = W.shape[0]
+    c1 = (c + 1) % n
+    lo = min(W[c, 2], W[c1, 2]) - 1e-9
+    hi = max(W[c, 2], W[c1, 2]) + 1e-9
+    if lo < zmin - 1e-9 or hi > zmax + 1e-9:
+        return False
+    if not monotone:
+        lo = zmin - 1e-9
+        hi = zmax + 1e-9
+    z1 = W[c, 2] + LA[c] * H[c, 2]
+    z2 = W[c1, 2] - LB[c1] * H[c1, 2]
+    return lo <= z1 <= hi and lo <= z2 <= hi
+
+
+@njit(cache=True)
+def clamp_headings_z(W, TH, PS, LA, LB):
+    """Smallest change of the elevations ψ that makes every curve z-monotone (ψ = 0 at
+    a waypoint higher or lower than both neighbours)."""
+    n = W.shape[0]
+    for k in range(n):
+        kn = (k + 1) % n
+        kp = (k - 1) % n
+        zk = W[k, 2]
+        # outgoing: zk + la·s ∈ band(k, kn); incoming: zk − lb·s ∈ band(kp, k)
+        lo = -1.0
+        hi = 1.0
+        if LA[k] > 0:
+            a = (min(zk, W[kn, 2]) - zk) / LA[k]
+            b = (max(zk, W[kn, 2]) - zk) / LA[k]
+            lo = max(lo, a)
+            hi = min(hi, b)
+        if LB[k] > 0:
+            a = (zk - max(zk, W[kp, 2])) / LB[k]
+            b = (zk - min(zk, W[kp, 2])) / LB[k]
+            lo = max(lo, a)
+            hi = min(hi, b)
+        sn = math.sin(PS[k])
+        sn = min(max(sn, lo), hi)
+        PS[k] = math.asin(min(1.0, max(-1.0, sn)))
+
+
+@njit(cache=True)
+def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, tol,
+        zmin, zmax, monotone):
     """Local Iterative Optimisation of headings, tangent lengths and waypoint positions.
 
     Coordinate descent, waypoint after waypoint: each variable (θ_i, ψ_i, l_a^i, l_b^i,
     and the waypoint's x, y, z inside its δ-ball) is tried ± its step and kept when the
     travel time of the curves around w_i falls; the steps halve when a sweep gains less
-    than ``tol`` (relative). Mutates the arrays in place; returns (time, sweeps).
+    than ``tol`` (relative). Moves that would let a curve leave the altitude band of its
+    end points (:func:`curve_z_ok`) or a waypoint leave [zmin, zmax] are refused.
+    Mutates the arrays in place; returns (time, sweeps).
     """
     n = W.shape[0]
     H = np.empty((n, 3))
@@ -390,7 +440,10 @@ def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, 
                         if d > R[k]:
                             W[k, a] = old
                             continue
-                    t = _window_time(W, H, LA, LB, k, tgrid, vj, lim, full)
+                    feasible = (curve_z_ok(W, H, LA, LB, kp, zmin, zmax, monotone)
+                                and curve_z_ok(W, H, LA, LB, k, zmin, zmax, monotone))
+                    t = _window_time(W, H, LA, LB, k, tgrid, vj, lim, full) if feasible \
+                        else _INF
                     if t < base - 1e-12:
                         base = t
                         break

@@ -139,8 +139,10 @@ def optimise_chain(W, P, R, lim, *, samples=16, sweeps=40):
     W = np.ascontiguousarray(W, float).copy()
     th, ps, la, lb = _initial_chain(W)
     tgrid = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, samples + 1)))
+    K.clamp_headings_z(W, th, ps, la, lb)
     t, _ = K.lio(W, np.ascontiguousarray(P, float), np.ascontiguousarray(R, float),
-                 th, ps, la, lb, tgrid, np.asarray(lim, float), sweeps, 0.3, 0.4, 0.5, 1e-4)
+                 th, ps, la, lb, tgrid, np.asarray(lim, float), sweeps, 0.3, 0.4, 0.5, 1e-4,
+                 -1e300, 1e300, True)
     return W, th, ps, la, lb, t
 
 
@@ -254,7 +256,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
              *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
              lio_sweeps: int = 40, ball_fraction: float = 0.9,
              restarts: Optional[int] = None, tsp_orders: bool = True, shortlist: int = 3,
-             ils_kicks: Optional[int] = None,
+             ils_kicks: Optional[int] = None, z_monotone: bool = True,
              wp_tolerance_m: Optional[float] = None) -> Tour:
     """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
     vantage point (x, y, alt AGL; metres), at rest at home at both ends.
@@ -291,6 +293,10 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         restarts = 6 if n <= 50 else (3 if n <= 400 else 1)
     tgrid = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, lio_samples + 1)))
     lim_a = np.asarray(lim, float)
+    # altitude band (home-centred): never above the ceiling nor below the lowest of the
+    # home and the altitude floor, whatever the δ-balls allow
+    zmin = min(float(limits.min_alt_m), float(home[2]), float(pts[:, 2].min())) - home[2]
+    zmax = max(float(limits.max_alt_m), float(home[2]), float(pts[:, 2].max())) - home[2]
     candidates, seen = [], set()
     epochs = 0
     runs = []
@@ -335,12 +341,16 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         far = d > R
         W[far] = P[far] + (R[far] / np.maximum(d[far], 1e-300))[:, None] * (W[far] - P[far])
         W = K.seat_waypoints(P, R, np.ascontiguousarray(W), 3)
+        W[:, 2] = np.clip(W[:, 2], zmin, zmax)
         th, ps, la, lb = _initial_chain(W)
+        K.clamp_headings_z(W, th, ps, la, lb)
         # a short LIO ranks the candidates; the best one is then optimised fully
-        t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, 4, 0.3, 0.4, 0.5, 1e-4)
+        t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, 4, 0.3, 0.4, 0.5, 1e-4,
+                       zmin, zmax, z_monotone)
         candidates.append((t_q, order, W, P, R, th, ps, la, lb, source))
     t_q, order, W, P, R, th, ps, la, lb, source = min(candidates, key=lambda c: c[0])
-    t_lio, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, lio_sweeps, 0.15, 0.2, 0.25, 1e-4)
+    t_lio, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, lio_sweeps, 0.15, 0.2, 0.25, 1e-4,
+                     zmin, zmax, z_monotone)
     H = headings_from_angles(th, ps)
     W = W + home
     P = P + home
