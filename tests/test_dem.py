@@ -80,6 +80,11 @@ def test_geographic_geotiff_is_resampled_into_metres(tmp_path):
     lo, la = FRAME.to_wgs84(x, y)
     # two bilinear resamplings of a (nearly planar after projection) surface: within 0.5 m
     np.testing.assert_allclose(dem.elevation(x, y), f(lo, la), atol=0.5)
+    # with an area only a window of the raster is read: same posts, same heights (up to
+    # GDAL's approximate warp transformer, which interpolates per chunk: a few mm here)
+    whole = load_dem(p, FRAME, resolution_m=dem.res_m)
+    assert whole.shape[0] > dem.shape[0] and whole.shape[1] > dem.shape[1]
+    np.testing.assert_allclose(dem.elevation(x, y), whole.elevation(x, y), atol=0.05)
 
 
 def test_srtm_hgt_is_read_with_egm96_datum(tmp_path):

@@ -83,16 +83,6 @@ def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
         if src.count < 1 or src.width < 2 or src.height < 2:
             raise InputError(source, "DEM has no elevation band of at least 2×2 cells")
         datum = _vertical_datum(src)
-        try:
-            data = src.read(1, out_dtype="float64")
-        except (RasterioError, OSError, ValueError) as exc:
-            raise InputError(source, f"DEM is corrupt: {_one_line(exc)}") from None
-        src_nodata = src.nodata
-        src_valid = np.isfinite(data)
-        if src_nodata is not None and not (isinstance(src_nodata, float) and
-                                           math.isnan(src_nodata)):
-            src_valid &= data != src_nodata
-        data = np.where(src_valid, data, np.nan)
         src_crs = src.crs
         src_transform = src.transform
         src_bounds = src.bounds
@@ -128,6 +118,34 @@ def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
             gymax = min(lymax, aymax + margin_m)
         else:
             gxmin, gymin, gxmax, gymax = lxmin, lymin, lxmax, lymax
+
+        # read only the part of the raster the grid needs (plus two cells for the bilinear
+        # support): national DEM tiles need not fit in memory for a small area
+        window = None
+        if area is not None:
+            from rasterio.windows import Window, from_bounds
+
+            wb = transform_bounds(frame.crs.to_wkt(), src_crs, gxmin, gymin, gxmax, gymax,
+                                  densify_pts=21)
+            w = from_bounds(*wb, transform=src_transform)
+            col0 = max(0, int(math.floor(w.col_off)) - 2)
+            row0 = max(0, int(math.floor(w.row_off)) - 2)
+            col1 = min(src.width, int(math.ceil(w.col_off + w.width)) + 2)
+            row1 = min(src.height, int(math.ceil(w.row_off + w.height)) + 2)
+            if col1 - col0 >= 2 and row1 - row0 >= 2:
+                window = Window(col0, row0, col1 - col0, row1 - row0)
+        try:
+            data = src.read(1, out_dtype="float64", window=window)
+        except (RasterioError, OSError, ValueError) as exc:
+            raise InputError(source, f"DEM is corrupt: {_one_line(exc)}") from None
+        if window is not None:
+            src_transform = src.window_transform(window)
+        src_nodata = src.nodata
+        src_valid = np.isfinite(data)
+        if src_nodata is not None and not (isinstance(src_nodata, float) and
+                                           math.isnan(src_nodata)):
+            src_valid &= data != src_nodata
+        data = np.where(src_valid, data, np.nan)
 
         # posts on a stable grid covering the wanted extent: the source's own cell centres
         # when it is already in the local frame at this spacing (no double interpolation),
