@@ -189,8 +189,9 @@ def build_tour(ctrl, order_targets, targets_m, delta_m, vehicle, *, planner, sta
 
     ``order_targets[0]`` must be -1 (home); the others are vantage indices. Samples the
     chain densely, computes the rest-to-rest velocity profile, picks NAV_WAYPOINTs along
-    the curves (chord deviation ≤ ``wp_tolerance_m``, default max(δ/4, 0.1 m)) and sets
-    each waypoint's ``speed_m_s`` to the mean planned speed on the leg that ends at it
+    the curves (chord deviation ≤ ``wp_tolerance_m``, default max(δ/2, 0.1 m): the
+    autopilot smooths corners itself, and items are a scarce resource) and sets each
+    waypoint's ``speed_m_s`` to the mean planned speed on the leg that ends at it
     (items.py emits DO_CHANGE_SPEED before that NAV_WAYPOINT, so it governs the leg into
     it), quantised down to :func:`speed_quantum_m_s`, only where the quantised value
     changes. Vantage waypoints carry ``vantage_index`` and an acceptance radius of
@@ -199,7 +200,7 @@ def build_tour(ctrl, order_targets, targets_m, delta_m, vehicle, *, planner, sta
     ch = sample_chain(ctrl, _samples_per_curve(ctrl))
     pos = ch["pos"]
     prof = speed_profile(pos, vehicle, tangents=ch["tang"], curvature=ch["curv"])
-    tol = max(delta_m / 4.0, 0.1) if wp_tolerance_m is None else wp_tolerance_m
+    tol = max(delta_m / 2.0, 0.1) if wp_tolerance_m is None else wp_tolerance_m
     joint = ch["joint"]
     n = len(ctrl)
     q = speed_quantum_m_s(vehicle)
