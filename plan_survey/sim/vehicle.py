@@ -686,8 +686,16 @@ class SimVehicle:
         self._hold(dt)
 
     # ================================================================== telemetry
+    #: a ground station not heard from for this long (wall s) gets no more telemetry
+    PARTNER_TIMEOUT_S = 5.0
+
     def poll(self, sim_t: float, wall_now: float) -> None:
         self.server.poll(wall_now)
+        if self.partners:
+            stale = [a for a, t in self.partners.items()
+                     if wall_now - t > self.PARTNER_TIMEOUT_S]
+            for a in stale:   # GCSs send heartbeats at 1 Hz; a silent one has gone
+                del self.partners[a]
         if not self.partners:
             return
         min_wall = 1.0 / self.max_wall_rate_hz
