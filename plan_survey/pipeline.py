@@ -62,7 +62,14 @@ def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
 
     certify = choose_certifier(terrain)
     certificate = certify(vantage, terrain, camera)
-    if not certificate.certified:
+    unsafe = False
+    if _needs_line_of_sight(terrain):
+        # e.g. a fixed-altitude lattice point inside a building taller than --altitude
+        from .terrain.checks import vantage_violations
+        from .terrain.visibility import build_occluders
+        unsafe = bool(vantage_violations(vantage.xy_m, vantage.alt_m, terrain,
+                                         build_occluders(terrain), limits))
+    if not certificate.certified or unsafe:
         if _needs_line_of_sight(terrain):
             # cell-set greedy cover over positions *and* altitudes, with the c2/Z_max envelope
             from .mission.coverage_los import repair_los

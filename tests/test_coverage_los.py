@@ -242,3 +242,24 @@ def test_touching_obstacles_fall_back_to_repair_and_still_certify():
     vs = colouring_vantage_set(t, cam, lim, resolution_m=0.5)
     assert vs.notes["pieces_not_coloured"] == 1
     _check(vs, t, cam, lim)
+
+
+def test_fixed_altitude_lattice_inside_a_building_is_made_safe_by_the_pipeline():
+    from plan_survey.mission.vantage_lattice import lattice_vantage_set
+    from plan_survey.pipeline import certify_and_repair
+
+    t = terrain(box(0, 0, 80, 60), [(box(30, 20, 50, 40), None, 12.0)])
+    cam = Camera(fov_deg=60)
+    lim = Limits(altitude_m=10, min_alt_m=5, max_alt_m=60, delta_m=0.3, separation_m=1,
+                 clearance_m=0.5)
+    lat = lattice_vantage_set(t, cam, lim)
+    # the flat-ground lattice knows no buildings: some point is inside the 12 m block
+    assert any(box(30, 20, 50, 40).contains(Point(x, y)) for x, y in lat.xy_m)
+    vs, cert = certify_and_repair(lat, t, cam, lim)
+    assert cert.fraction_seen == 1.0
+    _independent_safety(vs, t, lim)
+    over = np.array([box(30, 20, 50, 40).buffer(0.5).contains(Point(x, y)) for x, y in vs.xy_m])
+    roof = np.array([box(30, 20, 50, 40).contains(Point(x, y)) for x, y in vs.xy_m])
+    assert np.all(vs.alt_m[~over] == pytest.approx(10.0))   # the fixed altitude …
+    assert np.all(vs.alt_m[roof] >= 12.5 - 1e-9)            # … except over the roof
+    assert np.all(vs.alt_m[over] > 12.0)                    # and within c2 of its edge

@@ -131,6 +131,9 @@ def _lattice(region, spacing: float, rng: np.random.Generator) -> np.ndarray:
 
 
 def _altitude_levels(limits: Limits, k: int = 4) -> np.ndarray:
+    """Candidate altitudes (AGL): k levels from Z_min to Z_max, or the fixed altitude."""
+    if limits.altitude_m is not None:
+        return np.array([float(limits.altitude_m)])
     return np.unique(np.round(np.linspace(limits.min_alt_m, limits.max_alt_m, k), 6))
 
 
@@ -145,7 +148,8 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
     Seeds are made safe first (raised to their clearance altitude, dropped if that is above
     the ceiling, outside the allowed positions, or closer than c1 to an earlier seed).
     ``extra_candidates`` (x, y, alt AGL) triples join the candidate pool (e.g. an optimised
-    flat-ground lattice at Z_max).
+    flat-ground lattice at Z_max). With ``limits.altitude_m`` set, every candidate flies at
+    that altitude except where the c2 clearance over a roof or slope needs more.
     Status EXACT when certified, INFEASIBLE otherwise (with the unseen count in notes).
     """
     rng = np.random.default_rng(seed)
@@ -214,7 +218,11 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
         for c in pick:
             x, y = float(grid.x_m[c]), float(grid.y_m[c])
             lo = min_safe_alt_agl_m(x, y, terrain, occ, limits)
-            for alt in sorted({lo, 0.5 * (lo + limits.max_alt_m), limits.max_alt_m}):
+            if limits.altitude_m is not None:   # fixed altitude: only where safety needs more
+                alts = {max(lo, float(limits.altitude_m))}
+            else:
+                alts = {lo, 0.5 * (lo + limits.max_alt_m), limits.max_alt_m}
+            for alt in sorted(alts):
                 consider(x, y, float(alt))
         push_new()
         progress = False

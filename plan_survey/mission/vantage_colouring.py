@@ -205,7 +205,8 @@ def algorithm3_points(terrain: Terrain, camera: Camera, limits: Limits, *,
                       even_ground_m: float = 0.0) -> tuple[np.ndarray, np.ndarray, dict]:
     """Steps I and II: (xy (n, 2), alt AGL (n,), notes), before any certificate.
 
-    Altitudes are capped at Z_max and raised to the c2 clearance (notes count both).
+    Altitudes are capped at Z_max and raised to the c2 clearance (notes count both); a
+    fixed ``limits.altitude_m`` replaces the Step II rule (clearance still raises it).
     """
     occ = build_occluders(terrain)
     t = camera.half_angle_tan
@@ -255,6 +256,8 @@ def algorithm3_points(terrain: Terrain, camera: Camera, limits: Limits, *,
                 if occ.dem is not None:
                     c += max(0.0, occ.dem.max_within_m(x, y, d_l[v]) - g)
                 z = max(limits.min_alt_m, c + d_l[v] / t)
+            if limits.altitude_m is not None:   # --altitude pins Step II's result
+                z = float(limits.altitude_m)
             if z > limits.max_alt_m:
                 z = limits.max_alt_m
                 notes["capped_at_max_alt"] += 1
