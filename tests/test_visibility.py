@@ -158,6 +158,10 @@ def test_terrain_visibility_agrees_with_gdal_viewshed(tmp_path):
         vis_gdal = gdal_oracle.viewshed(tif, str(tmp_path / "v.tif"), float(p[0]),
                                         float(p[1]), 120.0)[::-1].ravel()
         cone = np.nonzero(in_cone(p, X, Y, Z, 1.0))[0]
+        if gdal_oracle.available() == "cli":
+            # Debian's GDAL 3.6 marks the cells next to the observer invisible
+            # (OSGeo/gdal#10205, fixed in 3.10): leave those 8 cells out of the comparison
+            cone = cone[np.hypot(X[cone] - p[0], Y[cone] - p[1]) > 1.5 * res]
         ours = visible(p, X[cone], Y[cone], Z[cone], occ, 1.0)
         agree += int(np.sum(ours == vis_gdal[cone]))
         total += len(cone)
