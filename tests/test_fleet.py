@@ -114,3 +114,27 @@ def test_partition_more_uavs_than_points():
     fp = fleet.partition(pts, home, 4, plan_som, VEH, LIM, 0)
     assert len(fp.tours) == 4
     assert sorted(i for t in fp.tours for i in t.order) == [0, 1]
+
+
+@pytest.mark.parametrize("transit", ["loop", "straight"])
+def test_shared_loop_deployment(loop, transit):
+    pts, home, tour = loop
+    m = 3
+    fp = fleet.shared_loop(tour, m, VEH, LIM, transit=transit)
+    base = tour.path_m
+    for k, tr in enumerate(fp.tours):
+        q = tr.notes["loop_path_m"][0]
+        if k == 0:
+            assert np.allclose(q, home)
+            continue
+        h = tr.notes["hold_at_waypoint_index"]
+        w = tr.waypoints[h]
+        assert np.allclose([w.x_m, w.y_m, w.alt_m], q)          # hold at the start point
+        assert all(x.vantage_index is None for x in tr.waypoints[:h])
+        if transit == "loop":   # the whole flown path lies on the planned loop
+            d = np.min(np.linalg.norm(tr.path_m[:, None, :] - base[None, ::3, :], axis=2), axis=1)
+            assert d.max() < 0.5
+        assert tr.time_s == pytest.approx(tr.notes["transit_in_s"] + tr.notes["lap_from_hover_s"]
+                                          + tr.notes["transit_out_s"])
+    if transit == "loop":
+        assert fp.tours[0].notes["transit_min_separation_m"] >= LIM.separation_m

@@ -6,14 +6,20 @@ Two methods of §5.3.2.2:
   The loop is flown over and over without stopping (steady-state, periodic velocity
   profile of period T); UAV k starts at time offset τ_k = k·T/m along it, so every vantage
   point is seen every T/m. **Deployment (how a UAV reaches its start point):** UAV k takes
-  off from home, flies a straight transit leg from home to its start point q_k = γ(τ_k)
-  and hovers there; UAVs deploy one after another, farthest start point first, so a
-  transit never passes a UAV still in flight to its own start. When all hover at their
-  start points the loop starts for all at the same moment (synchronised start: one
-  MAV_CMD_MISSION_START broadcast, or a common start time). Each UAV's mission is the loop
-  rotated to begin and end at q_k; after its laps it flies straight back home. From the
-  synchronised start, UAV k's position is γ(τ_k + t); the tours carry that trajectory in
-  ``notes['loop_path_m']`` / ``notes['loop_t_s']`` (t from the synchronised start).
+  off from home and flies *along the loop itself* (the planned, checked path, not a
+  straight line that might cross roofs or terrain) up to its start point q_k = γ(τ_k),
+  where it hovers. UAVs deploy one after another, the one going farthest first, so each
+  stops behind those already holding ahead of it and never passes them. When all hover at
+  their start points the loop starts for all at the same moment (synchronised start: one
+  MAV_CMD_MISSION_START broadcast, or a common start time). Each UAV then flies one lap,
+  the loop rotated to begin and end at q_k, and returns home along the rest of the loop;
+  they arrive home one after another, T/m apart (UAV 0, whose start point is home, first).
+  ``transit="straight"`` flies straight home→q_k and back instead (shorter, unchecked).
+  In the waypoint list, the transit waypoints are shaping points (no vantage index);
+  ``notes['hold_at_waypoint_index']`` is the waypoint to hold at until the start and
+  ``notes['lap_waypoint_range']`` the lap's slice. From the synchronised start, UAV k's
+  position is γ(τ_k + t); the tours carry that trajectory in ``notes['loop_path_m']`` /
+  ``notes['loop_t_s']`` (t from the synchronised start).
   The first metres after the start are flown from hover, which delays every UAV by about
   the same start-up time; ``notes['startup_skew_s']`` states the largest difference.
   The timing works for a fixed wing too (constant speed), but it cannot hover: its hold
@@ -113,7 +119,7 @@ def _max_cyclic_gap(offsets, T):
 
 # ------------------------------------------------------------------------ shared loop
 
-def _speed_commands(wps, w_t, w_s, vehicle):
+def _speed_commands(wps, w_t, w_s, vehicle, t0=0.0, s0=0.0):
     """Leg speeds of a rotated waypoint list from the periodic profile: waypoint i gets
     the mean speed of the leg ending at it (w_t, w_s its loop time and arc), quantised
     down, only where it changes."""
@@ -124,7 +130,7 @@ def _speed_commands(wps, w_t, w_s, vehicle):
     out, last = [], None
     for i, w in enumerate(wps):
         if i == 0:
-            dt, ds = w_t[0], w_s[0]
+            dt, ds = w_t[0] - t0, w_s[0] - s0
         else:
             dt, ds = w_t[i] - w_t[i - 1], w_s[i] - w_s[i - 1]
         v = ds / dt if dt > 0 else vehicle.v_hor_m_s
@@ -134,8 +140,13 @@ def _speed_commands(wps, w_t, w_s, vehicle):
     return out
 
 
+def _dedupe(path):
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-6])
+    return path[keep] if keep.sum() >= 2 else path[[0, -1]]
+
+
 def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
-                samples: int = 4000) -> FleetPlan:
+                samples: int = 4000, transit: str = "loop") -> FleetPlan:
     """All ``uavs`` UAVs on the same loop, time offsets k·T/m, synchronised start.
 
     See the module docstring for deployment. If the evenly spaced UAVs would come closer
@@ -183,11 +194,16 @@ def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
     w_t = np.array([t_loop[int(np.argmin(np.linalg.norm(loop - p, axis=1)))] for p in wxyz])
     home = loop[0]
     starts = _interp_path(t_loop, loop, np.mod(offsets, T))
-    # deployment order: farthest start point first
-    deploy = sorted(range(m), key=lambda k: -float(np.linalg.norm(starts[k] - home)))
+    # deployment order: along the loop, the UAV going farthest first (a later one stops
+    # behind those already holding); straight, the farthest start point first
+    if transit == "loop":
+        deploy = sorted(range(m), key=lambda k: -float(np.mod(offsets[k], T)))
+    else:
+        deploy = sorted(range(m), key=lambda k: -float(np.linalg.norm(starts[k] - home)))
 
     tours = []
     skews = []
+    transit_paths = {}
     status_all = tour.status if ok else PlannerStatus.APPROXIMATE
     for k in range(m):
         tau = float(np.mod(offsets[k], T))
@@ -214,39 +230,66 @@ def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
         items.sort(key=lambda x: x[0])
         if k != 0:
             items = [(0.0, q_wp)] + items + [(T, q_wp)]
-        r = np.array([x[0] for x in items])
-        rot_wps = _speed_commands([x[1] for x in items], r, np.interp(r, rot_t, rot_s), vehicle)
-        # transits and the lap flown from hover at q
-        t_in = leg_time_s(home, q, vehicle)
-        t_out = t_in
-        if isinstance(vehicle, Multirotor):
-            from .velocity import speed_profile
-            lap_rest = speed_profile(rot, vehicle).time_s
+        # deployment and return: along the loop (prefix home→q, suffix q→home) or straight
+        pre_wps, suf_wps = [], []
+        if k != 0 and transit == "loop":
+            shaping = [(t, replace(w, vantage_index=None, acceptance_radius_m=None))
+                       for t, w in zip(w_t, wps)]
+            pre_wps = sorted([(t - tau, w) for t, w in shaping if t < tau], key=lambda x: x[0])
+            suf_wps = sorted([(T + t - tau, w) for t, w in shaping if t > tau],
+                             key=lambda x: x[0])
+            prefix = np.vstack([loop[:i0], q[None]])
+            suffix = np.vstack([q[None], loop[i0:]])
         else:
-            lap_rest = T
+            prefix = np.linspace(home, q, 20)
+            suffix = prefix[::-1]
+        seq = pre_wps + items + suf_wps
+        r = np.array([x[0] for x in seq])
+        # leg speeds from the periodic profile (loop time, arc along the loop)
+        t_ext = np.concatenate([rot_t - T, rot_t[1:], rot_t[1:] + T])
+        s_ext = np.concatenate([rot_s - rot_s[-1], rot_s[1:], rot_s[1:] + rot_s[-1]])
+        t0 = -tau if (k != 0 and transit == "loop") else 0.0
+        all_wps = _speed_commands([x[1] for x in seq], r, np.interp(r, t_ext, s_ext), vehicle,
+                                  t0, float(np.interp(t0, t_ext, s_ext)))
+        # times: transit in and out, and the lap flown from hover at q
+        from .velocity import speed_profile
+
+        def rest_time(path):
+            if len(path) < 2 or np.linalg.norm(path[-1] - path[0]) + \
+                    np.linalg.norm(np.diff(path, axis=0), axis=1).sum() < 1e-9:
+                return 0.0
+            if isinstance(vehicle, Multirotor):
+                return speed_profile(_dedupe(path), vehicle).time_s
+            return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+                         / vehicle.cruise_speed_m_s)
+        t_in = rest_time(prefix) if k != 0 else 0.0
+        t_out = rest_time(suffix) if k != 0 else 0.0
+        lap_rest = rest_time(rot)
         skews.append(lap_rest - T)
-        n_tr = 20
-        tr_in = np.linspace(home, q, n_tr)
-        path = np.vstack([tr_in[:-1], rot, tr_in[::-1][1:]])
+        path = np.vstack([prefix[:-1], rot, suffix[1:]]) if k != 0 else rot
+        transit_paths[k] = prefix
         length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         notes = dict(tour.notes)
         notes.pop("path_t_s", None)
         notes.pop("path_speed_m_s", None)
         notes.update({"uav": k, "start_offset_s": tau, "loop_period_s": T,
-                      "loop_path_m": rot, "loop_t_s": rot_t, "transit_in_s": t_in,
-                      "transit_out_s": t_out, "lap_from_hover_s": lap_rest,
-                      "deploy_rank": deploy.index(k), "min_separation_m": best_sep,
-                      "hold_at_first_waypoint": k != 0})
-        tours.append(Tour(path_m=path, waypoints=rot_wps, order=list(tour.order),
+                      "loop_path_m": rot, "loop_t_s": rot_t, "transit": transit,
+                      "transit_in_s": t_in, "transit_out_s": t_out,
+                      "lap_from_hover_s": lap_rest, "deploy_rank": deploy.index(k),
+                      "min_separation_m": best_sep,
+                      "hold_at_waypoint_index": len(pre_wps) if k != 0 else None,
+                      "lap_waypoint_range": (len(pre_wps), len(pre_wps) + len(items))})
+        tours.append(Tour(path_m=path, waypoints=all_wps, order=list(tour.order),
                           length_m=length, time_s=t_in + lap_rest + t_out,
                           planner=tour.planner + "+shared-loop", status=status_all,
                           notes=notes))
     # transit separation against UAVs already hovering at their start points
     tr_sep = math.inf
-    for r, k in enumerate(deploy):
-        seg = np.linspace(home, starts[k], 50)
-        for k2 in deploy[:r]:
-            tr_sep = min(tr_sep, float(np.linalg.norm(seg - starts[k2], axis=1).min()))
+    for r_, k in enumerate(deploy):
+        for k2 in deploy[:r_]:
+            seg = transit_paths[k]
+            if len(seg) >= 2:
+                tr_sep = min(tr_sep, float(np.linalg.norm(seg - starts[k2], axis=1).min()))
     skew = float(max(skews) - min(skews))
     for t_ in tours:
         t_.notes["startup_skew_s"] = skew
