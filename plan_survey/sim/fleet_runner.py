@@ -12,8 +12,9 @@ Starting rules:
   (simulated seconds) if given — use offsets for identical, un-rotated missions.
 * shared loop (``fleet.mode == "shared-loop"``, see mission/fleet.py): the missions are
   already rotated, so the offsets are NOT applied as delays. Deployment as the fleet stage
-  specifies: in ``deploy_rank`` order, UAV k is started, flies to its start point (its first
-  NAV_WAYPOINT when ``notes['hold_at_first_waypoint']``, else the top of its NAV_TAKEOFF)
+  specifies: in ``deploy_rank`` order, UAV k is started, flies to its start point (the
+  NAV_WAYPOINT of tour waypoint ``notes['hold_at_waypoint_index']``, or its first one with
+  ``notes['hold_at_first_waypoint']``, else the top of its NAV_TAKEOFF)
   and is switched to hold there (the simulated clock is frozen at the instant the item is
   reached, so the switch has no simulated latency); when all hold, the clock is frozen
   again and every UAV is switched back to its mission mode: a synchronised start.
@@ -135,8 +136,14 @@ def _nav_indices(mission) -> list[int]:
 def _hold_index(mission, tour_notes: Optional[dict]) -> Optional[int]:
     """Mission item after which a shared-loop UAV waits for the synchronised start."""
     items = mission.items
-    if tour_notes is not None and tour_notes.get("hold_at_first_waypoint"):
-        navs = _nav_indices(mission)
+    navs = _nav_indices(mission)
+    notes = tour_notes or {}
+    # mission/fleet.py: the tour waypoint to hold at (tour waypoint j is the mission's j-th
+    # NAV_WAYPOINT); None: the UAV whose start point is home holds at the top of its climb
+    idx = notes.get("hold_at_waypoint_index")
+    if idx is not None:
+        return navs[int(idx)] if 0 <= int(idx) < len(navs) else None
+    if notes.get("hold_at_first_waypoint"):
         return navs[0] if navs else None
     for k, it in enumerate(items):
         if it.command == M.MAV_CMD_NAV_TAKEOFF:
