@@ -182,6 +182,11 @@ class SimVehicle:
 
     # ================================================================== I/O
     def _send(self, msg, addr=None) -> None:
+        sig = self.mav.signing
+        if sig.sign_outgoing:
+            # signing timestamps follow the wall clock (10 µs units since 2015), as an
+            # autopilot's do, instead of drifting ahead by one unit per packet
+            sig.timestamp = max(sig.timestamp, int((time.time() - 1420070400) * 100_000))
         try:
             buf = msg.pack(self.mav)
         except Exception:
