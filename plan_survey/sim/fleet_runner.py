@@ -272,14 +272,16 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
                     time.monotonic() - wall0)
 
 
-def _pump_all(links, seconds: float) -> None:
+def _pump_all(links, seconds: float, world: Optional[SimWorld] = None) -> None:
     for ln in links:
         ln.pump(seconds / max(len(links), 1))
+    if world is not None and world.error is not None:
+        raise RuntimeError(f"simulator stopped: {world.error!r}") from world.error
 
 
 def _wait_until_paused(world: SimWorld, links, wall_deadline: float) -> None:
     while not world.wait_paused(0.0):
-        _pump_all(links, 0.02)
+        _pump_all(links, 0.02, world)
         if time.monotonic() > wall_deadline:
             raise LinkError("simulator", "timed out waiting for the simulated clock")
 
@@ -287,7 +289,7 @@ def _wait_until_paused(world: SimWorld, links, wall_deadline: float) -> None:
 def _wait_break(world: SimWorld, sim: SimVehicle, links, wall_deadline: float,
                 max_sim_time_s: float) -> None:
     while not (sim.break_hit and world.wait_paused(0.0)):
-        _pump_all(links, 0.02)
+        _pump_all(links, 0.02, world)
         if time.monotonic() > wall_deadline or world.sim_t > max_sim_time_s:
             raise LinkError(f"uav-{sim.sysid}", "did not reach its start point for the "
                                                 "synchronised start in time")
@@ -300,7 +302,7 @@ def _fly_until_landed(world, sims, links, max_sim_time_s, wall_deadline, progres
     with track(progress, "simulated flight (s)", total=max_sim_time_s) as step:
         last_t = world.sim_t
         while not all(done):
-            _pump_all(links, 0.05)
+            _pump_all(links, 0.05, world)
             for k, ln in enumerate(links):
                 if done[k]:
                     continue

@@ -49,6 +49,7 @@ class SimWorld:
         self._wall_run_s = 0.0
         self.steps = 0
         self._target = 0.0
+        self.error: Optional[BaseException] = None
         self._run_since: Optional[float] = None
 
     # ------------------------------------------------------------------ setup
@@ -151,6 +152,14 @@ class SimWorld:
                     veh.handle_datagram(data, addr, now)
 
     def _run(self) -> None:
+        try:
+            self._loop()
+        except BaseException as exc:   # a simulator bug: keep it, do not vanish silently
+            self.error = exc
+            self._paused.set()
+            raise
+
+    def _loop(self) -> None:
         last = time.monotonic()
         while not self._stop.is_set():
             self._service_sockets(0.002)
