@@ -57,7 +57,18 @@ def _loop_samples(tour: Tour) -> np.ndarray:
     # drop zero-length steps (repeated samples) that carry no direction
     keep = np.concatenate([[True], np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-9])
     keep[-1] = True
-    return p[keep]
+    p = p[keep]
+    # a sparse polyline (a planner that gives only its vertices) is resampled so that the
+    # velocity profile sees its corners as corners and positions interpolate finely
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    max_seg = max(float(seg.sum()) / 3000.0, 0.1)
+    if seg.max(initial=0.0) > max_seg:
+        out = [p[:1]]
+        for a, b, L in zip(p[:-1], p[1:], seg):
+            k = max(1, int(math.ceil(L / max_seg)))
+            out.append(a + (b - a) * (np.arange(1, k + 1) / k)[:, None])
+        p = np.vstack(out)
+    return p
 
 
 def periodic_times_s(loop_m: np.ndarray, vehicle) -> np.ndarray:
