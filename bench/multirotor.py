@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import resource
 import subprocess
 import sys
@@ -129,10 +128,10 @@ def compare(name, pts, home, lim, veh, out, ea_budget_s):
     from multirotor_baselines import plan_3daa, plan_ea
 
     planners = {
-        "som": lambda p, h, v, l, seed=0: plan_som(p, h, v, l, seed=seed),
+        "som": lambda p, h, v, lim_, seed=0: plan_som(p, h, v, lim_, seed=seed),
         "tos": plan_tos,
         "3daa": plan_3daa,
-        "ea": lambda p, h, v, l, seed=0: plan_ea(p, h, v, l, seed=seed,
+        "ea": lambda p, h, v, lim_, seed=0: plan_ea(p, h, v, lim_, seed=seed,
                                                  time_budget_s=ea_budget_s),
     }
     row = {"scenario": name, "n": int(len(pts))}
@@ -204,7 +203,8 @@ def builtin(args) -> None:
     ns = np.array([r["n"] for r in res], float)
     ts = np.array([r["planning_time_s"] for r in res], float)
     big = ns >= 100
-    slope = float(np.polyfit(np.log(ns[big]), np.log(ts[big]), 1)[0]) if big.sum() >= 2 else math.nan
+    slope = (float(np.polyfit(np.log(ns[big]), np.log(ts[big]), 1)[0]) if big.sum() >= 2
+             else math.nan)
     print(f"growth_exponent(n>=100)={slope:.2f}")
 
 

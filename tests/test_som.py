@@ -56,7 +56,8 @@ def test_deterministic_for_a_seed():
     a = plan_som(pts, home, VEH, LIM, seed=3)
     b = plan_som(pts, home, VEH, LIM, seed=3)
     assert np.array_equal(a.path_m, b.path_m) and a.time_s == b.time_s
-    assert [(w.x_m, w.speed_m_s) for w in a.waypoints] == [(w.x_m, w.speed_m_s) for w in b.waypoints]
+    key = [(w.x_m, w.speed_m_s) for w in a.waypoints]
+    assert key == [(w.x_m, w.speed_m_s) for w in b.waypoints]
 
 
 def test_speed_and_acceleration_limits_along_the_tour():

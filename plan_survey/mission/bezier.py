@@ -126,16 +126,22 @@ def sample_chain(ctrl: np.ndarray, samples_per_curve) -> dict:
                 cv = cv.copy()
                 cv[0] = prev_end_curv
         prev_end_curv = cv[-1]
-        pos.append(p[:-1]); tang.append(tg[:-1]); curv.append(cv[:-1])
-        cid.append(np.full(len(t) - 1, i)); tt.append(t[:-1])
+        pos.append(p[:-1])
+        tang.append(tg[:-1])
+        curv.append(cv[:-1])
+        cid.append(np.full(len(t) - 1, i))
+        tt.append(t[:-1])
         joint.append(joint[-1] + len(t) - 1)
     # close the chain with w_0 (its curvature: larger of last curve end and first start)
     last_c = prev_end_curv if np.linalg.norm(prev_end_curv) > np.linalg.norm(curv[0][0]) \
         else curv[0][0]
     curv[0] = curv[0].copy()
     curv[0][0] = last_c
-    pos.append(c[-1:, 3]); tang.append(tang[0][:1]); curv.append(last_c[None])
-    cid.append(np.array([n - 1])); tt.append(np.array([1.0]))
+    pos.append(c[-1:, 3])
+    tang.append(tang[0][:1])
+    curv.append(last_c[None])
+    cid.append(np.array([n - 1]))
+    tt.append(np.array([1.0]))
     return {"pos": np.vstack(pos), "tang": np.vstack(tang), "curv": np.vstack(curv),
             "curve": np.concatenate(cid), "t": np.concatenate(tt), "joint": np.array(joint)}
 

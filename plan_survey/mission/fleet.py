@@ -33,11 +33,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Callable, Optional, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
-from ..models import FixedWing, Limits, Multirotor
+from ..models import Limits, Multirotor
 from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint
 
 
@@ -172,7 +172,6 @@ def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
     loop = _loop_samples(tour)
     t_loop = periodic_times_s(loop, vehicle)
     T = float(t_loop[-1])
-    s_loop = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(loop, axis=0), axis=1))])
     c1 = float(limits.separation_m)
     ts = np.linspace(0.0, T, samples, endpoint=False)
     base = np.arange(m) * T / m

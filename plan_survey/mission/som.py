@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
 from typing import Optional
 
 import numpy as np
@@ -59,7 +58,8 @@ SPEED_QUANTUM_MIN_M_S = 0.1
 
 def _check_inputs(points_m, home_m, vehicle):
     if not isinstance(vehicle, Multirotor):
-        raise InputError("--vehicle", f"the SOM-Bézier planner needs a multirotor, got {vehicle.kind}")
+        raise InputError("--vehicle",
+                         f"the SOM-Bézier planner needs a multirotor, got {vehicle.kind}")
     pts = np.asarray(points_m, float).reshape(-1, 3)
     home = np.asarray(home_m, float).reshape(3)
     bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
@@ -268,9 +268,13 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     restarts, 50 below 20 points) and in the Euclidean one; up to 19 points
     (``tsp_orders``) the exact TSP orders of fast-tsp in both metrics compete too. The
     ``shortlist`` candidates of least cruise-time tour cost get a short LIO and the
-    fastest is optimised fully (``notes['order_source']`` says which won). Deterministic for a given ``seed`` (it only
-    seeds the SOM's presentation orders).
-    Status EXACT when every vantage point's δ-ball is visited (always, by construction:
+    fastest is optimised fully (``notes['order_source']`` says which won).
+    Altitude: the tour never leaves [min(floor, home, lowest point), max(ceiling, highest
+    point)] (``limits.min_alt_m``/``max_alt_m``, AGL); with ``z_monotone`` (default) each
+    curve also stays between the altitudes of its two waypoints, so it never climbs above
+    the higher nor dips below the lower (towards roofs or terrain) between them.
+    Deterministic for a given ``seed`` (it only seeds the SOM's presentation orders and
+    the local search's kicks). Status EXACT when every vantage point's δ-ball is visited (always, by construction:
     the curves pass through waypoints inside the balls; checked).
     """
     t0 = time.perf_counter()

@@ -60,22 +60,22 @@ def _accel_bounds(tx, ty, tz, kx, ky, kz, v, a_hor, a_ver):
             disc = 0.0
         sq = math.sqrt(disc)
         h = (-qb + sq) / qa
-        l = (-qb - sq) / qa
+        lw = (-qb - sq) / qa
         if h < hi:
             hi = h
-        if l > lo:
-            lo = l
+        if lw > lo:
+            lo = lw
     if abs(cz) > a_ver:
         return 0.0, 0.0
     if abs(tz) > 1e-12:
         b1 = (a_ver - cz) / tz
         b2 = (-a_ver - cz) / tz
         h = max(b1, b2)
-        l = min(b1, b2)
+        lw = min(b1, b2)
         if h < hi:
             hi = h
-        if l > lo:
-            lo = l
+        if lw > lo:
+            lo = lw
     if hi < 0.0:
         hi = 0.0
     if lo > 0.0:
