@@ -138,3 +138,22 @@ def test_shared_loop_deployment(loop, transit):
                                           + tr.notes["transit_out_s"])
     if transit == "loop":
         assert fp.tours[0].notes["transit_min_separation_m"] >= LIM.separation_m
+
+
+def test_shared_loop_too_crowded_is_approximate():
+    # 12 UAVs on a loop of a few metres cannot stay c1 = 1.1 m apart: say so
+    pts = np.array([[2.0, 0.0, 5.0], [2.0, 2.0, 5.0], [0.0, 2.0, 5.0]])
+    home = np.array([0.0, 0.0, 5.0])
+    tour = plan_som(pts, home, VEH, LIM)
+    fp = fleet.shared_loop(tour, 12, VEH, LIM)
+    assert all(t.status == PlannerStatus.APPROXIMATE for t in fp.tours)
+    assert fp.tours[0].notes["min_separation_m"] < LIM.separation_m
+
+
+def test_partition_is_deterministic():
+    pts, _ = _instance(9, 18, side=40)
+    home = np.array([20.0, 20.0, 5.0])
+    a = fleet.partition(pts, home, 3, plan_som, VEH, LIM, 4)
+    b = fleet.partition(pts, home, 3, plan_som, VEH, LIM, 4)
+    assert [t.order for t in a.tours] == [t.order for t in b.tours]
+    assert [t.time_s for t in a.tours] == [t.time_s for t in b.tours]
