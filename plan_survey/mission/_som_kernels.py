@@ -517,3 +517,216 @@ def iterated_local_search(P, order, kicks, wz, seed):
             best = cand
             bc = cc
     return best
+
+
+# ------------------------------------------------ neighbour-list 2-opt / Or-opt with ILS
+
+@njit(cache=True)
+def _reverse(t, pos, i, j):
+    """Reverse the cyclic stretch of positions i..j (inclusive, forward)."""
+    n = t.shape[0]
+    L = (j - i) % n + 1
+    for k in range(L // 2):
+        a = (i + k) % n
+        b = (j - k) % n
+        ca = t[a]
+        cb = t[b]
+        t[a] = cb
+        t[b] = ca
+        pos[cb] = a
+        pos[ca] = b
+
+
+@njit(cache=True)
+def _local_search(P, t, pos, nbr, wz, queue, inq, qlen):
+    """2-opt + Or-opt(1..3) with neighbour lists, from a queue of cities (don't-look bits).
+    Returns the final queue length (0)."""
+    n = t.shape[0]
+    K = nbr.shape[1]
+    head = 0
+    while qlen > 0:
+        a = queue[head]
+        head = (head + 1) % n
+        qlen -= 1
+        inq[a] = False
+        improved = True
+        while improved:
+            improved = False
+            # 2-opt, both directions
+            for dirn in range(2):
+                pa = pos[a]
+                if dirn == 0:
+                    b = t[(pa + 1) % n]
+                else:
+                    b = t[(pa - 1) % n]
+                dab = _d(P, a, b, wz)
+                for q in range(K):
+                    c = nbr[a, q]
+                    dac = _d(P, a, c, wz)
+                    if dac >= dab:
+                        break
+                    pc = pos[c]
+                    if dirn == 0:
+                        d = t[(pc + 1) % n]
+                    else:
+                        d = t[(pc - 1) % n]
+                    if c == b or d == a:
+                        continue
+                    gain = dab + _d(P, c, d, wz) - dac - _d(P, b, d, wz)
+                    if gain > 1e-10:
+                        if dirn == 0:
+                            # a b ... c d -> a c ... b d : reverse b..c
+                            i = pos[b]
+                            j = pos[c]
+                        else:
+                            # d c ... b a -> d b ... c a : reverse c..b
+                            i = pos[c]
+                            j = pos[b]
+                        L = (j - i) % n + 1
+                        if 2 * L > n:
+                            i, j = (j + 1) % n, (i - 1) % n
+                        _reverse(t, pos, i, j)
+                        for x in (a, b, c, d):
+                            if not inq[x]:
+                                inq[x] = True
+                                queue[(head + qlen) % n] = x
+                                qlen += 1
+                        improved = True
+                        break
+                if improved:
+                    break
+            if improved:
+                continue
+            # Or-opt: move the segment of L cities starting at a (forward) elsewhere
+            for L in range(1, 4):
+                if L + 2 >= n:
+                    break
+                ps = pos[a]
+                s1 = a
+                s2 = t[(ps + L - 1) % n]
+                p = t[(ps - 1) % n]
+                nx = t[(ps + L) % n]
+                g1 = _d(P, p, s1, wz) + _d(P, s2, nx, wz) - _d(P, p, nx, wz)
+                if g1 <= 1e-10:
+                    continue
+                best = 1e-10
+                bc = -1
+                brev = False
+                for end in range(2):
+                    e0 = s1 if end == 0 else s2
+                    for q in range(K):
+                        c = nbr[e0, q]
+                        if _d(P, e0, c, wz) >= g1:
+                            break
+                        # c must be outside the segment, and so must its successor
+                        off = (pos[c] - ps) % n
+                        if off < L:
+                            continue
+                        e = t[(pos[c] + 1) % n]
+                        offe = (pos[e] - ps) % n
+                        if offe < L:
+                            continue
+                        dce = _d(P, c, e, wz)
+                        add1 = _d(P, c, s1, wz) + _d(P, s2, e, wz) - dce
+                        add2 = _d(P, c, s2, wz) + _d(P, s1, e, wz) - dce
+                        if g1 - add1 > best:
+                            best = g1 - add1
+                            bc = c
+                            brev = False
+                        if g1 - add2 > best:
+                            best = g1 - add2
+                            bc = c
+                            brev = True
+                if bc >= 0:
+                    seg = np.empty(L, np.int64)
+                    for k in range(L):
+                        seg[k] = t[(ps + k) % n]
+                    if brev:
+                        seg = seg[::-1].copy()
+                    rest = np.empty(n - L, np.int64)
+                    for k in range(n - L):
+                        rest[k] = t[(ps + L + k) % n]
+                    newt = np.empty(n, np.int64)
+                    m = 0
+                    for k in range(n - L):
+                        newt[m] = rest[k]
+                        m += 1
+                        if rest[k] == bc:
+                            for z in range(L):
+                                newt[m] = seg[z]
+                                m += 1
+                    for k in range(n):
+                        t[k] = newt[k]
+                        pos[newt[k]] = k
+                    for x in (p, nx, s1, s2, bc):
+                        if not inq[x]:
+                            inq[x] = True
+                            queue[(head + qlen) % n] = x
+                            qlen += 1
+                    improved = True
+                    break
+    return qlen
+
+
+@njit(cache=True)
+def ils_neighbour_lists(P, order, nbr, kicks, wz, seed):
+    """Iterated local search: neighbour-list 2-opt/Or-opt, then ``kicks`` local segment
+    swaps (a double bridge within a window of ≤ 50 positions), each re-optimised around
+    the cut points and kept when shorter. The result starts with order[0]."""
+    np.random.seed(seed)
+    n = order.shape[0]
+    first = order[0]
+    t = order.copy()
+    if n < 8:
+        return two_opt(P, t, 50, wz)
+    pos = np.empty(n, np.int64)
+    for k in range(n):
+        pos[t[k]] = k
+    queue = np.empty(n, np.int64)
+    inq = np.zeros(n, np.bool_)
+    for k in range(n):
+        queue[k] = t[k]
+        inq[t[k]] = True
+    _local_search(P, t, pos, nbr, wz, queue, inq, n)
+    best = t.copy()
+    bc = tour_cost(P, t, wz)
+    W = min(50, n // 4)
+    for _ in range(kicks):
+        p1 = np.random.randint(0, n)
+        l1 = 1 + np.random.randint(0, W)
+        l2 = 1 + np.random.randint(0, W)
+        # positions p1+1 .. p1+l1 (B) and the next l2 (C) swap places: A B C D -> A C B D
+        seg = np.empty(l1 + l2, np.int64)
+        for k in range(l2):
+            seg[k] = t[(p1 + 1 + l1 + k) % n]
+        for k in range(l1):
+            seg[l2 + k] = t[(p1 + 1 + k) % n]
+        for k in range(l1 + l2):
+            idx = (p1 + 1 + k) % n
+            t[idx] = seg[k]
+            pos[seg[k]] = idx
+        qlen = 0
+        for idx in (p1, p1 + 1, p1 + l2, p1 + l2 + 1, p1 + l1 + l2, p1 + l1 + l2 + 1):
+            x = t[idx % n]
+            if not inq[x]:
+                inq[x] = True
+                queue[qlen] = x
+                qlen += 1
+        _local_search(P, t, pos, nbr, wz, queue, inq, qlen)
+        c = tour_cost(P, t, wz)
+        if c < bc - 1e-9:
+            bc = c
+            best[:] = t
+        else:
+            t[:] = best
+            for k in range(n):
+                pos[t[k]] = k
+    # rotate so that the fixed first city leads
+    out = np.empty(n, np.int64)
+    k0 = 0
+    for k in range(n):
+        if best[k] == first:
+            k0 = k
+    for k in range(n):
+        out[k] = best[(k0 + k) % n]
+    return out

@@ -89,6 +89,26 @@ def _som_order(targets, radii, rng, n_neurons_factor=2.0):
     return order.astype(np.int64), nu[winner[order]], int(epochs)
 
 
+def _neighbour_lists(P, wz, k=10):
+    """The k nearest other targets of each target in the tour metric (cruise time with
+    ``wz`` > 0, else Euclidean), nearest first: candidates from a k-d tree in the space
+    with the vertical axis stretched by wz (the metric is within √2 of that norm)."""
+    from scipy.spatial import cKDTree
+    n = len(P)
+    k = max(1, min(k, n - 1))
+    sc = P * np.array([1.0, 1.0, wz if wz > 0 else 1.0])
+    kk = min(2 * k + 1, n)
+    _, idx = cKDTree(sc).query(sc, kk)
+    idx = np.asarray(idx).reshape(n, kk)[:, 1:]
+    d = P[idx] - P[:, None, :]
+    if wz > 0:
+        dist = np.maximum(np.linalg.norm(d[..., :2], axis=-1), wz * np.abs(d[..., 2]))
+    else:
+        dist = np.linalg.norm(d, axis=-1)
+    o = np.argsort(dist, axis=1, kind="stable")[:, :k]
+    return np.ascontiguousarray(np.take_along_axis(idx, o, 1), dtype=np.int64)
+
+
 def _metric_cost(P, wz):
     """Closed-tour cost in the cruise-time metric (horizontal metres)."""
     d = np.diff(np.vstack([P, P[:1]]), axis=0)
@@ -256,18 +276,20 @@ def _visited(path_m, targets_m, delta_m, waypoints_m) -> bool:
 def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
              *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
              lio_sweeps: int = 40, ball_fraction: float = 0.9,
-             restarts: Optional[int] = None, tsp_orders: bool = True, shortlist: int = 3,
+             restarts: Optional[int] = None, tsp_orders: bool = True,
+             shortlist: Optional[int] = None,
              ils_kicks: Optional[int] = None, z_monotone: bool = True,
              wp_tolerance_m: Optional[float] = None) -> Tour:
     """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
     vantage point (x, y, alt AGL; metres), at rest at home at both ends.
 
     ``restarts`` SOM runs (default 6 up to 50 points, 3 up to 400, else 1), each order
-    polished in the cruise-time metric (iterated 2-opt/Or-opt with ``ils_kicks``
-    double-bridge kicks per restart, default min(2000, 10⁷/n²) shared by the
-    restarts, 50 below 20 points) and in the Euclidean one; up to 19 points
+    polished in the cruise-time metric (iterated local search: neighbour-list 2-opt and
+    Or-opt with ``ils_kicks`` local double-bridge kicks per restart, default
+    min(50·n, 50,000)) and in the Euclidean one (a quarter of the kicks); up to 19 points
     (``tsp_orders``) the exact TSP orders of fast-tsp in both metrics compete too. The
-    ``shortlist`` candidates of least cruise-time tour cost get a short LIO and the
+    ``shortlist`` (default 6 up to 50 points, else 3) candidates of least cruise-time
+    tour cost get a short LIO and the
     fastest is optimised fully (``notes['order_source']`` says which won).
     Altitude: the tour never leaves [min(floor, home, lowest point), max(ceiling, highest
     point)] (``limits.min_alt_m``/``max_alt_m``, AGL); with ``z_monotone`` (default) each
@@ -305,6 +327,8 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     candidates, seen = [], set()
     epochs = 0
     runs = []
+    nbr_time = _neighbour_lists(targets, wz)
+    nbr_euclid = _neighbour_lists(targets, 0.0)
     for r in range(max(1, restarts)):
         rng = np.random.default_rng([seed, r])
         order0, winners, ep = _som_order(targets * scale, radii, rng)
@@ -312,12 +336,12 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         winners = winners / scale
         if polish:
             # iterated local search, budget in kicks (not seconds): deterministic
-            kicks = (int(min(2000, 1e7 / max(n, 1) ** 2) / max(1, restarts))
-                     if ils_kicks is None else ils_kicks)
-            if ils_kicks is None and tsp_orders and n + 1 <= 20:
-                kicks = 50          # the exact orders below cover small instances
-            variants = [K.iterated_local_search(targets, order0, kicks, wz, seed * 7919 + r),
-                        K.two_opt(targets, order0, 50, 0.0)]
+            kicks = int(min(50 * (n + 1), 50_000)) if ils_kicks is None else ils_kicks
+            s_ = seed * 7919 + r
+            variants = [K.ils_neighbour_lists(targets, order0, nbr_time, kicks, wz, s_),
+                        K.ils_neighbour_lists(targets, order0, nbr_euclid, kicks // 4, 0.0, s_)]
+            if n <= 50:   # the SOM's own order, only 2-opted: diversity for the shortlist
+                variants.append(K.two_opt(targets, order0, 50, wz))
         else:
             variants = [order0]
         runs.append((order0, winners, [("som", v) for v in variants]))
@@ -330,6 +354,8 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     for order0, winners, variants in runs:
         for source, order in variants:
             order = K.two_opt(targets, order, 50, wz) if source.startswith("lk") else order
+            if len(order) > 2 and order[1] > order[-1]:   # one orientation per cycle
+                order = np.concatenate([order[:1], order[1:][::-1]])
             key = tuple(order.tolist())
             if key in seen:
                 continue
@@ -337,6 +363,9 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
             pool.append((_metric_cost(targets[order], wz), source, order, order0, winners))
     # rank by the cruise-time tour cost; a short LIO decides among the best few
     pool.sort(key=lambda c: c[0])
+    if shortlist is None:
+        shortlist = 6 if n <= 50 else 3
+    quick = 4   # sweeps of the ranking LIO
     for _, source, order, order0, winners in pool[:shortlist]:
         P = targets[order]
         R = radii[order] * ball_fraction
@@ -350,7 +379,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         th, ps, la, lb = _initial_chain(W)
         K.clamp_headings_z(W, th, ps, la, lb)
         # a short LIO ranks the candidates; the best one is then optimised fully
-        t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, 4, 0.3, 0.4, 0.5, 1e-4,
+        t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, quick, 0.3, 0.4, 0.5, 1e-4,
                        zmin, zmax, z_monotone)
         candidates.append((t_q, order, W, P, R, th, ps, la, lb, source))
     t_q, order, W, P, R, th, ps, la, lb, source = min(candidates, key=lambda c: c[0])
