@@ -296,8 +296,9 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     curve also stays between the altitudes of its two waypoints, so it never climbs above
     the higher nor dips below the lower (towards roofs or terrain) between them.
     Deterministic for a given ``seed`` (it only seeds the SOM's presentation orders and
-    the local search's kicks). Status EXACT when every vantage point's δ-ball is visited (always, by construction:
-    the curves pass through waypoints inside the balls; checked).
+    the local search's kicks). Status EXACT when every vantage point's δ-ball is visited
+    (always, by construction: the curves pass through waypoints inside the balls;
+    checked).
     """
     t0 = time.perf_counter()
     pts, home = _check_inputs(points_m, home_m, vehicle)
