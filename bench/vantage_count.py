@@ -134,18 +134,20 @@ def voronoi_baseline(region, R, seed=0, tries=2, iterations=80) -> int:
 
 
 # ------------------------------------------------------------------------- MILP ----------
-def milp_baseline(terrain: Terrain, R: float, seconds: float):
-    """Set cover over a candidate grid with lazily added samples; returns (count or None,
-    rounds, status text)."""
+def milp_baseline(terrain: Terrain, R: float, seconds: float, cand_div: float = 5.0,
+                  samp_div: float = 3.0):
+    """Set cover over a candidate grid (spacing R/cand_div) with lazily added samples (start:
+    grid R/samp_div and boundary points). Returns (count or None, rounds, status text); on
+    the time limit only the incumbent's size and gap are reported (in the status text)."""
     region = terrain.region
     r = planning_radius_m(R)
     t_end = time.perf_counter() + seconds
     x0, y0, x1, y1 = region.bounds
-    g = R / 8.0
+    g = R / cand_div
     gx, gy = np.meshgrid(np.arange(x0, x1 + g, g), np.arange(y0, y1 + g, g))
     cand = np.column_stack([gx.ravel(), gy.ravel()])
     cand = cand[shapely.contains_xy(region, cand[:, 0], cand[:, 1])]
-    s = R / 4.0
+    s = R / samp_div
     sx, sy = np.meshgrid(np.arange(x0, x1 + s, s), np.arange(y0, y1 + s, s))
     samp = np.column_stack([sx.ravel(), sy.ravel()])
     samp = samp[shapely.contains_xy(region, samp[:, 0], samp[:, 1])]
@@ -167,10 +169,15 @@ def milp_baseline(terrain: Terrain, R: float, seconds: float):
         res = milp(np.ones(len(cand)), constraints=LinearConstraint(A, lb=1, ub=np.inf),
                    integrality=np.ones(len(cand)), bounds=Bounds(0, 1),
                    options=dict(time_limit=left, disp=False))
-        if res.status != 0:
-            return None, rounds, f"milp status {res.status} ({res.message})"
+        if res.status != 0 and res.x is None:
+            return None, rounds, f"milp status {res.status}, no incumbent ({res.message})"
         chosen = cand[res.x > 0.5]
         cert = certify_flat(vset(chosen, R), terrain, CAM)
+        if res.status != 0:
+            gap = getattr(res, "mip_gap", float("nan"))
+            state = "certified" if cert.certified else "not certified"
+            return None, rounds, (f"time limit; incumbent {len(chosen)} ({state}), "
+                                  f"MIP gap {gap:.0%} after {rounds} round(s)")
         if cert.certified:
             return len(chosen), rounds, "optimal over the grid, certified"
         extra = []
@@ -258,7 +265,7 @@ def main(argv=None) -> int:
         row = (f"| {name} | {region.area:,.0f} | {R:g} | {n} | {kb:.1f} | {n / kb:.3f} | "
                f"{len(lat)} | {ratio(len(lat))} | {fmt(vor)} | {ratio(vor)} | {fmt(m)} | "
                f"{ratio(m)} | {dt:.2f} | "
-               + (f"{peak / 2**20:.0f} (RSS {rss:.0f})" if timed else "") + " |")
+               + (f"{peak / 2**20:.1f} (RSS {rss:.0f})" if timed else "") + " |")
         print(row, flush=True)
         if m is None and not big:
             print(f"    MILP: {mstat}", flush=True)

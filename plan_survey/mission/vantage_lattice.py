@@ -352,7 +352,7 @@ _GIVE_UP = ((10, 1.06), (20, 1.025), (35, 1.012), (50, 1.006))
 #: effort presets: lattice restarts, removal tries per round, polish iterations per try,
 #: total removal attempts
 _EFFORT = dict(restarts=48, aligned_edges=4, aligned_offsets=8, keep_best=3,
-               tries=5, iterations=60, max_attempts=12, global_below=80, local_radius=3.2,
+               tries=8, iterations=60, max_attempts=24, global_below=80, local_radius=3.2,
                slp_within=1.06, slp_iterations=40)
 
 
@@ -451,7 +451,7 @@ def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                 res["covered"] = res["problem"].covers(polished)
                 if not res["covered"]:  # cannot happen unless rounding bites; redo at alt
                     res = run(alt)
-            steps.append((alt, len(res["sites"])))
+                steps.append((alt, len(res["sites"])))
             if alt - 1.0 < limits.min_alt_m:
                 break
             lower = run(alt - 1.0)
