@@ -278,7 +278,7 @@ def _reduce(pb: _Problem, sites: np.ndarray, *, tries: int, iterations: int,
                 ring = np.array(tree.query_ball_point(sites[i], (local_radius + 3.3) * r), int)
             movable_idx = near[near != i]
             fixed_idx = np.setdiff1d(ring, near)
-            piece = shapely.union_all(cells[near])
+            piece = pb.region if len(near) == len(sites) else shapely.union_all(cells[near])
             if piece.is_empty:
                 sites = np.delete(sites, i, axis=0)
                 removed += 1
