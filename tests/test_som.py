@@ -157,3 +157,23 @@ def test_altitude_never_leaves_the_band_of_its_waypoints():
         lo, hi = min(c[0, 2], c[3, 2]), max(c[0, 2], c[3, 2])
         assert lo - 1e-6 <= c[1, 2] <= hi + 1e-6 and lo - 1e-6 <= c[2, 2] <= hi + 1e-6
     assert all(20.0 - 1e-6 <= w.alt_m <= 120.0 + 1e-6 for w in tour.waypoints)
+
+
+def test_footprint_preserving_neighbourhood():
+    # with the camera's tan(α/2), every vantage waypoint's flat-ground footprint disk
+    # contains the vantage point's own: (h + dz)·tan ≥ h·tan + d_h
+    tan = math.tan(math.radians(60.0) / 2)
+    lim = Limits(min_alt_m=20.0, max_alt_m=120.0, delta_m=2.0, separation_m=5.0,
+                 clearance_m=3.0)
+    rng = np.random.default_rng(21)
+    pts = np.column_stack([rng.uniform(0, 200, (12, 2)), rng.uniform(30, 60, 12)])
+    tour = plan_som(pts, np.array([100.0, 100.0, 30.0]), Multirotor(), lim, footprint_tan=tan)
+    assert tour.status == PlannerStatus.EXACT
+    for w in tour.waypoints:
+        if w.vantage_index is None:
+            continue
+        p = pts[w.vantage_index]
+        h = p[2]
+        d_h = math.hypot(w.x_m - p[0], w.y_m - p[1])
+        assert (w.alt_m) * tan >= h * tan + d_h - 1e-9
+        assert math.dist((w.x_m, w.y_m, w.alt_m), p) <= lim.delta_m + 1e-9

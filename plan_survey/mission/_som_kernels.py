@@ -377,15 +377,26 @@ def clamp_headings_z(W, TH, PS, LA, LB):
 
 
 @njit(cache=True)
+def in_cone(W, P, k, cone_tan):
+    """Waypoint k keeps its vantage point's footprint (flat ground): it is at least
+    d_h / tan(α/2) above the point when d_h off it horizontally (cone_tan ≤ 0: no rule)."""
+    if cone_tan <= 0.0:
+        return True
+    dh = math.sqrt((W[k, 0] - P[k, 0]) ** 2 + (W[k, 1] - P[k, 1]) ** 2)
+    return W[k, 2] - P[k, 2] >= dh / cone_tan - 1e-12
+
+
+@njit(cache=True)
 def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, tol,
-        zmin, zmax, monotone):
+        zmin, zmax, monotone, cone_tan):
     """Local Iterative Optimisation of headings, tangent lengths and waypoint positions.
 
     Coordinate descent, waypoint after waypoint: each variable (θ_i, ψ_i, l_a^i, l_b^i,
     and the waypoint's x, y, z inside its δ-ball) is tried ± its step and kept when the
     travel time of the curves around w_i falls; the steps halve when a sweep gains less
     than ``tol`` (relative). Moves that would let a curve leave the altitude band of its
-    end points (:func:`curve_z_ok`) or a waypoint leave [zmin, zmax] are refused.
+    end points (:func:`curve_z_ok`), a waypoint leave [zmin, zmax] or the coverage cone
+    (:func:`in_cone`) are refused.
     Mutates the arrays in place; returns (time, sweeps).
     """
     n = W.shape[0]
@@ -437,7 +448,7 @@ def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, 
                         old = W[k, a]
                         W[k, a] = old + sgn * posf * R[k]
                         d = math.sqrt(((W[k] - P[k]) ** 2).sum())
-                        if d > R[k]:
+                        if d > R[k] or not in_cone(W, P, k, cone_tan):
                             W[k, a] = old
                             continue
                     feasible = (curve_z_ok(W, H, LA, LB, kp, zmin, zmax, monotone)

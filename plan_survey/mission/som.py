@@ -162,7 +162,7 @@ def optimise_chain(W, P, R, lim, *, samples=16, sweeps=40):
     K.clamp_headings_z(W, th, ps, la, lb)
     t, _ = K.lio(W, np.ascontiguousarray(P, float), np.ascontiguousarray(R, float),
                  th, ps, la, lb, tgrid, np.asarray(lim, float), sweeps, 0.3, 0.4, 0.5, 1e-4,
-                 -1e300, 1e300, True)
+                 -1e300, 1e300, True, -1.0)
     return W, th, ps, la, lb, t
 
 
@@ -279,6 +279,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
              restarts: Optional[int] = None, tsp_orders: bool = True,
              shortlist: Optional[int] = None,
              ils_kicks: Optional[int] = None, z_monotone: bool = True,
+             footprint_tan: Optional[float] = None,
              wp_tolerance_m: Optional[float] = None) -> Tour:
     """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
     vantage point (x, y, alt AGL; metres), at rest at home at both ends.
@@ -295,6 +296,11 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     point)] (``limits.min_alt_m``/``max_alt_m``, AGL); with ``z_monotone`` (default) each
     curve also stays between the altitudes of its two waypoints, so it never climbs above
     the higher nor dips below the lower (towards roofs or terrain) between them.
+    Coverage: a waypoint below or beside its vantage point sees a smaller or shifted
+    footprint. With ``footprint_tan`` = tan(α/2) of the camera (``Camera.half_angle_tan``)
+    waypoints stay in the part of the δ-ball where the footprint on flat ground contains
+    the vantage point's own (at least d_h/tan(α/2) higher when d_h off horizontally);
+    default None keeps the thesis's whole ball.
     Deterministic for a given ``seed`` (it only seeds the SOM's presentation orders and
     the local search's kicks). Status EXACT when every vantage point's δ-ball is visited
     (always, by construction: the curves pass through waypoints inside the balls;
@@ -367,6 +373,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     if shortlist is None:
         shortlist = 6 if n <= 50 else 3
     quick = 4   # sweeps of the ranking LIO
+    cone = -1.0 if footprint_tan is None else float(footprint_tan)
     for _, source, order, order0, winners in pool[:shortlist]:
         P = targets[order]
         R = radii[order] * ball_fraction
@@ -377,15 +384,21 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         W[far] = P[far] + (R[far] / np.maximum(d[far], 1e-300))[:, None] * (W[far] - P[far])
         W = K.seat_waypoints(P, R, np.ascontiguousarray(W), 3)
         W[:, 2] = np.clip(W[:, 2], zmin, zmax)
+        if footprint_tan is not None and footprint_tan > 0:
+            # keep the footprint: seat inside the cone above the point, else on the point
+            dz = W[:, 2] - P[:, 2]
+            dh = np.linalg.norm(W[:, :2] - P[:, :2], axis=1)
+            bad = dz < dh / footprint_tan
+            W[bad] = P[bad]
         th, ps, la, lb = _initial_chain(W)
         K.clamp_headings_z(W, th, ps, la, lb)
         # a short LIO ranks the candidates; the best one is then optimised fully
         t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, quick, 0.3, 0.4, 0.5, 1e-4,
-                       zmin, zmax, z_monotone)
+                       zmin, zmax, z_monotone, cone)
         candidates.append((t_q, order, W, P, R, th, ps, la, lb, source))
     t_q, order, W, P, R, th, ps, la, lb, source = min(candidates, key=lambda c: c[0])
     t_lio, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, lio_sweeps, 0.15, 0.2, 0.25, 1e-4,
-                     zmin, zmax, z_monotone)
+                     zmin, zmax, z_monotone, cone)
     H = headings_from_angles(th, ps)
     W = W + home
     P = P + home
