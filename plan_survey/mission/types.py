@@ -79,7 +79,8 @@ class TourWaypoint:
     """One point the autopilot is sent to: local x/y (m), AGL altitude (m).
 
     ``vantage_index`` is the vantage point this waypoint serves (None for a shaping point on
-    a curve); ``speed_m_s`` is the commanded speed from here on (None: unchanged).
+    a curve); ``speed_m_s`` is the commanded speed on the leg INTO this waypoint (None:
+    unchanged), so the mission puts its DO_CHANGE_SPEED just before this NAV_WAYPOINT.
     """
 
     x_m: float
