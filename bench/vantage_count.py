@@ -70,18 +70,29 @@ def vset(xy, R) -> VantageSet:
 
 
 # ------------------------------------------------------------------------ ours -----------
-def ours(terrain: Terrain, R: float, seed: int = 0):
+def ours(terrain: Terrain, R: float, seed: int = 0, trace: bool = False):
+    """Plan + certify (+ repair if needed). Returns (vantage, certificate, seconds, traced
+    peak bytes). Timing runs untraced: tracemalloc slows Python allocations ~1.7×, so the
+    memory peak comes from a separate traced run when ``trace`` is set."""
     limits = Limits(altitude_m=R)  # fov 90°: alt = R
-    tracemalloc.start()
-    t0 = time.perf_counter()
-    v = lattice_vantage_set(terrain, CAM, limits, seed=seed)
-    cert = certify_flat(v, terrain, CAM)
-    if not cert.certified:
-        v = repair_and_prune(v, terrain, CAM, limits)
+
+    def run():
+        v = lattice_vantage_set(terrain, CAM, limits, seed=seed)
         cert = certify_flat(v, terrain, CAM)
+        if not cert.certified:
+            v = repair_and_prune(v, terrain, CAM, limits)
+            cert = certify_flat(v, terrain, CAM)
+        return v, cert
+
+    t0 = time.perf_counter()
+    v, cert = run()
     dt = time.perf_counter() - t0
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
+    peak = 0
+    if trace:
+        tracemalloc.start()
+        run()
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
     return v, cert, dt, peak
 
 
@@ -226,7 +237,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="skip case (b)'s baselines")
     ap.add_argument("--milp-seconds", type=float, default=60.0)
+    ap.add_argument("--timing-only", action="store_true",
+                    help="only time our planning of (a) and (b), 3 runs each (median)")
     args = ap.parse_args(argv)
+    if args.timing_only:
+        tk, kname = katoomba()
+        for name, terrain, R in [("(a) " + kname, tk, 109.0),
+                                 ("(b) 5 km x 5 km", terrain_of(box(0, 0, 5000, 5000)), 100.0)]:
+            runs = [ours(terrain, R, trace=(k == 0)) for k in range(3)]
+            t = sorted(r[2] for r in runs)[1]
+            peak = max(r[3] for r in runs) / 2**20
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+            print(f"{name}: {len(runs[0][0])} points, certified {runs[0][1].fraction_seen}, "
+                  f"plan+certify median {t:.3f} s, tracemalloc peak {peak:.1f} MiB, "
+                  f"process max RSS so far {rss:.0f} MiB")
+        return 0
 
     cases = []
     tk, kname = katoomba()
@@ -247,7 +272,7 @@ def main(argv=None) -> int:
     rows = []
     for name, terrain, R, timed in cases:
         region = terrain.region
-        v, cert, dt, peak = ours(terrain, R)
+        v, cert, dt, peak = ours(terrain, R, trace=timed)
         assert cert.fraction_seen == 1.0, (name, cert.uncovered_area_m2)
         n = len(v)
         kb = KERSHNER * region.area / R**2
