@@ -437,7 +437,9 @@ def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
         steps.append((alt, len(res["sites"])))
         for _ in range(8):
             pb = res["problem"]
-            rho, polished, _ = pb.polish(res["sites"], 40, target=False)
+            rho, polished, _ = pb.polish(res["sites"], 20, target=False)
+            rho, polished, _ = slp_polish(polished, pb.region, pb.allowed, pb.inner,
+                                          target_radius_m=None, scale_m=pb.r, iterations=30)
             # ρ is the covering radius reached; its altitude is the lowest whole metre whose
             # planning radius still covers ρ (the polished points must keep c1 apart)
             if len(cKDTree(polished).query_pairs(limits.separation_m, output_type="ndarray")):
