@@ -420,6 +420,8 @@ class DTSPNSolver:
         cache, pool, cnt = K.new_cache(slots, S)
         cc = (cache, pool)
         grid_list = [states[i] for i in range(self.m)]
+        # local-search passes: up to 50, fewer on very large tours (a pass costs O(k·K))
+        passes = int(max(5, min(50, 5e4 / k)))
         best_len, best_seq, best_st, best_start = math.inf, None, None, 0
         rounds_done = 0
         for si, seq in enumerate(starts):
@@ -428,8 +430,8 @@ class DTSPNSolver:
             st = np.zeros(self.m, np.int64)
             st[seq] = idx0
             cur_seq = np.asarray(seq, np.int64)
-            K.local_search(cur_seq, st, states, flip, cand, nb, table, self.rho, window, 50,
-                           cache, pool, cnt)
+            K.local_search(cur_seq, st, states, flip, cand, nb, table, self.rho, window,
+                           passes, cache, pool, cnt)
             cur_len = K.tour_cost(cur_seq, st, states, nb, table, self.rho, *cc)
             cur_st = st
             if k >= 8:
@@ -438,7 +440,7 @@ class DTSPNSolver:
                     cseq = np.asarray(_double_bridge(list(cur_seq), self.rng), np.int64)
                     cst = cur_st.copy()
                     K.local_search(cseq, cst, states, flip, cand, nb, table, self.rho, window,
-                                   50, cache, pool, cnt)
+                                   passes, cache, pool, cnt)
                     L = K.tour_cost(cseq, cst, states, nb, table, self.rho, *cc)
                     rounds_done += 1
                     if L < cur_len - 1e-9:

@@ -343,11 +343,20 @@ FIXED_WING_PLANNERS: dict[str, Callable] = {
 }
 
 
+#: above this many points ``auto`` leaves out ``best`` (its local search grows faster than
+#: n log n when points are denser than ρ: 6 s at 1,000 points, minutes at 5,000)
+AUTO_BEST_MAX_POINTS = 2000
+
+
 def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
               seed: int = 0, home_heading_rad: float = 0.0,
               planners: Sequence[str] = ("alternating", "spiral", "csa", "best")) -> Tour:
     """Run the named planners and return the shortest tour that covers every point
-    (``notes['candidates_m']`` records each length)."""
+    (``notes['candidates_m']`` records each length). Above ``AUTO_BEST_MAX_POINTS`` points
+    ``best`` is left out."""
+    n = len(np.asarray(points_m).reshape(-1, 3))
+    if n > AUTO_BEST_MAX_POINTS:
+        planners = [p for p in planners if p != "best"] or ["csa"]
     tours = {name: FIXED_WING_PLANNERS[name](points_m, home_m, vehicle, limits, seed=seed,
                                              home_heading_rad=home_heading_rad)
              for name in planners}
