@@ -23,7 +23,8 @@ coverage proof (clipped Voronoi cells inside the footprint disks, :mod:`.disk_co
 4. **Reduce**: repeatedly remove a point (smallest share first) and re-polish the points
    around the hole on a local sub-problem (exact: only those points move, so only their
    cells change); accept if the hole closes. A fixed attempt budget keeps it fast and
-   deterministic.
+   deterministic. Sets of at most 16 points (cheap, and one point is ≥ 6 % of them) are
+   reduced from the 3 best lattices and the smallest result kept.
 5. **Separation**: pairs closer than c1 lose a redundant member or are pushed apart.
 
 Altitude: with ``limits.altitude_m`` set, that altitude. Otherwise the fixed-altitude plan
@@ -353,7 +354,7 @@ _GIVE_UP = ((10, 1.06), (20, 1.025), (35, 1.012), (50, 1.006))
 #: total removal attempts
 _EFFORT = dict(restarts=48, aligned_edges=4, aligned_offsets=8, keep_best=3,
                tries=8, iterations=60, max_attempts=24, global_below=80, local_radius=3.2,
-               slp_within=1.06, slp_iterations=40)
+               slp_within=1.06, slp_iterations=40, reduce_starts=3, multi_start_below=16)
 
 
 def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: float,
@@ -370,7 +371,7 @@ def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: f
     counts = np.array([len(v) for v in lattices])
     order = np.argsort(counts, kind="stable")[: e["keep_best"]]
     best = None
-    pruned_counts = []
+    pruned_counts, starts = [], []
     for k in order:
         s = _prune(pb, lattices[k])
         s = project_inside(s, pb.allowed, pb.inner)
@@ -378,14 +379,22 @@ def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: f
             _, s2, _ = pb.polish(s, 30)
             s = s2 if pb.covers(s2) else _fill(pb, s2)
         pruned_counts.append(len(s))
-        if best is None or len(s) < len(best):
-            best = s
-    sites, removed, attempts = _reduce(pb, best, tries=e["tries"], iterations=e["iterations"],
-                                       max_attempts=e["max_attempts"],
-                                       global_below=e["global_below"],
-                                       local_radius=e["local_radius"],
-                                       slp_within=e["slp_within"],
-                                       slp_iterations=e["slp_iterations"])
+        starts.append(s)
+    # small sets are cheap to reduce, and the reduction's local optimum depends on the
+    # lattice it starts from: reduce several starts and keep the smallest result
+    starts.sort(key=len)
+    n_starts = e["reduce_starts"] if len(starts[0]) <= e["multi_start_below"] else 1
+    sites, removed, attempts = None, 0, 0
+    for s in starts[:n_starts]:
+        cand, rem, att = _reduce(pb, s, tries=e["tries"], iterations=e["iterations"],
+                                 max_attempts=e["max_attempts"],
+                                 global_below=e["global_below"],
+                                 local_radius=e["local_radius"],
+                                 slp_within=e["slp_within"],
+                                 slp_iterations=e["slp_iterations"])
+        attempts += att
+        if sites is None or len(cand) < len(sites):
+            sites, removed = cand, rem
     if not pb.covers(sites):  # the reduction only accepts covering sub-solutions; belt and braces
         sites = _fill(pb, sites)
     sites, separated = _separate(pb, sites, separation_m)
