@@ -6,7 +6,7 @@ load (io) ─▶ Terrain ─vantage─▶ VantageSet ─certify/repair─▶ Cov
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
@@ -78,6 +78,56 @@ def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
             vantage = repair_and_prune(vantage, terrain, camera, limits, certify=certify)
         certificate = certify(vantage, terrain, camera)
     return vantage, certificate
+
+
+def delta_robust_altitude_shift_m(camera: Camera, limits: Limits) -> float:
+    """Altitude (m) by which a flat-ground vantage point is raised so that its footprint is
+    seen from *anywhere* within δ of it, as a UAV that only passes within δ needs.
+
+    A camera at most δ lower and δ to the side of a vantage point at height h still sees the
+    disk of radius (h − δ)·tan(α/2) − δ = tan(α/2)·(h − s) around it, with
+    s = δ·(1 + 1/tan(α/2)). So the flat pipeline plans and certifies with altitudes lowered by
+    s (the footprint radius of every point is then the guaranteed one) and raises every
+    point by s at the end.
+    """
+    return limits.delta_m * (1.0 + 1.0 / camera.half_angle_tan)
+
+
+def _shift_limits(limits: Limits, shift_m: float) -> Limits:
+    if limits.min_alt_m - shift_m <= 0.0:
+        raise InputError("--min-alt", f"{limits.min_alt_m} m is too low for delta "
+                                      f"{limits.delta_m} m: a camera passing within δ of the "
+                                      f"vantage point needs at least {shift_m:.2f} m")
+    return limits.model_copy(update={
+        "min_alt_m": limits.min_alt_m - shift_m, "max_alt_m": limits.max_alt_m - shift_m,
+        "altitude_m": None if limits.altitude_m is None else limits.altitude_m - shift_m})
+
+
+def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
+                          method: str = "auto", seed: int = 0
+                          ) -> tuple[VantageSet, CoverageCertificate]:
+    """Generate, certify and repair a vantage set (see :func:`generate_vantage_set`).
+
+    On flat open ground the certificate holds for every camera position within δ of each
+    vantage point (:func:`delta_robust_altitude_shift_m`); ``footprint_radius_m`` is that
+    guaranteed radius. With obstacles or a DEM the line-of-sight certificate is for the
+    vantage points themselves.
+    """
+    if _needs_line_of_sight(terrain) or method == "colouring":
+        vantage = generate_vantage_set(terrain, camera, limits, method=method, seed=seed)
+        return certify_and_repair(vantage, terrain, camera, limits)
+    shift = delta_robust_altitude_shift_m(camera, limits)
+    low = _shift_limits(limits, shift)
+    vantage = generate_vantage_set(terrain, camera, low, method=method, seed=seed)
+    vantage, certificate = certify_and_repair(vantage, terrain, camera, low)
+    notes = {**vantage.notes, "delta_robust_shift_m": shift}
+    # whole metres up where the ceiling allows (higher only widens the footprint)
+    raised = vantage.alt_m + shift
+    whole = np.ceil(raised - 1e-9)
+    alt = np.where(whole <= limits.max_alt_m, whole, raised)
+    if limits.altitude_m is not None:
+        alt = np.full_like(raised, limits.altitude_m)
+    return replace(vantage, alt_m=alt, notes=notes), certificate
 
 
 def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
@@ -159,9 +209,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say("vantage points")
-    vantage = generate_vantage_set(terrain, camera, limits, method=method, seed=seed)
-    say("coverage certificate")
-    vantage, certificate = certify_and_repair(vantage, terrain, camera, limits)
+    vantage, certificate = certified_vantage_set(terrain, camera, limits, method=method,
+                                                 seed=seed)
     if not certificate.certified:
         raise CoverageNotCertified(certificate.uncovered_area_m2, certificate.fraction_seen)
     say("tours")
