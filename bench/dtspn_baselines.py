@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from plan_survey.mission import dtsp
 from plan_survey.mission.tours_fixedwing import alternating_cycle
 
 

@@ -30,10 +30,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.dirname(HERE))
 
-from dtspn_baselines import ga_cycle, gwo_cycle  # noqa: E402
+from dtspn_baselines import ga_cycle, gwo_cycle
 
-from plan_survey.mission import dubins  # noqa: E402
-from plan_survey.mission import tours_fixedwing as T  # noqa: E402
+from plan_survey.mission import dubins
+from plan_survey.mission import tours_fixedwing as T
 
 CYCLE = {
     "alternating": T.alternating_cycle,

@@ -135,3 +135,13 @@ def test_length_at_least_euclidean_distance():
 def test_bad_radius_rejected():
     with pytest.raises(ValueError):
         D.shortest_path((0, 0, 0), (1, 1, 0), 0.0)
+
+
+def test_compiled_kernel_matches_numpy_forms():
+    rng = np.random.default_rng(11)
+    q0 = np.column_stack([rng.uniform(-6, 6, (2000, 2)), rng.uniform(-7, 7, 2000)])
+    q1 = np.column_stack([rng.uniform(-6, 6, (2000, 2)), rng.uniform(-7, 7, 2000)])
+    q1[:50] = q0[:50]                          # coincident poses
+    q1[50:100, :2] = q0[50:100, :2]            # same place, other heading
+    for rho in (0.3, 1.0, 4.0):
+        assert np.allclose(D.fast_lengths(q0, q1, rho), D.lengths(q0, q1, rho), atol=1e-9)

@@ -44,8 +44,7 @@ def dubins_len(x0, y0, h0, x1, y1, h1, rho):
         else:
             tmp = math.atan2(cb - ca, d + sa - sb)
             v = _m2pi(-a + tmp) + math.sqrt(p2) + _m2pi(b - tmp)
-        if v < best:
-            best = v
+        best = min(best, v)
     # RSR
     p2 = 2.0 + d2 - 2.0 * cab + 2.0 * d * (sb - sa)
     if p2 >= -1e-12:
@@ -54,24 +53,21 @@ def dubins_len(x0, y0, h0, x1, y1, h1, rho):
         else:
             tmp = math.atan2(ca - cb, d - sa + sb)
             v = _m2pi(a - tmp) + math.sqrt(p2) + _m2pi(-b + tmp)
-        if v < best:
-            best = v
+        best = min(best, v)
     # LSR
     p2 = -2.0 + d2 + 2.0 * cab + 2.0 * d * (sa + sb)
     if p2 >= -1e-12:
         p = math.sqrt(max(p2, 0.0))
         tmp = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
         v = _m2pi(-a + tmp) + p + _m2pi(-b + tmp)
-        if v < best:
-            best = v
+        best = min(best, v)
     # RSL
     p2 = -2.0 + d2 + 2.0 * cab - 2.0 * d * (sa + sb)
     if p2 >= -1e-12:
         p = math.sqrt(max(p2, 0.0))
         tmp = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
         v = _m2pi(a - tmp) + p + _m2pi(b - tmp)
-        if v < best:
-            best = v
+        best = min(best, v)
     # RLR
     c = (6.0 - d2 + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
     if abs(c) <= 1.0:
@@ -79,8 +75,7 @@ def dubins_len(x0, y0, h0, x1, y1, h1, rho):
         p = _m2pi(TWO_PI - math.acos(c))
         t = _m2pi(a - phi + p / 2.0)
         v = t + p + _m2pi(a - b - t + p)
-        if v < best:
-            best = v
+        best = min(best, v)
     # LRL
     c = (6.0 - d2 + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
     if abs(c) <= 1.0:
@@ -88,8 +83,7 @@ def dubins_len(x0, y0, h0, x1, y1, h1, rho):
         p = _m2pi(TWO_PI - math.acos(c))
         t = _m2pi(-a - phi + p / 2.0)
         v = t + p + _m2pi(b - a - t + p)
-        if v < best:
-            best = v
+        best = min(best, v)
     return best * rho
 
 

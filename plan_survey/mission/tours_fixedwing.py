@@ -37,7 +37,7 @@ INFEASIBLE otherwise (``notes['missed']`` lists them).
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -166,7 +166,7 @@ def _csa_cycle_one(centres_m, rho_m, *, anchor_pose, seed, extent) -> dtsp.DTSPN
         h[0] = float(anchor_pose[2])
     poses = np.column_stack([xy, h])
     return dtsp.DTSPNResult(seq, poses, dtsp.poses_length(poses, rho_m),
-                            notes={"clusters": int(len(ids)), "extent_rho": extent})
+                            notes={"clusters": len(ids), "extent_rho": extent})
 
 
 #: above this many points the best planner starts from the ETSP order only (the spiral start
@@ -486,8 +486,8 @@ def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, 
     Otherwise, several disjoint areas and ``uavs`` ≥ their number: one UAV per area
     (``per-area``); else one loop over everything, flown by one UAV (``single``) or shared
     by all evenly spaced (``fleet.shared_loop``)."""
-    from . import fleet as fleet_stage
     from ..pipeline import home_pose_m
+    from . import fleet as fleet_stage
 
     check_fixed_wing_feasible(terrain, vehicle, limits)
     pts = vantage.points_m
