@@ -104,7 +104,7 @@ def _shift_limits(limits: Limits, shift_m: float) -> Limits:
 
 
 def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
-                          method: str = "auto", seed: int = 0
+                          method: str = "auto", seed: int = 0, progress: Progress = None
                           ) -> tuple[VantageSet, CoverageCertificate]:
     """Generate, certify and repair a vantage set (see :func:`generate_vantage_set`).
 
@@ -113,12 +113,15 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     guaranteed radius. With obstacles or a DEM the line-of-sight certificate is for the
     vantage points themselves.
     """
+    say = progress or (lambda message: None)
     if _needs_line_of_sight(terrain) or method == "colouring":
         vantage = generate_vantage_set(terrain, camera, limits, method=method, seed=seed)
+        say("coverage certificate")
         return certify_and_repair(vantage, terrain, camera, limits)
     shift = delta_robust_altitude_shift_m(camera, limits)
     low = _shift_limits(limits, shift)
     vantage = generate_vantage_set(terrain, camera, low, method=method, seed=seed)
+    say("coverage certificate")
     vantage, certificate = certify_and_repair(vantage, terrain, camera, low)
     notes = {**vantage.notes, "delta_robust_shift_m": shift}
     # whole metres up where the ceiling allows (higher only widens the footprint)
@@ -210,7 +213,7 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     t0 = time.perf_counter()
     say("vantage points")
     vantage, certificate = certified_vantage_set(terrain, camera, limits, method=method,
-                                                 seed=seed)
+                                                 seed=seed, progress=progress)
     if not certificate.certified:
         raise CoverageNotCertified(certificate.uncovered_area_m2, certificate.fraction_seen)
     say("tours")
