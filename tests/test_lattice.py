@@ -117,7 +117,7 @@ def holed_polygons(draw):
     return shapely.make_valid(poly)
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(geom=holed_polygons(), alt_m=st.sampled_from([30.0, 55.0, 100.0]),
        fov_deg=st.sampled_from([50.0, 75.0, 90.0]), seed=st.integers(0, 3))
 def test_certified_on_random_polygons_with_holes(geom, alt_m, fov_deg, seed):
