@@ -181,7 +181,8 @@ def run_scaling(args):
     sizes = [int(s) for s in args.scaling.split(",")]
     veh = FixedWing(speed_m_s=12.0, turn_radius_m=20.0)
     lim = Limits(altitude_m=100.0)
-    names = ["alternating", "spiral", "csa", "best"]
+    names = ["alternating", "spiral", "csa", "best", "auto"]
+    fns = dict(T.FIXED_WING_PLANNERS, auto=T.plan_auto)
     print("\n## scaling (uniform random points in 700 x 900 m, rho = 20 m)")
     print("| n | " + " | ".join(f"{p} s" for p in names) + " |")
     print("|---" * (len(names) + 1) + "|")
@@ -193,7 +194,9 @@ def run_scaling(args):
         row = []
         for p in names:
             t0 = time.perf_counter()
-            T.FIXED_WING_PLANNERS[p](pts, home, veh, lim)
+            # each planner from a cold ETSP memo (auto shares one ETSP order internally)
+            T.dtsp._ETSP_MEMO.clear()
+            fns[p](pts, home, veh, lim)
             row.append(time.perf_counter() - t0)
         ex = ""
         if prev is not None:

@@ -187,6 +187,34 @@ def _mark_free(free, L, e, w):
 
 
 @njit(cache=True)
+def _apply_relocation(seq, st, pos, ec, p, cpos, v, nodes, out, c, nodes2, out2, c2,
+                      states, nb, table, rho, cache, pool):
+    """Apply an accepted Or-opt move in place: node ``v`` moves from position ``p`` to just
+    after position ``cpos``; the chain-DP states ``out[:c]`` of ``nodes[:c]`` and
+    ``out2[:c2]`` of ``nodes2[:c2]`` are written (``c2 = 0`` when the move was scored as one
+    chain); positions and edge costs are recomputed."""
+    k = seq.shape[0]
+    if cpos > p:
+        for q in range(p, cpos):
+            seq[q] = seq[q + 1]
+        seq[cpos] = v
+    else:
+        for q in range(p, cpos + 1, -1):
+            seq[q] = seq[q - 1]
+        seq[cpos + 1] = v
+    for t in range(c):
+        st[nodes[t]] = out[t]
+    for t in range(c2):
+        st[nodes2[t]] = out2[t]
+    for t in range(k):
+        pos[seq[t]] = t
+    for t in range(k):
+        x = seq[t]
+        y = seq[(t + 1) % k]
+        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+
+
+@njit(cache=True)
 def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cache, pool, cnt):
     """2-opt and Or-opt with chain-DP scoring until no improving move (in place).
     Returns the number of moves applied."""
@@ -425,24 +453,8 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
                     new += _chain_dp(nodes2, fixed2, c2, states, nb, table, rho, out2, cache,
                                      pool, cnt)
                     if new < old - eps:
-                        if cpos > p:
-                            for q in range(p, cpos):
-                                seq[q] = seq[q + 1]
-                            seq[cpos] = v
-                        else:
-                            for q in range(p, cpos + 1, -1):
-                                seq[q] = seq[q - 1]
-                            seq[cpos + 1] = v
-                        for t in range(c):
-                            st[nodes[t]] = out[t]
-                        for t in range(c2):
-                            st[nodes2[t]] = out2[t]
-                        for t in range(k):
-                            pos[seq[t]] = t
-                        for t in range(k):
-                            x = seq[t]
-                            y = seq[(t + 1) % k]
-                            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+                        _apply_relocation(seq, st, pos, ec, p, cpos, v, nodes, out, c,
+                                          nodes2, out2, c2, states, nb, table, rho, cache, pool)
                         moves += 1
                         improved = True
                         break
@@ -525,23 +537,9 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
                         fixed[t] = -1
                 new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt)
                 if new < old - eps:
-                    # apply the relocation
-                    if cpos > p:
-                        for q in range(p, cpos):
-                            seq[q] = seq[q + 1]
-                        seq[cpos] = v
-                    else:
-                        for q in range(p, cpos + 1, -1):
-                            seq[q] = seq[q - 1]
-                        seq[cpos + 1] = v
-                    for t in range(L):
-                        st[nodes[t]] = out[t]
-                    for t in range(k):
-                        pos[seq[t]] = t
-                    for t in range(k):
-                        x = seq[t]
-                        y = seq[(t + 1) % k]
-                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+                    # one chain only: the second is empty (length 0)
+                    _apply_relocation(seq, st, pos, ec, p, cpos, v, nodes, out, L,
+                                      nodes2, out2, 0, states, nb, table, rho, cache, pool)
                     moves += 1
                     improved = True
                     break

@@ -106,12 +106,36 @@ def tangent_headings(xy: np.ndarray, *, closed: bool = True) -> np.ndarray:
 
 # --------------------------------------------------------------------------- orders
 
+#: small memo of recent ETSP orders: ``auto`` runs several planners on the same node set
+#: (alternating and best both start from the ETSP order), which must not pay twice
+_ETSP_MEMO: dict = {}
+_ETSP_MEMO_SIZE = 8
+
+
+def etsp_time_limit_s(n: int) -> float:
+    """fast-tsp search budget (s) for n nodes: the default (≈ 2 ms a node) up to ~175 nodes,
+    then 0.4 s + 0.1 ms a node. Past a few hundred nodes fast-tsp has converged long before
+    its default budget (1,000 random points: 0.1 s gives a tour 0.5 % longer than 2 s, and
+    the Dubins local search of ``best`` erases the difference)."""
+    from .etsp import default_time_limit_s
+    return float(min(default_time_limit_s(n), 0.4 + 1e-4 * n))
+
+
 def etsp_cycle(xy: np.ndarray, *, start: int = 0) -> list[int]:
     """A short Euclidean TSP cycle through ``xy`` starting at ``start`` (indices)."""
     n = len(xy)
     if n <= 3:
         return [start] + [i for i in range(n) if i != start]
-    return solve_etsp(np.asarray(xy, float), start=start)
+    a = np.ascontiguousarray(xy, float)
+    key = (a.shape, a.tobytes(), int(start))
+    hit = _ETSP_MEMO.get(key)
+    if hit is not None:
+        return list(hit)
+    order = solve_etsp(a, start=start, time_limit_s=etsp_time_limit_s(n))
+    if len(_ETSP_MEMO) >= _ETSP_MEMO_SIZE:
+        _ETSP_MEMO.pop(next(iter(_ETSP_MEMO)))
+    _ETSP_MEMO[key] = tuple(order)
+    return list(order)
 
 
 def hull_layers(xy: np.ndarray) -> list[np.ndarray]:
@@ -371,7 +395,8 @@ class DTSPNSolver:
     def solve(self, seq0: list, *, k_headings: int = 16, m_positions: int = 4,
               neighbours: int = 8, window: int = 1, ils_rounds: int = 40,
               fine: tuple = (8, 4), refine_rounds: int = 6,
-              max_table_bytes: float = 2e8, ils_budget: float = 1200.0) -> DTSPNResult:
+              max_table_bytes: float = 2e8, ils_budget: float = 1200.0,
+              pass_budget: float = 1e4) -> DTSPNResult:
         """Optimise the cyclic visiting sequence ``seq0`` (all nodes, anchor first if any),
         or several start sequences (a list of them): each is improved, the best kept.
 
@@ -419,8 +444,10 @@ class DTSPNSolver:
         cache, pool, cnt = K.new_cache(slots, S)
         cc = (cache, pool)
         grid_list = [states[i] for i in range(self.m)]
-        # local-search passes: up to 50, fewer on very large tours (a pass costs O(k·K))
-        passes = int(max(5, min(50, 5e4 / k)))
+        # local-search passes: up to 50 (k ≤ 200 nodes), then pass_budget / k, at least 5
+        # (a pass costs O(k·K)); a count, not a clock, so the result is deterministic.
+        # 1,000 random points at ρ = 20 m: 10 passes give the same length as 50 (±1 %)
+        passes = int(max(5, min(50, pass_budget / k)))
         best_len, best_seq, best_st, best_start = math.inf, None, None, 0
         rounds_done = 0
         for si, seq in enumerate(starts):
@@ -462,7 +489,9 @@ class DTSPNSolver:
         if L < length:
             length, poses = L, P
         step_p, step_h = 0.5, TWO_PI / max(fk, kh) / 2
-        for _ in range(refine_rounds):
+        # refinement rounds: halved on large tours (each is a DP over 15 states a node; at
+        # 1,000 points the last three rounds shorten the tour by < 0.5 % for ~0.4 s)
+        for _ in range(refine_rounds if k <= 200 else max(2, refine_rounds // 2)):
             pose = {node: poses[j] for j, node in enumerate(seq)}
             loc = self.local_states(pose, step_p, step_h)
             L, P = self.dp(seq, loc)

@@ -310,11 +310,15 @@ def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
                 notes=out_notes)
 
 
+def _check_fw(vehicle, name: str) -> None:
+    if not isinstance(vehicle, FixedWing):
+        raise InputError("--vehicle", f"planner '{name}' is for a fixed-wing vehicle")
+
+
 def _make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) -> Callable:
     def plan(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
              seed: int = 0, home_heading_rad: float = 0.0) -> Tour:
-        if not isinstance(vehicle, FixedWing):
-            raise InputError("--vehicle", f"planner '{name}' is for a fixed-wing vehicle")
+        _check_fw(vehicle, name)
         pts = np.asarray(points_m, float).reshape(-1, 3)
         home = np.asarray(home_m, float).reshape(3)
         rho = vehicle.min_turn_radius_m
@@ -325,6 +329,8 @@ def _make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) 
 
     plan.__name__ = f"plan_{name}"
     plan.__doc__ = f"Fixed-wing '{name}' tour (see module docstring)."
+    plan.cycle_fn = cycle_fn
+    plan.disc_fraction = disc_fraction
     return plan
 
 
@@ -344,27 +350,53 @@ FIXED_WING_PLANNERS: dict[str, Callable] = {
 
 
 #: above this many points ``auto`` leaves out ``best`` (its local search grows faster than
-#: n log n when points are denser than ρ: 6 s at 1,000 points, minutes at 5,000)
+#: n log n when points are denser than ρ: ~4 s at 1,000 points, a minute at 5,000)
 AUTO_BEST_MAX_POINTS = 2000
+
+#: above this many points (and while ``best`` runs) ``auto`` runs only ``spiral`` (a cheap
+#: covering fallback) and ``best``: at 1,000 random points (ρ = 20 m) best is 2.2× shorter
+#: than alternating and 2.5× shorter than CSA, and the three cheap planners cost ~1.8 s
+AUTO_CHEAP_MAX_POINTS = 300
 
 
 def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
               seed: int = 0, home_heading_rad: float = 0.0,
               planners: Sequence[str] = ("alternating", "spiral", "csa", "best")) -> Tour:
     """Run the named planners and return the shortest tour that covers every point
-    (``notes['candidates_m']`` records each length). Above ``AUTO_BEST_MAX_POINTS`` points
-    ``best`` is left out."""
-    n = len(np.asarray(points_m).reshape(-1, 3))
+    (``notes['candidates_m']`` records each cycle length). Above ``AUTO_BEST_MAX_POINTS``
+    points ``best`` is left out; between ``AUTO_CHEAP_MAX_POINTS`` and it, only ``spiral``
+    and ``best`` run (the others never won there in our measurements).
+
+    Only the cycles are computed for every planner (the tour length is the cycle length);
+    the dense path, waypoints and coverage check are built for the shortest one, and for
+    the next shortest only if that one fails the coverage check. The ETSP order is shared
+    between planners (``dtsp.etsp_cycle`` memo)."""
+    _check_fw(vehicle, "auto")
+    pts = np.asarray(points_m, float).reshape(-1, 3)
+    home = np.asarray(home_m, float).reshape(3)
+    n = len(pts)
     if n > AUTO_BEST_MAX_POINTS:
         planners = [p for p in planners if p != "best"] or ["csa"]
-    tours = {name: FIXED_WING_PLANNERS[name](points_m, home_m, vehicle, limits, seed=seed,
-                                             home_heading_rad=home_heading_rad)
-             for name in planners}
-    ok = {k: t for k, t in tours.items() if t.status is PlannerStatus.EXACT} or tours
-    name = min(ok, key=lambda k: ok[k].length_m)
-    t = ok[name]
+    elif n > AUTO_CHEAP_MAX_POINTS and "best" in planners:
+        planners = [p for p in planners if p in ("spiral", "best")]
+    rho = vehicle.min_turn_radius_m
+    anchor = (float(home[0]), float(home[1]), float(home_heading_rad))
+    cycles = {}
+    for name in planners:
+        fn = FIXED_WING_PLANNERS[name]
+        radii = np.full(n, fn.disc_fraction * limits.delta_m)
+        cycles[name] = fn.cycle_fn(pts[:, :2], radii, rho, anchor_pose=anchor, seed=seed)
+    ranked = sorted(cycles, key=lambda k: (cycles[k].length_m, list(planners).index(k)))
+    t = None
+    for name in ranked:
+        t = build_tour(cycles[name], pts, home, vehicle, limits, name)
+        if t.status is PlannerStatus.EXACT:
+            break
+    else:
+        name = ranked[0]
+        t = build_tour(cycles[name], pts, home, vehicle, limits, name)
     notes = dict(t.notes)
-    notes["candidates_m"] = {k: v.length_m for k, v in tours.items()}
+    notes["candidates_m"] = {k: float(v.length_m) for k, v in cycles.items()}
     notes["chosen"] = name
     return Tour(path_m=t.path_m, waypoints=t.waypoints, order=t.order, length_m=t.length_m,
                 time_s=t.time_s, planner=f"auto:{name}", status=t.status, notes=notes)
