@@ -198,3 +198,16 @@ def test_unreachable_separation_is_reported_not_hidden():
     assert v.status == (PlannerStatus.APPROXIMATE if too_close else PlannerStatus.EXACT)
     assert too_close  # coverage needs closer points than c1 here
     assert certify_flat(v, terrain, camera).certified
+
+
+def test_waypoints_on_the_boundary_are_moved_robustly_inside():
+    # found by hypothesis: a site landed exactly on an edge in the shifted frame and fell
+    # 1e-14 m outside the area once shifted back
+    geom = shapely.from_wkt(
+        "POLYGON ((188.76797969530216 114.92453977177368, -33.04560786810667 139.4271723284093, "
+        "-249.17132711727695 20.338381022465175, -113.5861856587657 -271.984817457689, "
+        "180.99925884780183 -155.49918273963698, 188.76797969530216 114.92453977177368), "
+        "(-50 0, -66.84375 11.853722714299504, -74.50000000000001 -25.114736709748712, -50 0))")
+    terrain = terrain_of(geom)
+    camera, limits = Camera(fov_deg=90.0), Limits(altitude_m=100.0)
+    check_plan(lattice_vantage_set(terrain, camera, limits, seed=2), terrain, camera, limits)

@@ -119,10 +119,11 @@ def _candidates(uncovered, allowed, radius_m: float, sep_m: float, existing: np.
     cand = np.array(cand, float).reshape(-1, 2)
     # a candidate inside an uncovered piece but outside ``allowed`` (e.g. in a no-fly zone)
     # is moved to the nearest allowed point
-    inside = shapely.covers(allowed, shapely.points(cand))
+    # robustly inside: ~1 mm from the boundary, so no rounding puts a waypoint outside
+    inner = allowed.buffer(-min(1e-3, radius_m * 1e-4))
+    inner = inner if not inner.is_empty else allowed
+    inside = shapely.covers(inner, shapely.points(cand))
     if not inside.all():
-        inner = allowed.buffer(-min(1e-3, radius_m * 1e-4))
-        inner = inner if not inner.is_empty else allowed
         lines = shapely.shortest_line(inner, shapely.points(cand[~inside]))
         cand[~inside] = shapely.get_coordinates(lines)[0::2]
     if len(existing):

@@ -88,10 +88,12 @@ def covering_radius_m(sites_m: np.ndarray, piece: BaseGeometry, scale_m: float) 
 
 
 def project_inside(points_m: np.ndarray, allowed: BaseGeometry, inner: BaseGeometry) -> np.ndarray:
-    """Move points outside ``allowed`` to the nearest point of ``inner`` (a slightly shrunk
-    copy of ``allowed``, so the result is robustly inside, not on the boundary)."""
+    """Move points that are not robustly inside ``allowed`` to the nearest point of ``inner``
+    (a copy of ``allowed`` shrunk by ~1 mm). Points on or within that band of the boundary
+    move too: a point exactly on the boundary can fall outside once the caller shifts the
+    frame back (rounding), and a waypoint must be over the area."""
     pts = shapely.points(points_m)
-    outside = ~shapely.covers(allowed, pts)
+    outside = ~shapely.covers(inner, pts)
     if not outside.any():
         return points_m
     out = points_m.copy()

@@ -175,6 +175,7 @@ class _Problem:
         self.inner = inner if not inner.is_empty else allowed
         shapely.prepare(self.region)
         shapely.prepare(self.allowed)
+        shapely.prepare(self.inner)
 
     def covers(self, sites: np.ndarray, piece: BaseGeometry | None = None) -> bool:
         piece = self.region if piece is None else piece
