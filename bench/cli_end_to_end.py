@@ -1,0 +1,83 @@
+"""End-to-end CLI time and peak memory for issue 2's cases (a) and (b).
+
+    python bench/cli_end_to_end.py [--repeat 3]
+
+(a) examples/katoomba-700x900.geojson at z = 109 m, α = 90°; (b) a 5 km × 5 km square
+(drawn here in the local UTM frame near Katoomba) at z = 100 m, α = 90° (R = 100 m).
+Each runs the installed ``plan-survey`` as a fresh process (imports included) with the
+default multirotor planner and, as the named baseline measured in the same run, with
+``--planner etsp`` (straight legs in a TSP order). Peak memory is the child's max RSS.
+Targets (issue 2): (a) ≤ 1 s, (b) ≤ 20 s and ≤ 1 GiB.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def square_geojson(path: Path, side_m: float = 5000.0) -> None:
+    from plan_survey.terrain.frame import LocalFrame
+    frame = LocalFrame.for_lonlat_bounds(150.31, -33.71, 150.31, -33.71)
+    x0, y0 = 251000.0, 6267000.0
+    pts = [(x0, y0), (x0 + side_m, y0), (x0 + side_m, y0 + side_m), (x0, y0 + side_m), (x0, y0)]
+    ring = [[float(v) for v in frame.to_wgs84(x, y)] for x, y in pts]
+    doc = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"role": "area"},
+         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}
+    path.write_text(json.dumps(doc))
+
+
+def run_once(args: list[str]) -> tuple[float, float, dict]:
+    """Wall seconds, child max RSS (MiB) and report of one CLI run in a fresh process."""
+    out = Path(tempfile.mkdtemp(prefix="bench-cli-"))
+    cmd = [sys.executable, "-c", "import sys; from plan_survey.cli import main; "
+           "sys.exit(main(sys.argv[1:]))", *args, "--out", str(out), "--quiet"]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=REPO)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"run failed: {' '.join(cmd)}")
+    report = json.loads((out / "report.json").read_text())
+    return wall, usage.ru_maxrss / 1024.0, report
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ns = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench-cli-in-"))
+    square = tmp / "square-5km.geojson"
+    square_geojson(square)
+    cases = {
+        "(a) katoomba 700x900, z 109, fov 90": (
+            [str(REPO / "examples" / "katoomba-700x900.geojson"), "--fov", "90", "--altitude", "109"],
+            1.0, None),
+        "(b) 5 km square, z 100, fov 90": ([str(square), "--fov", "90", "--altitude", "100"],
+                                           20.0, 1024.0),
+    }
+    print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, repeat {ns.repeat} (median)")
+    for name, (args, target_s, target_mib) in cases.items():
+        for label, extra in (("default (som)", []), ("baseline etsp", ["--planner", "etsp"])):
+            runs = sorted((run_once(args + extra) for _ in range(ns.repeat)), key=lambda r: r[0])
+            wall, rss, rep = runs[len(runs) // 2]
+            line = (f"{name:38s} {label:14s} wall {wall:6.2f} s (target {target_s:g} s: "
+                    f"x{wall / target_s:.2f})  peak RSS {rss:7.1f} MiB")
+            if target_mib:
+                line += f" (x{rss / target_mib:.2f} of 1 GiB)"
+            line += (f"  points {rep['vantage_point_count']}  planning {rep['planning_time_s']:.2f} s"
+                     f"  tour {rep['uavs'][0]['mission_time_s']:.0f} s")
+            print(line, flush=True)
+
+
+if __name__ == "__main__":
+    main()
