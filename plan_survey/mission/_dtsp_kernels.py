@@ -192,26 +192,42 @@ def _apply_relocation(seq, st, pos, ec, p, cpos, v, nodes, out, c, nodes2, out2,
     """Apply an accepted Or-opt move in place: node ``v`` moves from position ``p`` to just
     after position ``cpos``; the chain-DP states ``out[:c]`` of ``nodes[:c]`` and
     ``out2[:c2]`` of ``nodes2[:c2]`` are written (``c2 = 0`` when the move was scored as one
-    chain); positions and edge costs are recomputed."""
+    chain); positions and edge costs are updated where they can have changed.
+
+    Only positions lo..hi of ``seq`` move (by one), and the chains' nodes lie within w + 1
+    of that range, so the edges lo-w-3 .. hi+w+2 (cyclically) are the only ones whose cost
+    can change: recomputing just those is O(w + |cpos - p|) instead of O(k), same values."""
     k = seq.shape[0]
     if cpos > p:
         for q in range(p, cpos):
             seq[q] = seq[q + 1]
         seq[cpos] = v
+        lo, hi = p, cpos
     else:
         for q in range(p, cpos + 1, -1):
             seq[q] = seq[q - 1]
         seq[cpos + 1] = v
+        lo, hi = cpos + 1, p
     for t in range(c):
         st[nodes[t]] = out[t]
     for t in range(c2):
         st[nodes2[t]] = out2[t]
-    for t in range(k):
+    for t in range(lo, hi + 1):
         pos[seq[t]] = t
-    for t in range(k):
-        x = seq[t]
-        y = seq[(t + 1) % k]
-        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+    # the chains reach w + 1 positions beyond lo..hi and every chain holds ≥ 2w + 3 nodes,
+    # so the longer chain's length + 2 bounds the reach safely
+    reach = max(c, c2) + 2
+    if (hi - lo) + 2 * reach + 1 >= k:
+        for t in range(k):
+            x = seq[t]
+            y = seq[(t + 1) % k]
+            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+    else:
+        for tt in range(lo - reach, hi + reach + 1):
+            t = tt % k
+            x = seq[t]
+            y = seq[(t + 1) % k]
+            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
 
 
 @njit(cache=True)
