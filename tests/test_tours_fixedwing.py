@@ -139,6 +139,35 @@ def test_auto_picks_the_shortest_candidate():
     assert tour.length_m == pytest.approx(min(cands.values()))
 
 
+def test_auto_tour_equals_the_chosen_planners_own_tour():
+    # auto builds only the winner's tour from its cycle: it must be the tour that planner
+    # returns on its own (same order and length); ETSP orders come from the shared memo
+    pts = _points(15, 8)
+    home = np.array([0.0, 0.0, 80.0])
+    tour = T.plan_auto(pts, home, VEH, LIM)
+    name = tour.notes["chosen"]
+    own = T.FIXED_WING_PLANNERS[name](pts, home, VEH, LIM)
+    assert tour.status is PlannerStatus.EXACT
+    assert tour.order == own.order
+    assert tour.length_m == pytest.approx(own.length_m, rel=1e-12)
+
+
+def test_auto_on_large_sets_runs_spiral_and_best_only(monkeypatch):
+    monkeypatch.setattr(T, "AUTO_CHEAP_MAX_POINTS", 10)
+    pts = _points(14, 9)
+    tour = T.plan_auto(pts, np.array([0.0, 0.0, 80.0]), VEH, LIM)
+    assert set(tour.notes["candidates_m"]) == {"spiral", "best"}
+    assert tour.length_m == pytest.approx(min(tour.notes["candidates_m"].values()))
+
+
+def test_etsp_memo_returns_independent_copies():
+    xy = _points(12, 3)[:, :2]
+    a = dtsp.etsp_cycle(xy, start=2)
+    a.reverse()
+    b = dtsp.etsp_cycle(xy, start=2)
+    assert b[0] == 2 and sorted(b) == list(range(12)) and b != a
+
+
 @pytest.mark.parametrize("n", [0, 1, 2])
 def test_tiny_point_sets(n):
     pts = _points(n, 2)

@@ -113,7 +113,7 @@ _ETSP_MEMO_SIZE = 8
 
 
 def etsp_time_limit_s(n: int) -> float:
-    """fast-tsp search budget (s) for n nodes: the default (≈ 2 ms a node) up to ~175 nodes,
+    """fast-tsp search budget (s) for n nodes: the default (≈ 2 ms a node) up to ~185 nodes,
     then 0.4 s + 0.1 ms a node. Past a few hundred nodes fast-tsp has converged long before
     its default budget (1,000 random points: 0.1 s gives a tour 0.5 % longer than 2 s, and
     the Dubins local search of ``best`` erases the difference)."""
