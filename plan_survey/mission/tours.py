@@ -6,7 +6,6 @@ A planner is ``plan(points_m (n, 3) x/y/alt AGL, home_m (3,), vehicle, limits, *
 """
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 import numpy as np
@@ -14,32 +13,17 @@ import numpy as np
 from ..errors import InputError
 from ..models import FixedWing, Limits, Multirotor, Vehicle
 from .etsp import solve_etsp, tour_length_m
+from .velocity import rest_to_rest_time_s, straight_leg_time_s  # noqa: F401 (re-export)
 from .types import PlannerStatus, Tour, TourWaypoint
 
 Planner = Callable[..., Tour]
 
 
-def rest_to_rest_time_s(length_m: float, v_max_m_s: float, a_max_m_s2: float) -> float:
-    """Time to fly a straight ``length_m`` from rest to rest (trapezoidal speed profile)."""
-    if length_m <= 0.0:
-        return 0.0
-    if length_m <= v_max_m_s**2 / a_max_m_s2:
-        return 2.0 * math.sqrt(length_m / a_max_m_s2)
-    return length_m / v_max_m_s + v_max_m_s / a_max_m_s2
-
-
 def stop_and_go_time_s(path_m: np.ndarray, vehicle: Multirotor) -> float:
-    """Mission time for a multirotor that stops at every vertex of ``path_m`` (k, 3).
-
-    Horizontal and vertical motions run at the same time; each leg takes the longer.
-    """
-    legs = np.diff(np.asarray(path_m, float), axis=0)
-    total = 0.0
-    for dx, dy, dz in legs:
-        t_h = rest_to_rest_time_s(math.hypot(dx, dy), vehicle.v_hor_m_s, vehicle.a_hor_m_s2)
-        t_v = rest_to_rest_time_s(abs(dz), vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
-        total += max(t_h, t_v)
-    return total
+    """Mission time for a multirotor that stops at every vertex of ``path_m`` (k, 3): each
+    straight leg from rest to rest under the separate horizontal and vertical limits."""
+    p = np.asarray(path_m, float)
+    return float(sum(straight_leg_time_s(a, b, vehicle) for a, b in zip(p[:-1], p[1:])))
 
 
 def plan_etsp_waypoints(points_m: np.ndarray, home_m: np.ndarray, vehicle: Vehicle,

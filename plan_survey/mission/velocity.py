@@ -306,14 +306,8 @@ def straight_leg_time_s(p_m: np.ndarray, q_m: np.ndarray, vehicle=None, *,
     speed limit along the leg is min(v_hor/|u_h|, v_ver/|u_z|) and likewise for the
     acceleration (u the unit direction).
     """
-    v_hor, a_hor, v_ver, a_ver = (kinematic_limits(vehicle) if limits4 is None
-                                  else tuple(map(float, limits4)))
+    lim = kinematic_limits(vehicle) if limits4 is None else tuple(map(float, limits4))
     d = np.asarray(q_m, float) - np.asarray(p_m, float)
-    L = float(np.linalg.norm(d))
-    if L <= 0.0:
+    if float(np.linalg.norm(d)) <= 0.0:
         return 0.0
-    uh = math.hypot(d[0], d[1]) / L
-    uz = abs(d[2]) / L
-    v = min(v_hor / uh if uh > 1e-12 else _INF, v_ver / uz if uz > 1e-12 else _INF)
-    a = min(a_hor / uh if uh > 1e-12 else _INF, a_ver / uz if uz > 1e-12 else _INF)
-    return rest_to_rest_time_s(L, v, a)
+    return rest_to_rest_time_s(*_leg_limits(d, lim))
