@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -17,7 +17,7 @@ from .models import Camera, FixedWing, Limits, Multirotor, Vehicle
 from .mission import fleet as fleet_stage
 from .mission.items import ALT_FRAMES, build_missions
 from .mission.tours import resolve_planner
-from .mission.types import CoverageCertificate, FleetPlan, Mission, PlannerStatus, VantageSet
+from .mission.types import CoverageCertificate, FleetPlan, Mission, VantageSet
 from .terrain.model import Terrain
 
 Progress = Optional[Callable[[str], None]]
