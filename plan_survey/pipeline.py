@@ -161,7 +161,10 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     if fleet == "partition":
         return fleet_stage.partition(points, home, uavs, plan_one, vehicle, limits, seed=seed)
     tour = plan_one(points, home, vehicle, limits, seed=seed)
-    return fleet_stage.shared_loop(tour, uavs, vehicle, limits)
+    # straight transits to and from the loop: with transits along the loop itself, two UAVs
+    # returning over the same stretch were flown to within 0.3 m in the simulator (their
+    # flown timing drifts from the planned one); see the issue notes
+    return fleet_stage.shared_loop(tour, uavs, vehicle, limits, transit="straight")
 
 
 @dataclass
