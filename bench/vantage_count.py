@@ -39,7 +39,7 @@ import shapely
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
-from shapely.geometry import MultiPolygon, Polygon, box
+from shapely.geometry import Polygon, box
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))

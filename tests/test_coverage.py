@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from coverage_oracle import terrain_of, uncovered_samples
 from geometries import AREAS
-from shapely.geometry import Polygon, box
+from shapely.geometry import box
 
 from plan_survey.mission.coverage import (
     CERT_QUAD_SEGS,

@@ -51,7 +51,6 @@ from ..models import Camera, Limits
 from ..terrain.model import Terrain
 from .coverage import planning_radius_m
 from .disk_cover import (
-    cell_radii_m,
     clipped_cells,
     covering_radius_m,
     minimax_polish,
@@ -371,7 +370,6 @@ def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: f
     lattices = [thesis_lattice(region, radius_m, *p) for p in params]
     counts = np.array([len(v) for v in lattices])
     order = np.argsort(counts, kind="stable")[: e["keep_best"]]
-    best = None
     pruned_counts, starts = [], []
     for k in order:
         s = _prune(pb, lattices[k])
