@@ -16,6 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from ..models import FixedWing, Limits, Vehicle
+from ..terrain.altitude import FRAMES, mission_altitude_m
 from ..terrain.model import Terrain
 from . import mavlink_enums as mav
 from .types import Mission, MissionItem, Tour
@@ -23,37 +24,18 @@ from .types import Mission, MissionItem, Tour
 #: NAV_TAKEOFF param1 for fixed wings: minimum pitch (deg) during the climb
 FIXED_WING_TAKEOFF_PITCH_DEG = 15.0
 
-ALT_FRAMES = {
-    "relative": mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-    "amsl": mav.MAV_FRAME_GLOBAL_INT,
-    "terrain": mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-}
-
-
-def mission_altitudes_m(x_m: np.ndarray, y_m: np.ndarray, alt_agl_m: np.ndarray,
-                        terrain: Terrain, alt_frame: str) -> np.ndarray:
-    """Altitudes in the mission frame for AGL altitudes over local points.
-
-    relative: AGL + ground(x, y) − ground(home); amsl: AGL + ground(x, y); terrain: AGL.
-    """
-    agl = np.asarray(alt_agl_m, float)
-    if alt_frame == "terrain":
-        return agl
-    ground = terrain.ground_amsl(x_m, y_m)
-    if alt_frame == "amsl":
-        return agl + ground
-    return agl + ground - terrain.home_ground_amsl_m
+#: mission altitude reference name -> MAVLink frame of the position items
+ALT_FRAMES = FRAMES
 
 
 def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
                   uav_id: int = 1, alt_frame: str = "relative") -> Mission:
     """MAVLink items for one UAV's tour (see the module docstring for the layout)."""
-    frame = ALT_FRAMES[alt_frame]
     wps = list(tour.waypoints)
     xs = np.array([w.x_m for w in wps] + [terrain.home_xy_m[0]], float)
     ys = np.array([w.y_m for w in wps] + [terrain.home_xy_m[1]], float)
     agl = np.array([w.alt_m for w in wps] + [wps[0].alt_m if wps else limits.min_alt_m])
-    z = mission_altitudes_m(xs, ys, agl, terrain, alt_frame)
+    z, frame = mission_altitude_m(xs, ys, agl, terrain, alt_frame)
     lon, lat = terrain.frame.to_wgs84(xs, ys)
     home_lon, home_lat = (float(lon[-1]), float(lat[-1]))
 

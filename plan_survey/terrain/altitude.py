@@ -16,16 +16,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..mission import mavlink_enums as mav
 from .model import Terrain
 
-MAV_FRAME_GLOBAL_INT = 5
-MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
-MAV_FRAME_GLOBAL_TERRAIN_ALT_INT = 11
-
 FRAMES = {
-    "relative": MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-    "amsl": MAV_FRAME_GLOBAL_INT,
-    "terrain": MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+    "relative": mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    "amsl": mav.MAV_FRAME_GLOBAL_INT,
+    "terrain": mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
 }
 
 
