@@ -141,6 +141,43 @@ def test_repair_from_nothing_and_prune_leaves_no_redundant_point():
         assert certify_los(sub, t, cam, resolution_m=0.5).fraction_seen < 1.0
 
 
+def _lowered(vs: VantageSet, k: int, alt_m: float) -> VantageSet:
+    alt = vs.alt_m.copy()
+    alt[k] = alt_m
+    return VantageSet(xy_m=vs.xy_m, alt_m=alt, footprint_radius_m=alt, method="test")
+
+
+def test_repair_flies_each_point_as_low_as_its_coverage_allows():
+    """Best resolution at the minimal count (§5.2): on open ground (seen cells grow with
+    altitude) no repaired point can go 5 % of its way down to Z_min without a hole; with an
+    obstacle the same points are kept, none higher and some lower than the greedy chose."""
+    t = terrain(box(0, 0, 20, 20), [(box(8, 8, 11, 12), None, 3.0)])
+    cam = Camera(fov_deg=90)
+    lim = Limits(min_alt_m=4, max_alt_m=120, delta_m=0.4, separation_m=1, clearance_m=0.5)
+    empty = VantageSet(xy_m=np.zeros((0, 2)), alt_m=np.zeros(0), footprint_radius_m=np.zeros(0),
+                       method="test")
+    vs, cert = repair_los(empty, t, cam, lim, resolution_m=0.25)
+    high, _ = repair_los(empty, t, cam, lim, resolution_m=0.25, descend=False)
+    assert cert.fraction_seen == 1.0 and len(vs) == len(high)
+    assert np.array_equal(vs.xy_m, high.xy_m)
+    assert np.all(vs.alt_m <= high.alt_m + 1e-9) and np.any(vs.alt_m < high.alt_m - 1.0)
+    # independent check of the certificate with the returned points
+    assert certify_los(vs, t, cam, resolution_m=0.25).fraction_seen == 1.0
+
+    flat = terrain(box(0, 0, 30, 30))
+    vs, cert = repair_los(empty, flat, cam, lim, resolution_m=0.25)
+    assert cert.fraction_seen == 1.0
+    tested = 0
+    for k in range(len(vs)):
+        drop = 0.05 * (vs.alt_m[k] - lim.min_alt_m)
+        if drop < 0.2:
+            continue
+        tested += 1
+        lower = _lowered(vs, k, vs.alt_m[k] - drop)
+        assert certify_los(lower, flat, cam, resolution_m=0.25).fraction_seen < 1.0
+    assert tested >= 1
+
+
 def test_occlusion_on_a_dem_needs_more_than_the_flat_plan():
     dem = jacksboro_dem(10.0, rows=slice(150, 230), cols=slice(150, 230))
     area = box(100, 100, 700, 700)

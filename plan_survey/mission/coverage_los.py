@@ -116,6 +116,61 @@ class _Cover:
         self.count[cells] += 1
 
 
+def _descend(cov: _Cover, keep: np.ndarray, *, steps: int = 7) -> int:
+    """Lower each kept point (highest first) to the lowest safe altitude from which it still
+    sees every cell that no other kept point sees; return how many were lowered.
+
+    The greedy cover prefers high candidates (bigger footprints), and after pruning a point
+    often keeps only a small duty, e.g. one occluded corner seen from Z_max over a 20 m
+    area. §5.2 asks for the best resolution at the minimal count, so the count stays and the
+    altitude goes down. Seen cells shrink with altitude only *almost* monotonically
+    (occlusion), so the bisection keeps the lowest altitude it has verified, never a guess;
+    c1 separation to the other kept points is checked at the new altitude.
+    """
+    lowered = 0
+    order = sorted(np.nonzero(keep)[0], key=lambda i: -cov.chosen[i][2])
+    for i in order:
+        x, y, alt = cov.chosen[i]
+        cells = cov.chosen_cells[i]
+        duty = cells[cov.count[cells] == 1]
+        lo = cov.safe_alt(x, y, cov.limits.min_alt_m)
+        if lo is None or alt - lo < 0.5:
+            continue
+        others = [cov.chosen_p[j] for j in np.nonzero(keep)[0] if j != i]
+
+        def works(a: float):
+            p = cov.p_amsl(x, y, a)
+            if others and np.linalg.norm(np.asarray(others) - p, axis=1).min() < \
+                    cov.limits.separation_m:
+                return None
+            c = cov.cells(p)
+            return (p, c) if np.all(np.isin(duty, c, assume_unique=True)) else None
+
+        best = None
+        hit = works(lo)
+        if hit is not None:
+            best = (lo, *hit)
+        else:
+            low, high = lo, alt            # invariant: `high` works (the current altitude)
+            for _ in range(steps):
+                mid = 0.5 * (low + high)
+                hit = works(mid)
+                if hit is None:
+                    low = mid
+                else:
+                    high, best = mid, (mid, *hit)
+        if best is None:
+            continue
+        a, p, c = best
+        cov.count[cells] -= 1
+        cov.count[c] += 1
+        cov.chosen[i] = (x, y, float(a))
+        cov.chosen_p[i] = p
+        cov.chosen_cells[i] = c
+        lowered += 1
+    return lowered
+
+
 def _lattice(region, spacing: float, rng: np.random.Generator) -> np.ndarray:
     """Triangular lattice points (spacing between neighbours) inside ``region``'s bounds
     buffered by one spacing, with a random offset."""
@@ -140,7 +195,7 @@ def _altitude_levels(limits: Limits, k: int = 4) -> np.ndarray:
 def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Limits, *,
                resolution_m: Optional[float] = None, seed: int = 0,
                max_candidates_per_round: int = 400, max_rounds: int = 60,
-               lattice_levels: int = 4, extra_candidates=()
+               lattice_levels: int = 4, extra_candidates=(), descend: bool = True
                ) -> tuple[VantageSet, CoverageCertificate]:
     """Repair ``vantage`` until :func:`certify_los` reaches 1.0, then prune; return the new
     set and its (recomputed) certificate.
@@ -150,6 +205,8 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
     ``extra_candidates`` (x, y, alt AGL) triples join the candidate pool (e.g. an optimised
     flat-ground lattice at Z_max). With ``limits.altitude_m`` set, every candidate flies at
     that altitude except where the c2 clearance over a roof or slope needs more.
+    With ``descend`` (and no fixed altitude), every kept point is then lowered as far as
+    its coverage duty allows (:func:`_descend`): the same count at the best resolution.
     Status EXACT when certified, INFEASIBLE otherwise (with the unseen count in notes).
     """
     rng = np.random.default_rng(seed)
@@ -247,6 +304,9 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
         if len(cells) == 0 or np.all(cov.count[cells] >= 2):
             keep[i] = False
             cov.count[cells] -= 1
+    lowered = 0
+    if descend and limits.altitude_m is None:
+        lowered = _descend(cov, keep)
     kept = [c for c, k_ in zip(cov.chosen, keep) if k_]
     xy = np.array([[c[0], c[1]] for c in kept], float).reshape(-1, 2)
     alt = np.array([c[2] for c in kept], float)
@@ -255,6 +315,7 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
                   notes={**vantage.notes, "seed_points": len(vantage), "seeds_dropped": dropped,
                          "repair_added": len(cov.chosen) - n_seed,
                          "pruned": int((~keep).sum()), "repair_rounds": rounds,
+                         "lowered": lowered,
                          "certificate_resolution_m": grid.res_m})
     cert = certify_los(out, terrain, camera, resolution_m=grid.res_m, occ=occ, grid=grid)
     status = PlannerStatus.EXACT if cert.certified else PlannerStatus.INFEASIBLE
