@@ -16,7 +16,8 @@ acceptance radius.
 
 Without ``--instance``: the built-in comparison (thesis 20 m × 20 m occlusion scenario and
 urban block, vantage sets from the pipeline with Table 5.4 parameters; the shipped random
-instances; a 200-point random set; 1 and 2 UAVs), then planning time against n with the
+instances; a 200-point random set; 1 and 2 UAVs; each row also gives a lower bound on any
+tour's time, ``bound_s``, from ``plan_survey.mission.time_bound``), then planning time against n with the
 growth exponent and the peak memory of a 1,000-point run (in a child process).
 """
 from __future__ import annotations
@@ -38,6 +39,7 @@ sys.path.insert(0, str(HERE))
 
 from plan_survey.mission import fleet  # noqa: E402
 from plan_survey.mission.som import plan_som, plan_tos  # noqa: E402
+from plan_survey.mission.time_bound import tour_time_lower_bound  # noqa: E402
 from plan_survey.models import Limits, Multirotor  # noqa: E402
 
 TABLE_5_4 = dict(v_hor_m_s=1.2, a_hor_m_s2=1.2, v_ver_m_s=0.5, a_ver_m_s2=0.5)
@@ -135,6 +137,10 @@ def compare(name, pts, home, lim, veh, out, ea_budget_s):
                                                  time_budget_s=ea_budget_s),
     }
     row = {"scenario": name, "n": int(len(pts))}
+    # no trajectory of any planner can be faster than this (plan_survey.mission.time_bound)
+    bound = tour_time_lower_bound(pts, home, veh, lim.delta_m)
+    row["bound_s"] = round(bound.time_s, 2)
+    row["bound_exact_cycle"] = bound.exact_cycle
     for key, fn in planners.items():
         tour, dt = _timed(fn, pts, home, veh, lim, seed=0)
         row[f"{key}_s"] = round(tour.time_s, 2)
@@ -152,6 +158,8 @@ def compare(name, pts, home, lim, veh, out, ea_budget_s):
     for key in ("som", "3daa", "ea"):
         row[f"{key}/tos"] = round(row[f"{key}_s"] / row["tos_s"], 3)
     row["som/ea"] = round(row["som_s"] / row["ea_s"], 3)
+    row["bound/tos"] = round(bound.time_s / row["tos_s"], 3)
+    row["som/bound"] = round(row["som_s"] / bound.time_s, 3)
     out.append(row)
     print(json.dumps(row), flush=True)
 
@@ -188,7 +196,7 @@ def builtin(args) -> None:
     for f in sorted(INSTANCES.glob("*.txt")):
         tg = read_targets(f)
         compare(f.name, tg[1:], tg[0], limits_for(0.5), veh, rows, args.ea_budget)
-    keys = ["som/tos", "3daa/tos", "ea/tos", "som/ea"]
+    keys = ["som/tos", "3daa/tos", "ea/tos", "som/ea", "bound/tos", "som/bound"]
     geo = {k: round(float(np.exp(np.mean(np.log([r[k] for r in rows])))), 3) for k in keys}
     print("geomean_ratios " + json.dumps(geo))
     if args.no_scaling:

@@ -10,7 +10,9 @@
 * EA — evolutionary algorithm over visiting order, headings and tangent-length scales:
   random initial orders, tournament selection, order crossover, inversion/swap and
   Gaussian mutations, elitism; waypoints seated at the alternate locations of each
-  order inside the δ-balls; fitness = travel time of the G1 Bézier chain (same profile).
+  order inside the δ-balls (the same ``ball_fraction``·δ = 0.9 δ as the product's SOM, so
+  both solve one problem, and like it with z-monotone curves unless ``z_monotone=False``);
+  fitness = travel time of the G1 Bézier chain (same profile).
 """
 from __future__ import annotations
 
@@ -58,12 +60,13 @@ def plan_3daa(points_m, home_m, vehicle, limits, *, seed=0):
 
 
 def plan_ea(points_m, home_m, vehicle, limits, *, seed=0, population=40, generations=300,
-            time_budget_s=None, samples=16):
+            time_budget_s=None, samples=16, ball_fraction=0.9, z_monotone=True):
     pts = np.asarray(points_m, float).reshape(-1, 3)
     home = np.asarray(home_m, float)
     targets = np.vstack([home, pts])
     n = len(targets)
-    radii = np.concatenate([[0.0], np.full(n - 1, limits.delta_m)])
+    # the same problem as the product's SOM: waypoints within ball_fraction·δ (tracking margin)
+    radii = np.concatenate([[0.0], np.full(n - 1, ball_fraction * limits.delta_m)])
     lim = np.asarray(kinematic_limits(vehicle), float)
     tgrid = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, samples + 1)))
     rng = np.random.default_rng(seed)
@@ -79,8 +82,11 @@ def plan_ea(points_m, home_m, vehicle, limits, *, seed=0, population=40, generat
         th = th + dth[order]
         ps = np.clip(ps + dps[order], -1.4, 1.4)
         f = sc[order]
+        la, lb = la * f * 4 / 3, lb * f * 4 / 3               # f = 1 ⇒ a third of the chord
+        if z_monotone:                # the product's rule: no curve overshoots its end altitudes
+            K.clamp_headings_z(W, th, ps, la, lb)
         H = headings_from_angles(th, ps)
-        return order, W, H, la * f * 4 / 3, lb * f * 4 / 3   # f = 1 ⇒ a third of the chord
+        return order, W, H, la, lb
 
     def fitness(ind):
         _, W, H, la, lb = decode(ind)

@@ -1,0 +1,62 @@
+"""Lower bound on any multirotor tour's time: exact against brute force, below every planner,
+and equal to the closed form where the closed form is known."""
+import itertools
+import math
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from plan_survey.mission.som import plan_som, plan_tos
+from plan_survey.mission.time_bound import (_held_karp, _one_tree, leg_bounds_s,
+                                            tour_time_lower_bound)
+from plan_survey.models import Limits, Multirotor
+
+VEH = Multirotor(v_hor_m_s=1.2, a_hor_m_s2=1.2, v_ver_m_s=0.5, a_ver_m_s2=0.5)
+LIM = Limits(min_alt_m=1, delta_m=0.4, separation_m=1.0, clearance_m=0.5)
+
+
+def _instance(seed, n, side=20.0):
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([rng.uniform(0, side, (n, 2)), rng.uniform(2.0, 2.0 + side / 2, n)])
+    return pts, np.array([0.0, 0.0, 2.0])
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 6))
+def test_held_karp_equals_brute_force_and_one_tree_is_weaker(seed, n):
+    pts, home = _instance(seed, n)
+    cost = leg_bounds_s(pts, home, VEH, LIM.delta_m)
+    brute = min(cost[0, p[0]] + sum(cost[a, b] for a, b in zip(p, p[1:])) + cost[p[-1], 0]
+                for p in itertools.permutations(range(1, n + 1)))
+    assert math.isclose(_held_karp(cost), brute, rel_tol=1e-12, abs_tol=1e-12)
+    assert _one_tree(cost) <= brute + 1e-9
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 16))
+def test_no_planner_beats_the_bound(seed, n):
+    pts, home = _instance(seed, n)
+    bound = tour_time_lower_bound(pts, home, VEH, LIM.delta_m)
+    assert bound.exact_cycle == (n <= 13)
+    assert bound.time_s > 0
+    for tour in (plan_som(pts, home, VEH, LIM, seed=seed), plan_tos(pts, home, VEH, LIM)):
+        assert tour.time_s >= bound.time_s - 1e-9
+
+
+def test_closed_forms_of_single_legs():
+    # one point straight above home: up through (h − δ) from rest and back down to rest
+    h = 10.0
+    b = tour_time_lower_bound(np.array([[0.0, 0.0, 2.0 + h]]), np.array([0.0, 0.0, 2.0]),
+                              VEH, 0.4).time_s
+    d = h - 0.4
+    assert d >= VEH.v_ver_m_s ** 2 / (2 * VEH.a_ver_m_s2)
+    assert math.isclose(b, 2 * (d / VEH.v_ver_m_s + VEH.v_ver_m_s / (2 * VEH.a_ver_m_s2)))
+    # a short horizontal hop: never reaches cruise, √(2d/a) each way
+    b = tour_time_lower_bound(np.array([[0.6, 0.0, 2.0]]), np.array([0.0, 0.0, 2.0]),
+                              VEH, 0.4).time_s
+    assert math.isclose(b, 2 * math.sqrt(2 * 0.2 / VEH.a_hor_m_s2))
+    # the stop-everywhere tour is at least the rest-to-rest closed form ≥ the bound
+    tos = plan_tos(np.array([[30.0, 0.0, 2.0]]), np.array([0.0, 0.0, 2.0]), VEH, LIM).time_s
+    assert math.isclose(tos, 2 * (30.0 / 1.2 + 1.2 / 1.2), rel_tol=1e-3)
+    assert tos > tour_time_lower_bound(np.array([[30.0, 0.0, 2.0]]), np.array([0.0, 0.0, 2.0]),
+                                       VEH, 0.4).time_s
