@@ -28,6 +28,7 @@ is accepted too.
 """
 from __future__ import annotations
 
+import contextlib
 import errno
 import re
 import socket
@@ -46,6 +47,11 @@ from .mavlink_defs import (ARDUPILOT, GENERIC, M, WireItem, command_name,
 DEFAULT_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
 MAX_RETRIES = 5
+#: while a mission transfer waits for the vehicle's next reply, poll the socket this long
+#: before sleeping in select: a reply on a fast link (loopback SITL, USB) comes back within
+#: ~0.1 ms, and a sleeping thread (or a halted virtual CPU) takes about as long again to
+#: wake; on a radio link the poll is at most this much CPU per item
+TRANSFER_POLL_S = 0.001
 GCS_SYSID = 255
 GCS_COMPID = M.MAV_COMP_ID_MISSIONPLANNER  # 190
 
@@ -212,6 +218,7 @@ class MavlinkLink:
         self.telemetry = Telemetry()
         self._queue: list = []
         self._last_hb_tx = 0.0
+        self._poll_s = 0.0          # TRANSFER_POLL_S while a mission transfer runs
         self.closed = False
 
     # ------------------------------------------------------------------ low level
@@ -234,16 +241,41 @@ class MavlinkLink:
                                 M.MAV_STATE_ACTIVE)
         self._last_hb_tx = time.monotonic()
 
+    @contextlib.contextmanager
+    def _transfer(self):
+        """Mission transfer in progress: poll briefly for replies (TRANSFER_POLL_S)."""
+        self._poll_s = TRANSFER_POLL_S
+        try:
+            yield
+        finally:
+            self._poll_s = 0.0
+
+    def _send_packed(self, buf: bytes) -> None:
+        """Write a packet packed with ``self.mav`` at its current link sequence number, with
+        the bookkeeping of pymavlink's ``MAVLink.send``."""
+        self.conn.write(buf)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.mav.total_packets_sent += 1
+        self.mav.total_bytes_sent += len(buf)
+
     def _read_some(self, timeout: float) -> None:
         """Wait up to ``timeout`` s for data and queue every message that arrived."""
         if time.monotonic() - self._last_hb_tx >= 1.0:
             self._send_heartbeat()  # GCS heartbeat at 1 Hz keeps udpout peers talking to us
-        if not self._drain():      # nothing waiting: block until data or timeout
-            try:
-                self.conn.select(max(0.0, timeout))
-            except Exception:
-                time.sleep(min(timeout, 0.01))
-            self._drain()
+        if self._poll_s > 0.0:
+            poll_end = time.monotonic() + min(self._poll_s, timeout)
+            while True:
+                if self._drain():
+                    return
+                if time.monotonic() >= poll_end:
+                    break
+        # select first: it returns at once when data is waiting, and saves the empty
+        # non-blocking read before it on every reply of a transfer (the hot path)
+        try:
+            self.conn.select(max(0.0, timeout))
+        except Exception:
+            time.sleep(min(timeout, 0.01))
+        self._drain()
 
     def _drain(self) -> bool:
         """Queue every message already received; True if there was any data."""
@@ -361,12 +393,30 @@ class MavlinkLink:
     def upload_items(self, items: Sequence[WireItem], mission_type: int = 0,
                      progress: Optional[Callable[[int, int], None]] = None) -> str:
         """Upload ``items`` (seq 0..n-1). Returns the ACK name; LinkError on failure."""
+        with self._transfer():
+            return self._upload_items(items, mission_type, progress)
+
+    def _upload_items(self, items: Sequence[WireItem], mission_type: int,
+                      progress: Optional[Callable[[int, int], None]]) -> str:
         ts, tc = self.target_system, self.target_component
         n = len(items)
         for k, it in enumerate(items):
             if it.seq != k:
                 raise ValueError(f"item {k} has seq {it.seq}")
-        msgs = [it.to_msg(self.mav, ts, tc) for it in items]  # packed afresh on each send
+        msgs = [it.to_msg(self.mav, ts, tc) for it in items]
+        # the item the vehicle will most likely ask for next, packed while it is busy with
+        # the last one: (seq, link sequence number it was packed with, bytes)
+        ahead: Optional[tuple[int, int, bytes]] = None
+
+        def send_item(seq: int) -> None:
+            nonlocal ahead
+            if ahead is not None and ahead[0] == seq and ahead[1] == self.mav.seq:
+                self._send_packed(ahead[2])
+            else:   # packed afresh: link sequence numbers and signing timestamps move on
+                self.mav.send(msgs[seq])
+            ahead = None
+            if seq + 1 < n:
+                ahead = (seq + 1, self.mav.seq, msgs[seq + 1].pack(self.mav))
         self._queue.clear()
         self.mav.mission_count_send(ts, tc, n, mission_type)
         last = None          # None: the COUNT; else the seq of the last item sent
@@ -387,7 +437,7 @@ class MavlinkLink:
                 if last is None:
                     self.mav.mission_count_send(ts, tc, n, mission_type)
                 else:
-                    self.mav.send(msgs[last])
+                    send_item(last)
                 continue
             if m.get_type() == "MISSION_ACK":
                 code = int(m.type)
@@ -402,7 +452,7 @@ class MavlinkLink:
             seq = int(m.seq)
             if not 0 <= seq < n:
                 continue
-            self.mav.send(msgs[seq])
+            send_item(seq)
             last = seq
             if seq == n - 1:
                 sent_last = True
@@ -415,6 +465,10 @@ class MavlinkLink:
 
     def download_items(self, mission_type: int = 0) -> list[WireItem]:
         """Download the vehicle's stored list (ArduPilot: with home at seq 0)."""
+        with self._transfer():
+            return self._download_items(mission_type)
+
+    def _download_items(self, mission_type: int) -> list[WireItem]:
         ts, tc = self.target_system, self.target_component
         self._queue.clear()
 

@@ -251,12 +251,31 @@ def compare_downloads(sent: Sequence[WireItem], got: Sequence[WireItem],
     return None
 
 
+def _single_packet(data: bytes) -> bool:
+    """The datagram is exactly one MAVLink 2 packet (header, payload, CRC, signature)."""
+    return (len(data) >= 12 and data[0] == M.PROTOCOL_MARKER_V2
+            and len(data) == 12 + data[1] + (M.MAVLINK_SIGNATURE_BLOCK_LEN
+                                             if data[2] & M.MAVLINK_IFLAG_SIGNED else 0))
+
+
 def iter_msgs(mav, data: bytes) -> Iterable:
     """Parse one UDP datagram with ``mav`` (a pymavlink MAVLink); yields messages.
 
     The parser buffer is reset afterwards: MAVLink packets never span datagrams, so a
     datagram of garbage cannot swallow the next good packet.
     """
+    if _single_packet(data):
+        # the usual case (one packet per datagram): pymavlink's decode (CRC, signature) on
+        # the whole datagram, without its byte-by-byte stream parser (mission transfer's
+        # hot path)
+        try:
+            m = mav.decode(bytearray(data))
+        except Exception as exc:   # bad CRC or signature: what the stream parser reports
+            yield M.MAVLink_bad_data(bytearray(data), str(exc))
+            return
+        mav.total_packets_received += 1
+        yield m
+        return
     try:
         msgs = mav.parse_buffer(data) or []
     except Exception:  # robust_parsing is on; anything else is garbage too
