@@ -8,6 +8,11 @@ Multirotor (models.Multirotor): horizontal and vertical channels are independent
 with a speed limit and an acceleration limit. The horizontal speed command is shaped so
 that the vehicle can brake to ``pass_speed`` at the target (v ≤ √(v_pass² + 2·a·d)), i.e.
 it slows for corners and stops at the last point, as a real position controller does.
+Given the leg's start (``from_xy``), it tracks the leg line as a mission controller does
+(pure pursuit of a carrot one second ahead on the line), so it arrives aligned with the
+leg instead of chasing the waypoint from wherever the last corner left it;
+:func:`corner_speed_m_s` is the speed at which a corner can be turned within the
+waypoint's acceptance radius.
 
 Fixed-wing (models.FixedWing): constant speed, yaw rate at most ω_max = v/ρ (ρ the minimum
 turn radius), climb rate at most v_ver. Pure-pursuit steering, with one rule that guarantees
@@ -46,6 +51,22 @@ class State:
         return math.hypot(self.vx, self.vy)
 
 
+def corner_speed_m_s(turn_rad: float, accept_m: float, a_m_s2: float) -> float:
+    """Highest speed at which a point mass with lateral acceleration ≤ a turns a corner of
+    ``turn_rad`` between two legs without leaving a sphere of ``accept_m`` around the corner.
+
+    The turning arc of radius R = v²/a tangent to both legs passes R·(sec(θ/2) − 1) from
+    the corner, so v = √(a·r / (sec(θ/2) − 1)); infinite for a straight continuation and
+    0 for a reversal.
+    """
+    half = 0.5 * abs(turn_rad)
+    if half < 1e-9:
+        return math.inf
+    if half >= 0.5 * math.pi - 1e-9:
+        return 0.0
+    return math.sqrt(a_m_s2 * max(accept_m, 0.0) / (1.0 / math.cos(half) - 1.0))
+
+
 def _wrap_pi(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -63,19 +84,61 @@ class MultirotorDynamics:
     def max_speed(self) -> float:
         return self.v_hor
 
+    #: look-ahead of the line-tracking carrot, seconds of flight (at least 1 m)
+    LOOKAHEAD_S = 1.0
+
     def step(self, s: State, tx: float, ty: float, tz: float, speed_m_s: float,
-             pass_speed_m_s: float, dt_s: float) -> None:
-        """Advance ``s`` by ``dt_s`` towards target (tx, ty, tz)."""
+             pass_speed_m_s: float, dt_s: float,
+             from_xy: Optional[tuple[float, float]] = None,
+             pass_before_m: float = 0.0) -> None:
+        """Advance ``s`` by ``dt_s`` towards target (tx, ty, tz); with ``from_xy`` (the leg's
+        start) along the line from there to the target. The pass speed is reached
+        ``pass_before_m`` before the target (where a corner arc begins)."""
         # horizontal channel
         dx, dy = tx - s.x, ty - s.y
         d = math.hypot(dx, dy)
         v_cmd = min(speed_m_s, self.v_hor)
         if d > 1e-6:
             v_pass = min(pass_speed_m_s, v_cmd)
-            v_des = min(v_cmd, math.sqrt(v_pass * v_pass + 2.0 * self.a_hor * d), d / dt_s)
-            dvx, dvy = dx / d * v_des - s.vx, dy / d * v_des - s.vy
+            brake_d = max(d - pass_before_m, 0.0)
+            v_des = min(v_cmd, math.sqrt(v_pass * v_pass + 2.0 * self.a_hor * brake_d),
+                        d / dt_s)
+            ux, uy = dx / d, dy / d
+            ahead = max(1.0, self.LOOKAHEAD_S * s.ground_speed)
+            if from_xy is not None and d > ahead:
+                lx, ly = tx - from_xy[0], ty - from_xy[1]
+                leg = math.hypot(lx, ly)
+                if leg > 1e-6:
+                    lx, ly = lx / leg, ly / leg
+                    along = (s.x - from_xy[0]) * lx + (s.y - from_xy[1]) * ly
+                    c = min(max(along, 0.0) + ahead, leg)
+                    cx, cy = from_xy[0] + c * lx - s.x, from_xy[1] + c * ly - s.y
+                    cd = math.hypot(cx, cy)
+                    if cd > 1e-6:
+                        ux, uy = cx / cd, cy / cd
+            self._apply(s, ux * v_des, uy * v_des, tz, dt_s)
         else:
-            dvx, dvy = -s.vx, -s.vy
+            self._apply(s, 0.0, 0.0, tz, dt_s)
+
+    def arc_step(self, s: State, cx: float, cy: float, radius_m: float, ccw: bool,
+                 speed_m_s: float, tz: float, dt_s: float) -> None:
+        """Advance ``s`` along the circle of ``radius_m`` about (cx, cy), counter-clockwise
+        if ``ccw``, at ``speed_m_s`` (a corner arc; the radius must be ≥ v²/a_hor)."""
+        rx, ry = s.x - cx, s.y - cy
+        rr = math.hypot(rx, ry)
+        if rr < 1e-6:
+            self._apply(s, s.vx, s.vy, tz, dt_s)
+            return
+        ux, uy = rx / rr, ry / rr
+        tx_, ty_ = (-uy, ux) if ccw else (uy, -ux)
+        v = min(speed_m_s, self.v_hor)
+        corr = (radius_m - rr) * 1.0        # 1/s: back onto the circle
+        self._apply(s, v * tx_ + corr * ux, v * ty_ + corr * uy, tz, dt_s)
+
+    def _apply(self, s: State, vdx: float, vdy: float, tz: float, dt_s: float) -> None:
+        """Accelerate towards the desired horizontal velocity (vdx, vdy) and the altitude tz
+        within the limits, then integrate one step."""
+        dvx, dvy = vdx - s.vx, vdy - s.vy
         dv = math.hypot(dvx, dvy)
         lim = self.a_hor * dt_s
         if dv > lim:

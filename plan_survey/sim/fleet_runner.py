@@ -165,6 +165,19 @@ def _estimate_time_s(mission, vehicle, frame) -> float:
     return length / v + 2 * climb + 5.0 * len(pts) * (v / getattr(vehicle, "a_hor_m_s2", v))
 
 
+def _polyline_distance_m(xyz: np.ndarray, p: np.ndarray) -> float:
+    """Least distance (m) from p to the track as flown: the simulator integrates with a
+    constant velocity over each step, so the path between two samples is their segment."""
+    if len(xyz) == 0:
+        return math.inf
+    if len(xyz) == 1:
+        return float(np.linalg.norm(xyz[0] - p))
+    a, ab = xyz[:-1], np.diff(xyz, axis=0)
+    den = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
+
+
 def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
                   speedup: float = 50.0, start_offsets_s: Optional[Sequence[float]] = None,
                   progress=None, fleet=None, dt_s: float = 0.05,
@@ -362,8 +375,7 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
             else:
                 z = mis.home_amsl_m + it.z_m
             acc = it.param2 if it.param2 > 0 else v.default_acceptance_m
-            d = float(np.min(np.linalg.norm(xyz - np.array([x, y, z]), axis=1))) if len(xyz) \
-                else math.inf
+            d = _polyline_distance_m(xyz, np.array([x, y, z]))
             checks.append(WaypointCheck(mis.uav_id, k, (x, y, z), float(acc), d))
     sep, sep_air = math.inf, math.inf
     if len(tracks) > 1:

@@ -36,7 +36,7 @@ from ..io.mavlink_defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M,
                                PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_TAKEOFF, PX4_POSCTL,
                                RELATIVE_FRAMES, TERRAIN_FRAMES, WireItem, is_nav_command,
                                iter_msgs, px4_custom_mode)
-from .dynamics import FixedWingDynamics, MultirotorDynamics, State
+from .dynamics import FixedWingDynamics, MultirotorDynamics, State, corner_speed_m_s
 from .frames import TangentPlaneFrame
 from .mission_server import Fault, MissionServer
 
@@ -61,6 +61,15 @@ _PLANE_CUSTOM_OF = {MANUAL: 0, HOLD: 12, GUIDED: 15, TAKEOFF: 13, MISSION: 10, R
 _VERSION = {PX4: (1, 14, 3), ARDUPILOT: (4, 5, 7)}
 
 MISSION_STATE_UNKNOWN, NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 0, 1, 2, 3, 4, 5
+
+
+def _closest_approach_m(a, b, p) -> float:
+    """Least distance from point p to the segment a→b (3-D, metres)."""
+    abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    apx, apy, apz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+    den = abx * abx + aby * aby + abz * abz
+    t = 0.0 if den <= 0.0 else max(0.0, min(1.0, (apx * abx + apy * aby + apz * abz) / den))
+    return math.sqrt((apx - t * abx) ** 2 + (apy - t * aby) ** 2 + (apz - t * abz) ** 2)
 
 
 class SimVehicle:
@@ -95,6 +104,8 @@ class SimVehicle:
                                           vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
             self.default_acceptance_m = default_acceptance_m or 2.0
         self.cruise_speed = self.dyn.max_speed()
+        #: (x, y, acceptance radius) of the last waypoint begun: the next leg starts there
+        self._leg_start: Optional[tuple[float, float, float]] = None
         self.frame = frame if frame is not None else TangentPlaneFrame(home_lon_deg,
                                                                        home_lat_deg)
         self._ground = ground_amsl
@@ -490,15 +501,37 @@ class SimVehicle:
             nav["hold_s"] = max(0.0, hold)
             nav["unlimited"] = it.command == M.MAV_CMD_NAV_LOITER_UNLIM
             nxt = self._next_position(seq)
+            # the leg flown: from the last waypoint (a multirotor tracks the line) or from
+            # where the vehicle is when the item starts (first leg, after a hold)
+            prev = self._leg_start
+            if prev is not None and math.hypot(s.x - prev[0], s.y - prev[1]) > prev[2] + 5.0:
+                prev = None   # not coming from there (a jump, a resume after a hold)
+            ox, oy = (prev[0], prev[1]) if prev is not None else (s.x, s.y)
+            if not self.is_plane and prev is not None and math.hypot(tx - ox, ty - oy) > 1e-6:
+                nav["from"] = (ox, oy)
             if nxt is None or nav["hold_s"] > 0 or nav["unlimited"]:
                 nav["pass"] = 0.0
             else:
-                ax, ay = tx - s.x, ty - s.y
+                ax, ay = tx - ox, ty - oy
                 bx, by = nxt[0] - tx, nxt[1] - ty
                 na, nb = math.hypot(ax, ay), math.hypot(bx, by)
                 cos_t = (ax * bx + ay * by) / (na * nb) if na > 1e-6 and nb > 1e-6 else 1.0
-                nav["pass"] = self.cruise_speed * max(0.0, cos_t)
+                if self.is_plane:
+                    nav["pass"] = self.cruise_speed * max(0.0, cos_t)
+                else:   # turn the corner inside the acceptance sphere
+                    turn = math.acos(max(-1.0, min(1.0, cos_t)))
+                    # the arc (radius v²/(0.8·a_hor), see _corner_turn) must also fit on
+                    # half of the shorter leg, or it overshoots the next waypoint
+                    fit = math.inf
+                    if turn > 1e-3:
+                        fit = math.sqrt(0.8 * self.dyn.a_hor * 0.5 * min(na, nb)
+                                        / math.tan(0.5 * turn))
+                    nav["pass"] = min(self.cruise_speed, fit, corner_speed_m_s(
+                        turn, 0.5 * nav["accept"], self.dyn.a_hor))
+                    if nb > 1e-6 and 1e-3 < turn < 0.5 * math.pi:
+                        nav["next"], nav["turn"] = nxt, turn
         nav["target"] = (tx, ty, tz)
+        self._leg_start = (tx, ty, nav.get("accept", 0.0))   # x, y, acceptance radius
         self._nav = nav
         self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT)
 
@@ -566,8 +599,45 @@ class SimVehicle:
             s = self.state
             self.track.append((self.sim_t, s.x, s.y, s.z))
 
-    def _goto(self, tx, ty, tz, pass_speed, dt) -> None:
-        self.dyn.step(self.state, tx, ty, tz, self.cruise_speed, pass_speed, dt)
+    def _corner_turn(self, nav: dict) -> bool:
+        """Multirotor on a waypoint with a next leg: start the corner arc (radius v²/a_hor,
+        tangent to both legs) at R·tan(θ/2) before the corner, as a mission controller cuts
+        corners; the corner speed (``nav['pass']``) keeps that arc inside the acceptance
+        sphere. True while on it."""
+        if nav.get("turning"):
+            return True
+        if "next" not in nav or nav.get("no_turn") or "from" not in nav:
+            return False
+        s = self.state
+        tx, ty, _ = nav["target"]
+        ax, ay = nav["from"]
+        lx, ly = tx - ax, ty - ay
+        leg = math.hypot(lx, ly)
+        if leg <= 1e-6:
+            return False
+        ux, uy = lx / leg, ly / leg
+        remaining = (tx - s.x) * ux + (ty - s.y) * uy
+        v = s.ground_speed
+        # 80 % of a_hor for the centripetal part leaves some to hold the circle
+        radius = v * v / (0.8 * self.dyn.a_hor)
+        if remaining <= radius * math.tan(0.5 * nav["turn"]):
+            nav["turning"] = True
+            nx, ny, _ = nav["next"]
+            wx, wy = nx - tx, ny - ty
+            wn = math.hypot(wx, wy)
+            wx, wy = wx / wn, wy / wn
+            ccw = ux * wy - uy * wx > 0.0
+            nl = (-uy, ux) if ccw else (uy, -ux)     # unit normal towards the centre
+            nav["arc"] = (s.x + radius * nl[0], s.y + radius * nl[1], radius, ccw, wx, wy)
+            nav["arc_v"] = v
+        return bool(nav.get("turning"))
+
+    def _goto(self, tx, ty, tz, pass_speed, dt, from_xy=None, pass_before_m=0.0) -> None:
+        if from_xy is None:
+            self.dyn.step(self.state, tx, ty, tz, self.cruise_speed, pass_speed, dt)
+        else:
+            self.dyn.step(self.state, tx, ty, tz, self.cruise_speed, pass_speed, dt,
+                          from_xy=from_xy, pass_before_m=pass_before_m)
 
     def _hold(self, dt) -> None:
         s = self.state
@@ -664,8 +734,36 @@ class SimVehicle:
                     self._advance()
                 return
             if not nav["reached"]:
-                self._goto(tx, ty, tz, nav["pass"], dt)
-                d = math.sqrt((s.x - tx) ** 2 + (s.y - ty) ** 2 + (s.z - tz) ** 2)
+                x0, y0, z0 = s.x, s.y, s.z
+                if self._corner_turn(nav):
+                    # on the arc into the next leg, then along that leg
+                    nx, ny, nz = nav["next"]
+                    arc = nav["arc"]
+                    if arc is not None:
+                        ox, oy, radius, ccw, wx, wy = arc
+                        gs = s.ground_speed
+                        if gs > 1e-6 and (s.vx * wx + s.vy * wy) / gs >= math.cos(0.02):
+                            nav["arc"] = None      # heading along the next leg: arc done
+                        else:
+                            self.dyn.arc_step(s, ox, oy, radius, ccw, nav["arc_v"], nz, dt)
+                    if nav["arc"] is None:
+                        self._goto(nx, ny, nz, nav["pass"], dt, (tx, ty))
+                else:
+                    lead = 0.0
+                    if "next" in nav:     # slow to the corner speed where the arc begins
+                        lead = (nav["pass"] ** 2 / (0.8 * self.dyn.a_hor)
+                                * math.tan(0.5 * nav["turn"]))
+                    self._goto(tx, ty, tz, nav["pass"], dt, nav.get("from"), lead)
+                # closest approach during the step, not only at its end: at 10 m/s a step
+                # of 0.05 s is 0.5 m, more than a 0.2 m acceptance sphere flown through
+                d = _closest_approach_m((x0, y0, z0), (s.x, s.y, s.z), (tx, ty, tz))
+                if nav.get("turning") and d > nav["accept"]:
+                    # the arc must pass the corner within the acceptance radius; once it
+                    # moves away without doing so, go back for the waypoint itself
+                    now = math.sqrt((s.x - tx) ** 2 + (s.y - ty) ** 2 + (s.z - tz) ** 2)
+                    if now > nav.get("turn_d", math.inf) + 1e-9:
+                        nav["turning"], nav["no_turn"] = False, True
+                    nav["turn_d"] = now
                 if d <= nav["accept"]:
                     nav["reached"] = True
                     nav["hold_until"] = self.sim_t + nav["hold_s"]
