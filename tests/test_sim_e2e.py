@@ -74,6 +74,32 @@ def test_shared_loop_three_uavs_keep_c1(terrain_path):
     assert _vantage_reached(plan, r).max() <= LIMITS.delta_m + 1e-6
 
 
+def _planned_time_at_s(tour, w) -> float:
+    """Planned time (s) at the path sample nearest to waypoint w."""
+    path, t = tour.path_m, tour.notes["path_t_s"]
+    return float(t[np.argmin(np.linalg.norm(path[:, :2] - [w.x_m, w.y_m], axis=1))])
+
+
+def test_flown_lap_takes_about_the_planned_time(terrain_path):
+    """The simulator flies the mission items (NAV_WAYPOINTs sampled along the Bézier
+    curves, DO_CHANGE_SPEED from the velocity profile) close to the planned profile: from
+    the first to the last survey waypoint it takes at most 1.45x the planned time (1.36x
+    when written; 1.65x before the simulator tracked legs and turned corners on arcs, when
+    it circled back for 0.2 m acceptance spheres it had overshot)."""
+    terrain = load_terrain(terrain_path)
+    plan = plan_survey(terrain, camera=CAMERA, vehicle=VEHICLE, limits=LIMITS)
+    r = simulate_plan(plan.missions, terrain, VEHICLE, speedup=1e6, fleet=plan.fleet)
+    tour, mission, track = plan.tours[0], plan.missions[0], r.tracks[0]
+    nav = [i for i, it in enumerate(mission.items) if it.command == M.MAV_CMD_NAV_WAYPOINT]
+    reached = {k: t for k, t, *_ in track.reached}
+    assert all(k in reached for k in nav)
+    planned = (_planned_time_at_s(tour, tour.waypoints[-1])
+               - _planned_time_at_s(tour, tour.waypoints[0]))
+    flown = reached[nav[-1]] - reached[nav[0]]
+    assert planned > 60.0
+    assert planned * 0.95 <= flown <= 1.45 * planned, (flown, planned)
+
+
 def test_cli_upload_to_two_vehicles_and_link_failure(terrain_path, tmp_path, capsys):
     with sim_world(2, flavour="ardupilot") as w:
         urls = f"{w.url(0)},{w.url(1)}"
