@@ -11,7 +11,7 @@ prints ``mission_time_s=… planning_time_s=…`` on its last line. planning_tim
 wall time of ``plan_som`` once the numba kernels are loaded (their one-time compilation,
 cached on disk after the first run, is printed separately as ``jit_warmup_s``). The
 neighbourhood is the whole δ-ball (``--ball-fraction 1``, the CETSP definition the C++
-solver uses); the product's default keeps waypoints within 0.9 δ for the autopilot's
+solver uses); the product's default keeps waypoints within 0.75 δ for the autopilot's
 acceptance radius.
 
 Without ``--instance``: the built-in comparison (thesis 20 m × 20 m occlusion scenario and

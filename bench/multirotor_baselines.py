@@ -10,7 +10,7 @@
 * EA — evolutionary algorithm over visiting order, headings and tangent-length scales:
   random initial orders, tournament selection, order crossover, inversion/swap and
   Gaussian mutations, elitism; waypoints seated at the alternate locations of each
-  order inside the δ-balls (the same ``ball_fraction``·δ = 0.9 δ as the product's SOM, so
+  order inside the δ-balls (the same ``ball_fraction``·δ as the product's SOM, 0.75 δ, so
   both solve one problem, and like it with z-monotone curves unless ``z_monotone=False``);
   fitness = travel time of the G1 Bézier chain (same profile).
 """
@@ -22,7 +22,8 @@ import numpy as np
 
 from plan_survey.mission import _som_kernels as K
 from plan_survey.mission.bezier import control_points, headings_from_angles
-from plan_survey.mission.som import _initial_chain, build_tour, etsp_order
+from plan_survey.mission.som import (DEFAULT_BALL_FRACTION, _initial_chain, build_tour,
+                                     etsp_order)
 from plan_survey.mission.types import PlannerStatus
 from plan_survey.mission.velocity import kinematic_limits
 
@@ -60,7 +61,8 @@ def plan_3daa(points_m, home_m, vehicle, limits, *, seed=0):
 
 
 def plan_ea(points_m, home_m, vehicle, limits, *, seed=0, population=40, generations=300,
-            time_budget_s=None, samples=16, ball_fraction=0.9, z_monotone=True):
+            time_budget_s=None, samples=16, ball_fraction=DEFAULT_BALL_FRACTION,
+            z_monotone=True):
     pts = np.asarray(points_m, float).reshape(-1, 3)
     home = np.asarray(home_m, float)
     targets = np.vstack([home, pts])

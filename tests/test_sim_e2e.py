@@ -83,9 +83,10 @@ def _planned_time_at_s(tour, w) -> float:
 def test_flown_lap_takes_about_the_planned_time(terrain_path):
     """The simulator flies the mission items (NAV_WAYPOINTs sampled along the Bézier
     curves, DO_CHANGE_SPEED from the velocity profile) close to the planned profile: from
-    the first to the last survey waypoint it takes at most 1.45x the planned time (1.36x
-    when written; 1.65x before the simulator tracked legs and turned corners on arcs, when
-    it circled back for 0.2 m acceptance spheres it had overshot)."""
+    the first to the last survey waypoint it takes at most 1.35x the planned time (1.20x
+    when written; 1.65x before the simulator tracked legs and turned corners on arcs and
+    before vantage waypoints left δ/4 of tracking margin, when it circled back for 0.2 m
+    acceptance spheres it had overshot)."""
     terrain = load_terrain(terrain_path)
     plan = plan_survey(terrain, camera=CAMERA, vehicle=VEHICLE, limits=LIMITS)
     r = simulate_plan(plan.missions, terrain, VEHICLE, speedup=1e6, fleet=plan.fleet)
@@ -97,7 +98,7 @@ def test_flown_lap_takes_about_the_planned_time(terrain_path):
                - _planned_time_at_s(tour, tour.waypoints[0]))
     flown = reached[nav[-1]] - reached[nav[0]]
     assert planned > 60.0
-    assert planned * 0.95 <= flown <= 1.45 * planned, (flown, planned)
+    assert planned * 0.95 <= flown <= 1.35 * planned, (flown, planned)
 
 
 def test_cli_upload_to_two_vehicles_and_link_failure(terrain_path, tmp_path, capsys):

@@ -20,7 +20,8 @@ on the targets (``polish``), the waypoints are seated at the alternate locations
 straight-line tour before LIO, and LIO also moves each waypoint inside its δ-ball (the
 neighbourhood is a free region: thesis §5.3.2.2, CETSP). Waypoints are kept within
 ``ball_fraction``·δ of their targets so that an autopilot accepting a waypoint within
-δ − |w − p| of it is still within δ of the vantage point.
+δ − |w − p| of it is still within δ of the vantage point; the default
+:data:`DEFAULT_BALL_FRACTION` leaves the autopilot a quarter of δ to track the path.
 
 Geometry is planned in (x, y, alt AGL) as the autopilot flies a terrain-relative altitude;
 on flat ground this is the metric 3-D frame.
@@ -43,6 +44,13 @@ from .bezier import angles_from_headings, control_points, headings_from_angles, 
 from .types import PlannerStatus, Tour, TourWaypoint
 from .velocity import (kinematic_limits, speed_profile, straight_leg_clock_s,
                        straight_leg_time_s)
+
+#: waypoints within this fraction of δ of their vantage points: the acceptance radius left,
+#: (1 − f)·δ, is the autopilot's tracking margin. 0.9 left 0.2 m at δ = 2 m, and the
+#: simulated multirotor overshot such spheres at 9.5 m/s and circled back (flown lap 1.29x
+#: the planned time on the Katoomba example); 0.75 costs 0.3-0.6 % of planned time and
+#: brought the flown lap to 1.12x (1.20x on the test box)
+DEFAULT_BALL_FRACTION = 0.75
 
 #: Algorithm 4 parameters
 SOM_GAIN = (12.41, 0.6)
@@ -275,7 +283,7 @@ def _visited(path_m, targets_m, delta_m, waypoints_m) -> bool:
 
 def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
              *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
-             lio_sweeps: int = 40, ball_fraction: float = 0.9,
+             lio_sweeps: int = 40, ball_fraction: float = DEFAULT_BALL_FRACTION,
              restarts: Optional[int] = None, tsp_orders: bool = True,
              shortlist: Optional[int] = None,
              ils_kicks: Optional[int] = None, z_monotone: bool = True,
