@@ -269,8 +269,9 @@ class MavlinkLink:
                     return
                 if time.monotonic() >= poll_end:
                     break
-        # select first: it returns at once when data is waiting, and saves the empty
-        # non-blocking read before it on every reply of a transfer (the hot path)
+        elif self.kind not in ("udpout", "udpin") and self._drain():
+            return   # serial/TCP: pymavlink's select only sleeps where it has no descriptor
+        # UDP: select first; it returns at once when data is waiting
         try:
             self.conn.select(max(0.0, timeout))
         except Exception:
