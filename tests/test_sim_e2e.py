@@ -13,7 +13,7 @@ import pytest
 from plan_survey import load_terrain, plan_survey
 from plan_survey.cli import main
 from plan_survey.io.mavlink_defs import M
-from plan_survey.models import Camera, Limits, Multirotor
+from plan_survey.models import Camera, FixedWing, Limits, Multirotor
 from plan_survey.sim.fleet_runner import simulate_plan
 from simhelpers import sim_world
 from terrain_files import box_m, collection, feature, point, polygon, write
@@ -99,6 +99,29 @@ def test_flown_lap_takes_about_the_planned_time(terrain_path):
     flown = reached[nav[-1]] - reached[nav[0]]
     assert planned > 60.0
     assert planned * 0.95 <= flown <= 1.35 * planned, (flown, planned)
+
+
+def test_fixed_wing_flies_its_dubins_tour_in_about_the_planned_time(tmp_path):
+    """A fixed wing follows the sampled Dubins tour (pure pursuit along the waypoint
+    polyline, waypoints done at their finish line as ArduPilot Plane does) instead of
+    circling back for each 2 m acceptance circle it overshoots: 14x the planned time on the
+    Katoomba example before, now within 20 % of the planned tour, with nearly every
+    waypoint passed within its acceptance radius (checked on the flown track)."""
+    path = write(tmp_path, collection(feature(polygon(box_m(0, 0, 600, 500)), role="area"),
+                                      feature(point(-10, -10), role="home")))
+    terrain = load_terrain(path)
+    plane = FixedWing(speed_m_s=15.0, turn_radius_m=25.0)
+    plan = plan_survey(terrain, camera=CAMERA, vehicle=plane,
+                       limits=Limits(min_alt_m=30.0, max_alt_m=60.0))
+    r = simulate_plan(plan.missions, terrain, plane, speedup=1e6, fleet=plan.fleet)
+    mission, track = plan.missions[0], r.tracks[0]
+    nav = [i for i, it in enumerate(mission.items) if it.command == M.MAV_CMD_NAV_WAYPOINT]
+    reached = {k: t for k, t, *_ in track.reached}
+    flown = reached[nav[-1]] - reached[nav[0]]
+    planned = plan.tours[0].time_s
+    assert 0.8 * planned <= flown <= 1.2 * planned, (flown, planned)
+    passed = [w.reached for w in r.waypoints if w.item_index in nav]
+    assert sum(passed) >= 0.97 * len(passed)
 
 
 def test_cli_upload_to_two_vehicles_and_link_failure(terrain_path, tmp_path, capsys):

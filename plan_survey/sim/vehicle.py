@@ -96,7 +96,9 @@ class SimVehicle:
         self.vehicle = vehicle
         self.is_plane = getattr(vehicle, "kind", "multirotor") == "fixed-wing"
         if self.is_plane:
-            self.dyn = FixedWingDynamics(vehicle.speed_m_s, vehicle.min_turn_radius_m,
+            # the aircraft can turn 1/0.8 tighter than the planner's radius: the margin a
+            # path follower needs to hold a turn planned at the minimum radius
+            self.dyn = FixedWingDynamics(vehicle.speed_m_s, 0.8 * vehicle.min_turn_radius_m,
                                          vehicle.v_ver_m_s)
             self.default_acceptance_m = default_acceptance_m or 10.0
         else:
@@ -504,11 +506,17 @@ class SimVehicle:
             # the leg flown: from the last waypoint (a multirotor tracks the line) or from
             # where the vehicle is when the item starts (first leg, after a hold)
             prev = self._leg_start
-            if prev is not None and math.hypot(s.x - prev[0], s.y - prev[1]) > prev[2] + 5.0:
+            near = prev[2] + (max(5.0, self.dyn.turn_radius(self.cruise_speed))
+                              if self.is_plane else 5.0) if prev is not None else 0.0
+            if prev is not None and math.hypot(s.x - prev[0], s.y - prev[1]) > near:
                 prev = None   # not coming from there (a jump, a resume after a hold)
             ox, oy = (prev[0], prev[1]) if prev is not None else (s.x, s.y)
-            if not self.is_plane and prev is not None and math.hypot(tx - ox, ty - oy) > 1e-6:
+            if prev is not None and math.hypot(tx - ox, ty - oy) > 1e-6 and \
+                    (not self.is_plane or it.command == M.MAV_CMD_NAV_WAYPOINT):
                 nav["from"] = (ox, oy)
+            if self.is_plane and nxt is not None and nav["hold_s"] <= 0 \
+                    and not nav["unlimited"]:
+                nav["path_next"] = nxt
             if nxt is None or nav["hold_s"] > 0 or nav["unlimited"]:
                 nav["pass"] = 0.0
             else:
@@ -598,6 +606,31 @@ class SimVehicle:
         if self.record_track:
             s = self.state
             self.track.append((self.sim_t, s.x, s.y, s.z))
+
+    def _plane_carrot_heading(self, nav: dict) -> float:
+        """Heading (rad, clockwise from north) to a carrot half a turn radius ahead along
+        the polyline from the leg's start through the target to the next waypoint (pure
+        pursuit: with the aircraft able to turn tighter than the planned radius, it tracks
+        the sampled Dubins arcs instead of overshooting each waypoint and circling back)."""
+        s = self.state
+        ax, ay = nav["from"]
+        tx, ty, _ = nav["target"]
+        lx, ly = tx - ax, ty - ay
+        leg = math.hypot(lx, ly)
+        ux, uy = lx / leg, ly / leg
+        along = (s.x - ax) * ux + (s.y - ay) * uy
+        ahead = max(5.0, 0.25 * self.dyn.turn_radius(self.cruise_speed))
+        c = max(along, 0.0) + ahead
+        if c <= leg or "path_next" not in nav:
+            c = min(c, leg)
+            cx, cy = ax + c * ux, ay + c * uy
+        else:
+            nx, ny, _ = nav["path_next"]
+            wx, wy = nx - tx, ny - ty
+            wl = math.hypot(wx, wy)
+            e = min(c - leg, wl)
+            cx, cy = (tx + e * wx / wl, ty + e * wy / wl) if wl > 1e-9 else (tx, ty)
+        return math.atan2(cx - s.x, cy - s.y)
 
     def _corner_turn(self, nav: dict) -> bool:
         """Multirotor on a waypoint with a next leg: start the corner arc (radius v²/a_hor,
@@ -735,7 +768,17 @@ class SimVehicle:
                 return
             if not nav["reached"]:
                 x0, y0, z0 = s.x, s.y, s.z
-                if self._corner_turn(nav):
+                passed = False
+                if self.is_plane and "from" in nav:
+                    # path following along the waypoint polyline; the waypoint is done when
+                    # reached or when its finish line is crossed (ArduPilot Plane; PX4's
+                    # switch distance does the same), whatever the miss distance, which
+                    # the fleet runner measures independently
+                    self.dyn._fly(s, self._plane_carrot_heading(nav), self.dyn.omega_max,
+                                  tz, self.cruise_speed, dt)
+                    ax, ay = nav["from"]
+                    passed = (tx - s.x) * (tx - ax) + (ty - s.y) * (ty - ay) <= 0.0
+                elif self._corner_turn(nav):
                     # on the arc into the next leg, then along that leg
                     nx, ny, nz = nav["next"]
                     arc = nav["arc"]
@@ -764,7 +807,7 @@ class SimVehicle:
                     if now > nav.get("turn_d", math.inf) + 1e-9:
                         nav["turning"], nav["no_turn"] = False, True
                     nav["turn_d"] = now
-                if d <= nav["accept"]:
+                if d <= nav["accept"] or passed:
                     nav["reached"] = True
                     nav["hold_until"] = self.sim_t + nav["hold_s"]
                     if not nav["unlimited"] and nav["hold_s"] <= 0:
