@@ -445,3 +445,42 @@ def _hav(pos, item) -> float:
     a = (math.sin((la2 - la1) / 2) ** 2
          + math.cos(la1) * math.cos(la2) * math.sin((lo2 - lo1) / 2) ** 2)
     return 2 * r * math.asin(math.sqrt(a))
+
+
+@pytest.mark.parametrize("accept_m", [0.5, 2.0])
+def test_corners_are_turned_once_and_sharper_ones_take_longer(accept_m):
+    """Corner arcs (docs/mavlink.md): a leg of 100 m, a turn of θ, a leg of 60 m. Every
+    corner is turned without going back for the waypoint (flown distance within 3 % of the
+    two legs), and a sharper turn never takes less time than a gentler one."""
+    times = []
+    for theta_deg in (20, 45, 60, 80, 89, 100, 135):
+        th = math.radians(theta_deg)
+        pts = [(0.0, 0.0), (100.0, 0.0), (100.0 + 60.0 * math.cos(th), 60.0 * math.sin(th))]
+        mission = make_mission(TERRAIN, pts, accept_m=accept_m)
+        r = simulate_plan([mission], TERRAIN, MC, speedup=1e6)
+        tr = r.tracks[0]
+        t_at = {k: t for k, t, *_ in tr.reached}
+        first, last = 1, 3               # the NAV_WAYPOINTs at (0, 0) and at the leg's end
+        assert all(w.reached for w in r.waypoints), theta_deg
+        sel = (tr.t_s >= t_at[first]) & (tr.t_s <= t_at[last])
+        flown = float(np.linalg.norm(np.diff(tr.xyz_m[sel, :2], axis=0), axis=1).sum())
+        assert flown <= 1.03 * 160.0, (theta_deg, flown)
+        times.append(t_at[last] - t_at[first])
+    assert all(b >= a - 0.05 for a, b in zip(times, times[1:])), times
+
+
+def test_corner_speed_closed_form():
+    """v = √(a·r / (sec(θ/2) − 1)): the arc of radius v²/a tangent to both legs passes r
+    from the corner (checked geometrically); finite and positive for any turn below 180°,
+    including turns so small that 1/cos(θ/2) rounds to 1."""
+    from plan_survey.sim.dynamics import corner_speed_m_s
+    a, r = 2.0, 0.5
+    for th in (0.1, 0.5, 1.0, 2.0, 3.0):
+        v = corner_speed_m_s(th, r, a)
+        radius = v * v / a
+        # centre on the bisector at radius / cos(θ/2)... from the corner (interior angle π − θ)
+        gap = radius / math.cos(th / 2) - radius
+        assert math.isclose(gap, r, rel_tol=1e-9)
+    assert corner_speed_m_s(1.49e-8, r, a) > 1e6
+    assert corner_speed_m_s(0.0, r, a) == math.inf
+    assert corner_speed_m_s(math.pi, r, a) == 0.0

@@ -60,11 +60,13 @@ def corner_speed_m_s(turn_rad: float, accept_m: float, a_m_s2: float) -> float:
     0 for a reversal.
     """
     half = 0.5 * abs(turn_rad)
-    if half < 1e-9:
-        return math.inf
     if half >= 0.5 * math.pi - 1e-9:
         return 0.0
-    return math.sqrt(a_m_s2 * max(accept_m, 0.0) / (1.0 / math.cos(half) - 1.0))
+    # sec(h) − 1 = 2·sin²(h/2)/cos(h), without the cancellation of 1/cos(h) − 1 near 0
+    sag = 2.0 * math.sin(0.5 * half) ** 2 / math.cos(half)
+    if sag <= 0.0:
+        return math.inf
+    return math.sqrt(a_m_s2 * max(accept_m, 0.0) / sag)
 
 
 def _wrap_pi(a: float) -> float:

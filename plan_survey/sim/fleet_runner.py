@@ -8,8 +8,13 @@ tracks in the terrain's local frame.
 
 Starting rules:
 
-* default: every UAV is started at the same simulated time, plus ``start_offsets_s[k]``
-  (simulated seconds) if given — use offsets for identical, un-rotated missions.
+* default (one tour per UAV: partition, one UAV per area): the UAVs share one launch
+  point, so they are launched one after another, UAV k at k × :func:`launch_interval_s`
+  (the first one's climb to its take-off altitude plus the time to fly 20 m), as a crew
+  launching from one spot does; launched together they climbed out on top of each other
+  and, with tours that begin alike, stayed within 2 m. ``start_offsets_s[k]`` (simulated
+  seconds) replaces that schedule if given — e.g. zeros, or offsets for identical,
+  un-rotated missions.
 * shared loop (``fleet.mode == "shared-loop"``, see mission/fleet.py): the missions are
   already rotated, so the offsets are NOT applied as delays. Deployment as the fleet stage
   specifies: in ``deploy_rank`` order, UAV k is started, flies to its start point (the
@@ -152,6 +157,20 @@ def _hold_index(mission, tour_notes: Optional[dict]) -> Optional[int]:
     return navs[0] if navs else None
 
 
+def launch_interval_s(mission, vehicle) -> float:
+    """Simulated seconds between launches from one shared launch point: the climb to the
+    mission's take-off altitude (rest to rest at v_ver, a_ver for a multirotor; at v_ver for
+    a fixed wing, which climbs out straight ahead) plus the time to fly 20 m clear of it."""
+    takeoff = [it for it in mission.items if it.command == M.MAV_CMD_NAV_TAKEOFF]
+    z = float(takeoff[0].z_m) if takeoff else 0.0
+    v_ver = float(getattr(vehicle, "v_ver_m_s", 1.0))
+    a_ver = float(getattr(vehicle, "a_ver_m_s2", 0.0) or 0.0)
+    climb = z / v_ver + (v_ver / a_ver if a_ver > 0 else 0.0)
+    if getattr(vehicle, "kind", "") == "fixed-wing":
+        climb = min(climb, 10.0)   # it is 10 s × its speed away along the climb-out by then
+    return round(climb + 20.0 / float(vehicle.cruise_speed_m_s), 1)
+
+
 def _estimate_time_s(mission, vehicle, frame) -> float:
     pts = [frame.to_local(it.lon_deg, it.lat_deg) + (it.z_m,)
            for it in mission.items if it.command == M.MAV_CMD_NAV_WAYPOINT]
@@ -199,7 +218,10 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
     shared = fleet is not None and getattr(fleet, "mode", "") == "shared-loop"
     notes = [dict(t.notes) for t in fleet.tours] if fleet is not None else [None] * m
     offsets = [0.0] * m
-    if start_offsets_s is not None and not shared:
+    if start_offsets_s is None and not shared and m > 1:
+        gap = launch_interval_s(missions[0], vehicle)
+        offsets = [k * gap for k in range(m)]
+    elif start_offsets_s is not None and not shared:
         offsets = [float(o) for o in start_offsets_s]
         if len(offsets) != m:
             raise ValueError(f"{len(offsets)} start offsets for {m} missions")
@@ -327,6 +349,11 @@ def _fly_until_landed(world, sims, links, max_sim_time_s, wall_deadline, progres
                     ln.rtl()   # mission ended in the air (no RTL/LAND item): bring it home
                     rtl_sent[k] = True
                 if on_ground and not tel.armed and sims[k].landed_t is not None:
+                    done[k] = True
+                elif sims[k].landed_t is not None and not sims[k].armed:
+                    # landed and disarmed: at a large speed-up the simulated clock can run
+                    # past the time limit before that telemetry reaches us (it is capped
+                    # in wall time), so the vehicle's own state also counts
                     done[k] = True
             step.advance(world.sim_t - last_t)
             last_t = world.sim_t

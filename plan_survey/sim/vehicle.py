@@ -63,6 +63,12 @@ _VERSION = {PX4: (1, 14, 3), ARDUPILOT: (4, 5, 7)}
 MISSION_STATE_UNKNOWN, NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 0, 1, 2, 3, 4, 5
 
 
+def _arc_radius_m(v_m_s: float, a_hor_m_s2: float) -> float:
+    """Corner arc radius at speed v: 80 % of a_hor for the centripetal part leaves some to
+    hold the circle."""
+    return v_m_s * v_m_s / (0.8 * a_hor_m_s2)
+
+
 def _closest_approach_m(a, b, p) -> float:
     """Least distance from point p to the segment a→b (3-D, metres)."""
     abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
@@ -503,8 +509,8 @@ class SimVehicle:
             nav["hold_s"] = max(0.0, hold)
             nav["unlimited"] = it.command == M.MAV_CMD_NAV_LOITER_UNLIM
             nxt = self._next_position(seq)
-            # the leg flown: from the last waypoint (a multirotor tracks the line) or from
-            # where the vehicle is when the item starts (first leg, after a hold)
+            # the leg flown: from the last waypoint begun (the vehicle tracks the line), or
+            # from where the vehicle is when it is far from that one (a jump, a set-current)
             prev = self._leg_start
             near = prev[2] + (max(5.0, self.dyn.turn_radius(self.cruise_speed))
                               if self.is_plane else 5.0) if prev is not None else 0.0
@@ -526,6 +532,9 @@ class SimVehicle:
                 cos_t = (ax * bx + ay * by) / (na * nb) if na > 1e-6 and nb > 1e-6 else 1.0
                 if self.is_plane:
                     nav["pass"] = self.cruise_speed * max(0.0, cos_t)
+                elif na <= 1e-6 or nb <= 1e-6:
+                    # a repeated waypoint or a climb on the spot: the turn is unknown, stop
+                    nav["pass"] = 0.0
                 else:   # turn the corner inside the acceptance sphere
                     turn = math.acos(max(-1.0, min(1.0, cos_t)))
                     # the arc (radius v²/(0.8·a_hor), see _corner_turn) must also fit on
@@ -632,11 +641,19 @@ class SimVehicle:
             cx, cy = (tx + e * wx / wl, ty + e * wy / wl) if wl > 1e-9 else (tx, ty)
         return math.atan2(cx - s.x, cy - s.y)
 
+    @staticmethod
+    def _go_back(nav: dict) -> None:
+        """A missed waypoint is flown to at rest: braking to a pass speed above zero could
+        leave the vehicle circling it at a turn radius wider than its acceptance sphere."""
+        nav["pass"] = 0.0
+        nav.pop("next", None)
+        nav.pop("from", None)
+
     def _corner_turn(self, nav: dict) -> bool:
-        """Multirotor on a waypoint with a next leg: start the corner arc (radius v²/a_hor,
-        tangent to both legs) at R·tan(θ/2) before the corner, as a mission controller cuts
-        corners; the corner speed (``nav['pass']``) keeps that arc inside the acceptance
-        sphere. True while on it."""
+        """Multirotor on a waypoint with a next leg: start the corner arc (radius
+        v²/(0.8·a_hor) at the corner speed v = ``nav['pass']``, tangent to both legs) at
+        R·tan(θ/2) before the corner, as a mission controller cuts corners; the corner
+        speed keeps that arc inside the acceptance sphere. True while on it."""
         if nav.get("turning"):
             return True
         if "next" not in nav or nav.get("no_turn") or "from" not in nav:
@@ -650,10 +667,12 @@ class SimVehicle:
             return False
         ux, uy = lx / leg, ly / leg
         remaining = (tx - s.x) * ux + (ty - s.y) * uy
-        v = s.ground_speed
-        # 80 % of a_hor for the centripetal part leaves some to hold the circle
-        radius = v * v / (0.8 * self.dyn.a_hor)
-        if remaining <= radius * math.tan(0.5 * nav["turn"]):
+        # the arc is planned for the corner speed, to which the vehicle has braked where
+        # the arc begins (``pass_before_m`` in _fly); its radius from the current speed
+        # would start it at cruise speed, far too early, for turns above ~44°
+        v = nav["pass"]
+        radius = _arc_radius_m(v, self.dyn.a_hor)
+        if v > 0.0 and remaining <= radius * math.tan(0.5 * nav["turn"]):
             nav["turning"] = True
             nx, ny, _ = nav["next"]
             wx, wy = nx - tx, ny - ty
@@ -788,13 +807,15 @@ class SimVehicle:
                         if gs > 1e-6 and (s.vx * wx + s.vy * wy) / gs >= math.cos(0.02):
                             nav["arc"] = None      # heading along the next leg: arc done
                         else:
-                            self.dyn.arc_step(s, ox, oy, radius, ccw, nav["arc_v"], nz, dt)
+                            # this waypoint's altitude until it is reached: climbing early
+                            # for the next one could leave a small acceptance sphere
+                            self.dyn.arc_step(s, ox, oy, radius, ccw, nav["arc_v"], tz, dt)
                     if nav["arc"] is None:
-                        self._goto(nx, ny, nz, nav["pass"], dt, (tx, ty))
+                        self._goto(nx, ny, tz, nav["pass"], dt, (tx, ty))
                 else:
                     lead = 0.0
                     if "next" in nav:     # slow to the corner speed where the arc begins
-                        lead = (nav["pass"] ** 2 / (0.8 * self.dyn.a_hor)
+                        lead = (_arc_radius_m(nav["pass"], self.dyn.a_hor)
                                 * math.tan(0.5 * nav["turn"]))
                     self._goto(tx, ty, tz, nav["pass"], dt, nav.get("from"), lead)
                 # closest approach during the step, not only at its end: at 10 m/s a step
@@ -806,7 +827,14 @@ class SimVehicle:
                     now = math.sqrt((s.x - tx) ** 2 + (s.y - ty) ** 2 + (s.z - tz) ** 2)
                     if now > nav.get("turn_d", math.inf) + 1e-9:
                         nav["turning"], nav["no_turn"] = False, True
+                        self._go_back(nav)
                     nav["turn_d"] = now
+                elif not self.is_plane and not nav.get("no_turn") and "from" in nav \
+                        and d > nav["accept"]:
+                    ax, ay = nav["from"]
+                    if (tx - s.x) * (tx - ax) + (ty - s.y) * (ty - ay) < 0.0:
+                        nav["no_turn"] = True      # past the waypoint without reaching it
+                        self._go_back(nav)
                 if d <= nav["accept"] or passed:
                     nav["reached"] = True
                     nav["hold_until"] = self.sim_t + nav["hold_s"]
