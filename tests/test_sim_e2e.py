@@ -83,7 +83,7 @@ def _planned_time_at_s(tour, w) -> float:
 def test_flown_lap_takes_about_the_planned_time(terrain_path):
     """The simulator flies the mission items (NAV_WAYPOINTs sampled along the Bézier
     curves, DO_CHANGE_SPEED from the velocity profile) close to the planned profile: from
-    the first to the last survey waypoint it takes at most 1.35x the planned time (1.20x
+    the first to the last survey waypoint it takes at most 1.35x the planned time (1.13x
     when written; 1.65x before the simulator tracked legs and turned corners on arcs and
     before vantage waypoints left δ/4 of tracking margin, when it circled back for 0.2 m
     acceptance spheres it had overshot)."""
