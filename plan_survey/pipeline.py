@@ -168,6 +168,27 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     return fleet_stage.shared_loop(tour, uavs, vehicle, limits, transit="straight")
 
 
+def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
+                     vehicle: Vehicle, limits: Limits) -> FleetPlan:
+    """Multirotor tours that start and end at home (one UAV, or a partition) get
+    ``notes['mission_time_lower_bound_s']``: no tour through the same δ-balls can be faster
+    (:mod:`.mission.time_bound`), so mission_time_s / bound says how far from optimal the
+    planner can at most be. Shared-loop tours (rotated, with transits) get none."""
+    if not isinstance(vehicle, Multirotor) or fleet_plan.mode not in ("single", "partition"):
+        return fleet_plan
+    from .mission.time_bound import tour_time_lower_bound
+    home = home_pose_m(terrain, vantage)
+    pts = vantage.points_m
+    tours = []
+    for tour in fleet_plan.tours:
+        idx = np.asarray(list(tour.order), int)
+        bound = tour_time_lower_bound(pts[idx], home, vehicle, limits.delta_m)
+        tours.append(replace(tour, notes={**tour.notes,
+                                          "mission_time_lower_bound_s": bound.time_s,
+                                          "lower_bound_exact_cycle": bound.exact_cycle}))
+    return replace(fleet_plan, tours=tours)
+
+
 @dataclass
 class SurveyPlan:
     """Everything planned for a terrain: vantage set with its certificate, tours, missions."""
@@ -223,6 +244,7 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     say("tours")
     fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
                             fleet=fleet, seed=seed)
+    fleet_plan = with_time_bounds(fleet_plan, vantage, terrain, vehicle, limits)
     missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame)
     elapsed = time.perf_counter() - t0
     return SurveyPlan(terrain=terrain, camera=camera, vehicle=vehicle, limits=limits,

@@ -60,3 +60,32 @@ def test_closed_forms_of_single_legs():
     assert math.isclose(tos, 2 * (30.0 / 1.2 + 1.2 / 1.2), rel_tol=1e-3)
     assert tos > tour_time_lower_bound(np.array([[30.0, 0.0, 2.0]]), np.array([0.0, 0.0, 2.0]),
                                        VEH, 0.4).time_s
+
+
+def test_report_gives_each_multirotor_tour_its_lower_bound():
+    """report.json: one UAV and a partition carry mission_time_lower_bound_s, recomputed here
+    from the tour's own vantage points; a shared loop (rotated, with transits) carries none."""
+    from shapely.geometry import box
+
+    from plan_survey.models import Camera
+    from plan_survey.pipeline import home_pose_m, plan_survey
+    from plan_survey.terrain.frame import LocalFrame
+    from plan_survey.terrain.model import Terrain
+
+    frame = LocalFrame.for_lonlat_bounds(150.3, -33.7, 150.31, -33.69)
+    hx, hy = (float(v) for v in frame.to_local(150.305, -33.695))
+    terrain = Terrain("t", frame, [box(hx, hy, hx + 120, hy + 90)], (hx - 5, hy - 5))
+    lim = Limits(min_alt_m=10, max_alt_m=20, delta_m=0.5, separation_m=1.2, clearance_m=1.0)
+    for uavs, fleet in ((1, "shared-loop"), (2, "partition"), (2, "shared-loop")):
+        plan = plan_survey(terrain, camera=Camera(fov_deg=90), vehicle=VEH, limits=lim,
+                           uavs=uavs, fleet=fleet)
+        rows = plan.report()["uavs"]
+        if uavs == 2 and fleet == "shared-loop":
+            assert all(r["mission_time_lower_bound_s"] is None for r in rows)
+            continue
+        home = home_pose_m(terrain, plan.vantage)
+        for tour, row in zip(plan.tours, rows):
+            pts = plan.vantage.points_m[list(tour.order)]
+            bound = tour_time_lower_bound(pts, home, VEH, lim.delta_m).time_s
+            assert math.isclose(row["mission_time_lower_bound_s"], bound, abs_tol=1e-3)
+            assert 0 < bound <= row["mission_time_s"] + 1e-3

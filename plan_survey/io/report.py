@@ -33,6 +33,10 @@ def build_report(plan: "SurveyPlan", files: dict[int, list[str]]) -> dict:
             "status": str(tour.status),
             "path_length_m": round(float(tour.length_m), 3),
             "mission_time_s": round(float(tour.time_s), 3),
+            # no tour through the same δ-balls is faster (multirotor, one UAV or partition)
+            "mission_time_lower_bound_s": (
+                None if tour.notes.get("mission_time_lower_bound_s") is None
+                else round(float(tour.notes["mission_time_lower_bound_s"]), 3)),
             "item_count": len(mission.items),
             "vantage_points_visited": len(tour.order),
             "files": files.get(mission.uav_id, uav_file_names(mission.uav_id)),
