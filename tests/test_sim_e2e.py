@@ -124,6 +124,28 @@ def test_fixed_wing_flies_its_dubins_tour_in_about_the_planned_time(tmp_path):
     assert sum(passed) >= 0.97 * len(passed)
 
 
+def test_tours_from_one_launch_point_are_launched_in_turn(tmp_path):
+    """One UAV per area, both from one home: launched together, two fixed wings climbed out
+    on top of each other and stayed 1.5 m apart into their survey phase. The runner launches
+    them launch_interval_s apart and they keep c1 (and more) throughout."""
+    from plan_survey.sim.fleet_runner import launch_interval_s
+    path = write(tmp_path, collection(
+        feature(polygon(box_m(0, 0, 300, 250)), role="area"),
+        feature(polygon(box_m(0, 400, 300, 650)), role="area"),
+        feature(point(-10, 320), role="home")))
+    terrain = load_terrain(path)
+    plane = FixedWing(speed_m_s=15.0, turn_radius_m=25.0)
+    lim = Limits(min_alt_m=30.0, max_alt_m=60.0)
+    plan = plan_survey(terrain, camera=CAMERA, vehicle=plane, limits=lim, uavs=2)
+    assert plan.fleet.mode != "shared-loop" and len(plan.missions) == 2
+    r = simulate_plan(plan.missions, terrain, plane, speedup=1e6, fleet=plan.fleet)
+    starts = sorted(tr.start_t_s for tr in r.tracks)
+    gap = launch_interval_s(plan.missions[0], plane)
+    assert gap > 0 and starts[1] - starts[0] >= gap - 0.1
+    assert r.min_separation_m >= lim.separation_m
+    assert r.min_separation_airborne_m >= lim.separation_m
+
+
 def test_cli_upload_to_two_vehicles_and_link_failure(terrain_path, tmp_path, capsys):
     with sim_world(2, flavour="ardupilot") as w:
         urls = f"{w.url(0)},{w.url(1)}"
