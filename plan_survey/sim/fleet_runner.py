@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import LinkError
 from ..io.mavlink_client import MavlinkLink, connect, upload_missions
-from ..io.mavlink_defs import ARDUPILOT, M, PX4
+from ..io.mavlink_defs import AMSL_FRAMES, ARDUPILOT, M, PX4
 from ..progress import track
 from .frames import ScalarFrame
 from .vehicle import SimVehicle
@@ -116,6 +116,9 @@ class FlownResult:
             "flavour": self.flavour,
             "flown_mission_time_s": num(self.mission_time_s),
             "per_uav_time_s": [num(t) for t in self.per_uav_time_s],
+            # simulated second of each UAV's start (staggered launches from one launch
+            # point, see simulate_plan); flown_mission_time_s runs from the first
+            "start_t_s": [num(tr.start_t_s) for tr in self.tracks],
             "min_separation_m": num(self.min_separation_m),
             "min_separation_airborne_m": num(self.min_separation_airborne_m),
             "min_separation_rule": self.min_separation_rule,
@@ -163,6 +166,9 @@ def launch_interval_s(mission, vehicle) -> float:
     a fixed wing, which climbs out straight ahead) plus the time to fly 20 m clear of it."""
     takeoff = [it for it in mission.items if it.command == M.MAV_CMD_NAV_TAKEOFF]
     z = float(takeoff[0].z_m) if takeoff else 0.0
+    if takeoff and takeoff[0].frame in AMSL_FRAMES:
+        z -= float(mission.home_amsl_m)          # --alt-frame amsl: height above home
+    z = max(z, 0.0)
     v_ver = float(getattr(vehicle, "v_ver_m_s", 1.0))
     a_ver = float(getattr(vehicle, "a_ver_m_s2", 0.0) or 0.0)
     climb = z / v_ver + (v_ver / a_ver if a_ver > 0 else 0.0)
@@ -219,7 +225,7 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
     notes = [dict(t.notes) for t in fleet.tours] if fleet is not None else [None] * m
     offsets = [0.0] * m
     if start_offsets_s is None and not shared and m > 1:
-        gap = launch_interval_s(missions[0], vehicle)
+        gap = max(launch_interval_s(mis, vehicle) for mis in missions)
         offsets = [k * gap for k in range(m)]
     elif start_offsets_s is not None and not shared:
         offsets = [float(o) for o in start_offsets_s]

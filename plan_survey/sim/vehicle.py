@@ -617,7 +617,7 @@ class SimVehicle:
             self.track.append((self.sim_t, s.x, s.y, s.z))
 
     def _plane_carrot_heading(self, nav: dict) -> float:
-        """Heading (rad, clockwise from north) to a carrot half a turn radius ahead along
+        """Heading (rad, clockwise from north) to a carrot a quarter turn radius (≥ 5 m) ahead along
         the polyline from the leg's start through the target to the next waypoint (pure
         pursuit: with the aircraft able to turn tighter than the planned radius, it tracks
         the sampled Dubins arcs instead of overshooting each waypoint and circling back)."""
@@ -797,6 +797,15 @@ class SimVehicle:
                                   tz, self.cruise_speed, dt)
                     ax, ay = nav["from"]
                     passed = (tx - s.x) * (tx - ax) + (ty - s.y) * (ty - ay) <= 0.0
+                    # or: it came within a turn radius and now moves away — a very short or
+                    # reversed leg can leave it circling the target without ever crossing
+                    # that line
+                    d_h = math.hypot(tx - s.x, ty - s.y)
+                    closest = nav.get("closest_h", math.inf)
+                    if closest <= self.dyn.turn_radius(self.cruise_speed) and \
+                            d_h > closest + 0.5:
+                        passed = True
+                    nav["closest_h"] = min(closest, d_h)
                 elif self._corner_turn(nav):
                     # on the arc into the next leg, then along that leg
                     nx, ny, nz = nav["next"]
