@@ -617,10 +617,11 @@ class SimVehicle:
             self.track.append((self.sim_t, s.x, s.y, s.z))
 
     def _plane_carrot_heading(self, nav: dict) -> float:
-        """Heading (rad, clockwise from north) to a carrot a quarter turn radius (≥ 5 m) ahead along
-        the polyline from the leg's start through the target to the next waypoint (pure
-        pursuit: with the aircraft able to turn tighter than the planned radius, it tracks
-        the sampled Dubins arcs instead of overshooting each waypoint and circling back)."""
+        """Heading (rad, clockwise from north) to a carrot a quarter turn radius (≥ 5 m)
+        ahead along the polyline from the leg's start through the target to the next
+        waypoint (pure pursuit: with the aircraft able to turn tighter than the planned
+        radius, it tracks the sampled Dubins arcs instead of overshooting each waypoint and
+        circling back)."""
         s = self.state
         ax, ay = nav["from"]
         tx, ty, _ = nav["target"]
