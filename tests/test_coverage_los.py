@@ -124,12 +124,16 @@ def test_los_certificate_agrees_with_the_exact_flat_certificate():
     assert los.uncovered_area_m2 == pytest.approx(exact.uncovered_area_m2, rel=0.05)
 
 
+def _empty_set() -> VantageSet:
+    return VantageSet(xy_m=np.zeros((0, 2)), alt_m=np.zeros(0), footprint_radius_m=np.zeros(0),
+                      method="test")
+
+
 def test_repair_from_nothing_and_prune_leaves_no_redundant_point():
     t = terrain(box(0, 0, 40, 40), [(box(15, 15, 22, 25), None, 8.0)])
     cam = Camera(fov_deg=60)
     lim = Limits(min_alt_m=5, max_alt_m=30, delta_m=0.3, separation_m=1, clearance_m=0.5)
-    empty = VantageSet(xy_m=np.zeros((0, 2)), alt_m=np.zeros(0), footprint_radius_m=np.zeros(0),
-                       method="test")
+    empty = _empty_set()
     vs, cert = repair_los(empty, t, cam, lim, resolution_m=0.5)
     assert cert.fraction_seen == 1.0
     _independent_safety(vs, t, lim)
@@ -154,8 +158,7 @@ def test_repair_flies_each_point_as_low_as_its_coverage_allows():
     t = terrain(box(0, 0, 20, 20), [(box(8, 8, 11, 12), None, 3.0)])
     cam = Camera(fov_deg=90)
     lim = Limits(min_alt_m=4, max_alt_m=120, delta_m=0.4, separation_m=1, clearance_m=0.5)
-    empty = VantageSet(xy_m=np.zeros((0, 2)), alt_m=np.zeros(0), footprint_radius_m=np.zeros(0),
-                       method="test")
+    empty = _empty_set()
     vs, cert = repair_los(empty, t, cam, lim, resolution_m=0.25)
     high, _ = repair_los(empty, t, cam, lim, resolution_m=0.25, descend=False)
     assert cert.fraction_seen == 1.0 and len(vs) == len(high)
