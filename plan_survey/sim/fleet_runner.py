@@ -10,7 +10,7 @@ Starting rules:
 
 * default (one tour per UAV: partition, one UAV per area): the UAVs share one launch
   point, so they are launched one after another, UAV k at k × :func:`launch_interval_s`
-  (the first one's climb to its take-off altitude plus the time to fly 20 m), as a crew
+  (the largest climb to a take-off altitude plus the time to fly 20 m), as a crew
   launching from one spot does; launched together they climbed out on top of each other
   and, with tours that begin alike, stayed within 2 m. ``start_offsets_s[k]`` (simulated
   seconds) replaces that schedule if given — e.g. zeros, or offsets for identical,
@@ -354,12 +354,10 @@ def _fly_until_landed(world, sims, links, max_sim_time_s, wall_deadline, progres
                         and not rtl_sent[k] and sims[k].landed_t is None:
                     ln.rtl()   # mission ended in the air (no RTL/LAND item): bring it home
                     rtl_sent[k] = True
-                if on_ground and not tel.armed and sims[k].landed_t is not None:
-                    done[k] = True
-                elif sims[k].landed_t is not None and not sims[k].armed:
-                    # landed and disarmed: at a large speed-up the simulated clock can run
-                    # past the time limit before that telemetry reaches us (it is capped
-                    # in wall time), so the vehicle's own state also counts
+                if sims[k].landed_t is not None and not sims[k].armed:
+                    # landed and disarmed, from the vehicle's own state: at a large speed-up
+                    # the simulated clock can run past the time limit before that telemetry
+                    # (capped in wall time) reaches us
                     done[k] = True
             step.advance(world.sim_t - last_t)
             last_t = world.sim_t

@@ -642,10 +642,34 @@ class SimVehicle:
             cx, cy = (tx + e * wx / wl, ty + e * wy / wl) if wl > 1e-9 else (tx, ty)
         return math.atan2(cx - s.x, cy - s.y)
 
+    def _past_finish_line(self, nav: dict) -> bool:
+        """Beyond the line through the target perpendicular to the leg from ``nav['from']``."""
+        s = self.state
+        tx, ty, _ = nav["target"]
+        ax, ay = nav["from"]
+        return (tx - s.x) * (tx - ax) + (ty - s.y) * (ty - ay) <= 0.0
+
+    def _plane_leg_step(self, nav: dict, dt: float) -> bool:
+        """Fixed wing: one step of path following along the waypoint polyline; True when the
+        waypoint is done — its finish line crossed (ArduPilot Plane; PX4's switch distance
+        does the same), or, after coming within a turn radius, moving away again (a very
+        short or reversed leg can leave it circling the target without crossing that line).
+        The miss distance is the fleet runner's to measure, independently."""
+        s = self.state
+        tx, ty, tz = nav["target"]
+        self.dyn._fly(s, self._plane_carrot_heading(nav), self.dyn.omega_max, tz,
+                      self.cruise_speed, dt)
+        d_h = math.hypot(tx - s.x, ty - s.y)
+        closest = nav.get("closest_h", math.inf)
+        nav["closest_h"] = min(closest, d_h)
+        receding = closest <= self.dyn.turn_radius(self.cruise_speed) and d_h > closest + 0.5
+        return self._past_finish_line(nav) or receding
+
     @staticmethod
     def _go_back(nav: dict) -> None:
         """A missed waypoint is flown to at rest: braking to a pass speed above zero could
         leave the vehicle circling it at a turn radius wider than its acceptance sphere."""
+        nav["turning"], nav["no_turn"] = False, True
         nav["pass"] = 0.0
         nav.pop("next", None)
         nav.pop("from", None)
@@ -686,7 +710,7 @@ class SimVehicle:
         return bool(nav.get("turning"))
 
     def _goto(self, tx, ty, tz, pass_speed, dt, from_xy=None, pass_before_m=0.0) -> None:
-        if from_xy is None:
+        if from_xy is None:   # FixedWingDynamics.step takes no leg (planes: _plane_leg_step)
             self.dyn.step(self.state, tx, ty, tz, self.cruise_speed, pass_speed, dt)
         else:
             self.dyn.step(self.state, tx, ty, tz, self.cruise_speed, pass_speed, dt,
@@ -790,23 +814,7 @@ class SimVehicle:
                 x0, y0, z0 = s.x, s.y, s.z
                 passed = False
                 if self.is_plane and "from" in nav:
-                    # path following along the waypoint polyline; the waypoint is done when
-                    # reached or when its finish line is crossed (ArduPilot Plane; PX4's
-                    # switch distance does the same), whatever the miss distance, which
-                    # the fleet runner measures independently
-                    self.dyn._fly(s, self._plane_carrot_heading(nav), self.dyn.omega_max,
-                                  tz, self.cruise_speed, dt)
-                    ax, ay = nav["from"]
-                    passed = (tx - s.x) * (tx - ax) + (ty - s.y) * (ty - ay) <= 0.0
-                    # or: it came within a turn radius and now moves away — a very short or
-                    # reversed leg can leave it circling the target without ever crossing
-                    # that line
-                    d_h = math.hypot(tx - s.x, ty - s.y)
-                    closest = nav.get("closest_h", math.inf)
-                    if closest <= self.dyn.turn_radius(self.cruise_speed) and \
-                            d_h > closest + 0.5:
-                        passed = True
-                    nav["closest_h"] = min(closest, d_h)
+                    passed = self._plane_leg_step(nav, dt)
                 elif self._corner_turn(nav):
                     # on the arc into the next leg, then along that leg
                     nx, ny, nz = nav["next"]
@@ -836,15 +844,11 @@ class SimVehicle:
                     # moves away without doing so, go back for the waypoint itself
                     now = math.sqrt((s.x - tx) ** 2 + (s.y - ty) ** 2 + (s.z - tz) ** 2)
                     if now > nav.get("turn_d", math.inf) + 1e-9:
-                        nav["turning"], nav["no_turn"] = False, True
                         self._go_back(nav)
                     nav["turn_d"] = now
                 elif not self.is_plane and not nav.get("no_turn") and "from" in nav \
-                        and d > nav["accept"]:
-                    ax, ay = nav["from"]
-                    if (tx - s.x) * (tx - ax) + (ty - s.y) * (ty - ay) < 0.0:
-                        nav["no_turn"] = True      # past the waypoint without reaching it
-                        self._go_back(nav)
+                        and d > nav["accept"] and self._past_finish_line(nav):
+                    self._go_back(nav)             # past the waypoint without reaching it
                 if d <= nav["accept"] or passed:
                     nav["reached"] = True
                     nav["hold_until"] = self.sim_t + nav["hold_s"]
