@@ -47,6 +47,20 @@ class CoverageNotCertified(PlanSurveyError):
         self.fraction_seen = fraction_seen
 
 
+class PathNotCertified(PlanSurveyError):
+    """The flown path of a mission could not be certified safe (exit code 3): the message
+    names the UAV, the leg and what it meets."""
+
+    exit_code = 3
+
+    def __init__(self, description: str, unsafe_legs: int = 1):
+        more = f" ({unsafe_legs - 1} more unsafe legs)" if unsafe_legs > 1 else ""
+        super().__init__(f"flight path not certified safe: {description}{more}; "
+                         f"nothing written")
+        self.description = description
+        self.unsafe_legs = unsafe_legs
+
+
 class LinkError(PlanSurveyError):
     """A MAVLink link or upload failed. Exit code 4. ``vehicle`` names the UAV/URL."""
 

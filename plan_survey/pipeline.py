@@ -12,10 +12,12 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .errors import CoverageNotCertified, InputError
+from .errors import CoverageNotCertified, InputError, PathNotCertified
 from .models import Camera, FixedWing, Limits, Multirotor, Vehicle
 from .mission import fleet as fleet_stage
 from .mission.items import ALT_FRAMES, build_missions
+from .mission.path_certificate import PathSafetyCertificate, certify_paths
+from .mission.path_repair import repair_fleet
 from .mission.tours import resolve_planner
 from .mission.types import CoverageCertificate, FleetPlan, Mission, VantageSet
 from .terrain.model import Terrain
@@ -161,6 +163,11 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     if fleet == "partition":
         return fleet_stage.partition(points, home, uavs, plan_one, vehicle, limits, seed=seed)
     tour = plan_one(points, home, vehicle, limits, seed=seed)
+    # the loop itself is made safe before it is shared, so that its timing (and so the
+    # spacing of the UAVs along it) includes its detours; transits are repaired afterwards
+    from .mission.path_repair import KeepOut, repair_tour
+    tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
+                          vehicle, points)
     # straight transits to and from the loop: quicker (3 UAVs on a 260 m x 180 m box: 421 s
     # against 639 s along the loop). Transits along the loop once came within 0.3 m in the
     # simulator, while it still circled back for overshot waypoints and so drifted off the
@@ -205,6 +212,7 @@ class SurveyPlan:
     seed: int = 0
     flown: Optional[dict] = None
     notes: dict = field(default_factory=dict)
+    path_safety: Optional[PathSafetyCertificate] = None
 
     @property
     def tours(self):
@@ -223,11 +231,18 @@ class SurveyPlan:
 def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle = Multirotor(),
                 limits: Limits = Limits(), uavs: int = 1, fleet: str = "shared-loop",
                 method: str = "auto", planner: str = "auto", alt_frame: str = "relative",
-                seed: int = 0, progress: Progress = None) -> SurveyPlan:
-    """Plan a certified survey of ``terrain``; raise CoverageNotCertified if it cannot be.
+                seed: int = 0, progress: Progress = None, repair_paths: bool = True,
+                require_safe_path: bool = True) -> SurveyPlan:
+    """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
+    cannot be certified, PathNotCertified if the flown path of a mission cannot.
 
     Pure function of its inputs (no files touched). ``uavs`` ≥ 1; ``fleet`` is
     ``shared-loop`` (all UAVs on one loop, evenly spaced) or ``partition`` (one tour each).
+    Legs that would cut an obstacle, a no-fly zone or the terrain are replaced by climbs or
+    detours (:mod:`.mission.path_repair`); then the written missions' paths are certified
+    (:mod:`.mission.path_certificate`). ``repair_paths=False`` and
+    ``require_safe_path=False`` exist for benchmarks that measure the repair itself: such a
+    plan carries its (failed) certificate and must not be flown.
     """
     if uavs < 1:
         raise InputError("--uavs", f"need at least one UAV, got {uavs}")
@@ -245,8 +260,18 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
                             fleet=fleet, seed=seed)
     fleet_plan = with_time_bounds(fleet_plan, vantage, terrain, vehicle, limits)
+    if repair_paths:
+        say("safe paths")
+        fleet_plan = repair_fleet(fleet_plan, terrain, vehicle, limits, vantage.points_m)
     missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame)
+    say("path certificate")
+    path_safety = certify_paths(missions, terrain, vehicle, limits)
+    if not path_safety.certified and require_safe_path:
+        worst = path_safety.worst_leg or {}
+        raise PathNotCertified(worst.get("description", "an unsafe leg"),
+                               len(path_safety.violations))
     elapsed = time.perf_counter() - t0
     return SurveyPlan(terrain=terrain, camera=camera, vehicle=vehicle, limits=limits,
                       vantage=vantage, certificate=certificate, fleet=fleet_plan,
-                      missions=missions, planning_time_s=elapsed, seed=seed)
+                      missions=missions, planning_time_s=elapsed, seed=seed,
+                      path_safety=path_safety)

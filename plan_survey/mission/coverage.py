@@ -31,6 +31,7 @@ from scipy.spatial import cKDTree
 from shapely.ops import unary_union
 
 from ..models import Camera, Limits
+from ..terrain.checks import allowed_positions
 from ..terrain.model import Terrain
 from .types import CoverageCertificate, PlannerStatus, VantageSet
 
@@ -87,12 +88,6 @@ def certify_flat(vantage: VantageSet, terrain: Terrain, camera: Camera) -> Cover
     )
 
 
-def _allowed(terrain: Terrain):
-    """Where a waypoint may be: over an area (constraint 5.2), outside every no-fly zone."""
-    allowed = terrain.region
-    if terrain.no_fly:
-        allowed = allowed.difference(terrain.no_fly_union)
-    return allowed
 
 
 def _candidates(uncovered, allowed, radius_m: float, sep_m: float, existing: np.ndarray,
@@ -201,7 +196,7 @@ def repair_and_prune(vantage: VantageSet, terrain: Terrain, camera: Camera, limi
     alt = float(np.min(vantage.alt_m)) if len(vantage) else float(
         limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m)
     radius = camera.footprint_radius_m(alt)
-    allowed = _allowed(terrain)
+    allowed = allowed_positions(terrain, limits)
     xy = np.asarray(vantage.xy_m, float).reshape(-1, 2)
     alts = np.asarray(vantage.alt_m, float)
     radii = np.asarray(vantage.footprint_radius_m, float)

@@ -82,7 +82,7 @@ class _Cover:
         self.terrain, self.camera, self.limits = terrain, camera, limits
         self.occ, self.grid = occ, grid
         self.tan = camera.half_angle_tan
-        self.allowed = allowed_positions(terrain).buffer(1e-7)
+        self.allowed = allowed_positions(terrain, limits).buffer(1e-7)
         shapely.prepare(self.allowed)
         self.chosen: list[tuple[float, float, float]] = []   # x, y, alt AGL
         self.chosen_p: list[np.ndarray] = []                 # x, y, z AMSL

@@ -48,6 +48,7 @@ from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
 from ..models import Camera, Limits
+from ..terrain.checks import allowed_positions
 from ..terrain.model import Terrain
 from .coverage import planning_radius_m
 from .disk_cover import (
@@ -403,11 +404,6 @@ def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: f
                 reduce_attempts=attempts, problem=pb)
 
 
-def _allowed_region(terrain: Terrain) -> BaseGeometry:
-    allowed = terrain.region
-    if terrain.no_fly:
-        allowed = allowed.difference(terrain.no_fly_union)
-    return allowed
 
 
 def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
@@ -421,7 +417,7 @@ def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     """
     t0 = time.perf_counter()
     region_w = terrain.region
-    allowed_w = _allowed_region(terrain)
+    allowed_w = allowed_positions(terrain, limits)
     if region_w.is_empty or allowed_w.is_empty:
         return VantageSet(np.empty((0, 2)), np.empty(0), np.empty(0), "lattice",
                           PlannerStatus.INFEASIBLE, {"reason": "no allowed waypoint position"})

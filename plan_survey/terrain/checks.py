@@ -27,6 +27,9 @@ from ..models import Limits
 from .model import Terrain
 from .visibility import Occluders
 
+#: extra distance (m) the planners keep beyond what the path certificate requires
+PATH_MARGIN_M = 0.5
+
 
 def check_obstacles(terrain: Terrain, limits: Limits) -> None:
     """Raise InputError (one line, naming the feature) for obstacles no plan can handle."""
@@ -51,24 +54,35 @@ def check_obstacles(terrain: Terrain, limits: Limits) -> None:
 def min_safe_alt_agl_m(x_m: float, y_m: float, terrain: Terrain, occ: Occluders,
                        limits: Limits) -> float:
     """Lowest AGL altitude at (x, y) meeting min-alt and the c2 clearance to the terrain
-    surface and to every obstacle (bounding prisms)."""
+    surface and to every obstacle (bounding prisms): within c2 + δ of a footprint, c2 above
+    its top, so that the δ-neighbourhood flown through is clear as the path certificate
+    requires."""
     c2 = limits.clearance_m
     g = float(occ.ground(np.array([x_m]), np.array([y_m]))[0])
     need = g + limits.min_alt_m
     if occ.dem is not None:
-        need = max(need, occ.dem.max_within_m(x_m, y_m, c2) + c2)
+        # the ground within δ (+ margin) of the point, flown through, is below it by c2
+        reach_dem = max(c2, limits.delta_m + PATH_MARGIN_M)
+        need = max(need, occ.dem.max_within_m(x_m, y_m, reach_dem) + c2)
+    # the aircraft passes anywhere within δ of the point: the flown-path rule (path
+    # certificate) wants c2 + δ horizontally from a footprint, or c2 above its top
+    reach = c2 + limits.delta_m + PATH_MARGIN_M
     for ob, top in zip(terrain.obstacles, occ.obstacle_tops_amsl_m):
         d = float(shapely.distance(ob.footprint, shapely.Point(x_m, y_m)))
-        if d < c2:
-            need = max(need, top + math.sqrt(max(c2 * c2 - d * d, 0.0)))
+        if d < reach:
+            need = max(need, top + c2)
     return need - g
 
 
-def allowed_positions(terrain: Terrain):
-    """Where vantage points may be (2-D): over the areas (roofs included), not over no-fly."""
+def allowed_positions(terrain: Terrain, limits: Optional[Limits] = None):
+    """Where vantage points may be (2-D): over the areas (roofs included), and with
+    ``limits`` at least δ + :data:`PATH_MARGIN_M` from every no-fly zone (the aircraft passes
+    within δ of the point, and no part of its corridor may enter the zone)."""
     allowed = terrain.region
     if terrain.no_fly:
-        allowed = allowed.difference(terrain.no_fly_union)
+        keep_off = 0.0 if limits is None else limits.delta_m + PATH_MARGIN_M
+        zones = terrain.no_fly_union
+        allowed = allowed.difference(zones.buffer(keep_off) if keep_off > 0 else zones)
     return allowed
 
 
@@ -82,7 +96,7 @@ def vantage_violations(xy_m: np.ndarray, alt_agl_m: np.ndarray, terrain: Terrain
     out: list[str] = []
     xy = np.asarray(xy_m, float).reshape(-1, 2)
     alt = np.asarray(alt_agl_m, float).reshape(-1)
-    allowed = allowed_positions(terrain).buffer(max(tol_m, 1e-9))
+    allowed = allowed_positions(terrain, limits).buffer(max(tol_m, 1e-9))
     for k, ((x, y), a) in enumerate(zip(xy, alt)):
         if a < limits.min_alt_m - tol_m:
             out.append(f"point {k}: {a:.3f} m AGL below min-alt {limits.min_alt_m} m")

@@ -1,0 +1,588 @@
+"""Safe flight paths: tour legs that would cut an obstacle, a no-fly zone or the terrain are
+replaced by a climb over it or a detour around it, whichever is quicker.
+
+The autopilot flies straight between consecutive waypoints (and from the take-off point over
+home to the first one, and from the last one straight home at its altitude: RTL). For every
+such leg this module asks, by its own dense sampling (not the certificate's code, which judges
+the written mission afterwards), whether the corridor (the leg widened by w =
+:func:`.path_certificate.corridor_half_width_m`) keeps c2 + :data:`PLANNER_MARGIN_M` from every
+obstacle (horizontally, or above its top), w + margin from every no-fly zone, and c2 + margin
+above the highest ground the corridor can meet. A blocked leg a→b becomes the quickest of
+
+* **climb** — up over a, straight at the altitude H that clears every obstacle and the ground
+  under the leg, down to b (not over a no-fly zone; H within the ceiling Z_max);
+* **go around** — the shortest 2-D path around the blocking footprints (buffered by c2 + w +
+  2·margin) and the no-fly zones (by w + 2·margin): Dijkstra over the visibility graph of the
+  buffered polygons' corners (shapely does the buffering), altitude linear from a to b;
+* **climb and go around** — the detour flown at H, for legs that meet both.
+
+Times are rest-to-rest straight legs under the velocity model (multirotor; closed forms in
+:mod:`.velocity`) or length over airspeed (fixed wing), so the detour's time is added to the
+tour's time honestly (an over-estimate: the autopilot does not stop at shaping points).
+
+A fixed wing cannot climb on the spot: its blocked legs are repaired by raising the altitude
+profile of the waypoints around them within the climb gradient v_ver/v (never above Z_max);
+a fixed-wing leg into a no-fly zone is not repaired (a Dubins detour is future work) and
+leaves the tour INFEASIBLE, which the pipeline reports (exit 3) rather than writes.
+
+Margins: the sampling step is at most :data:`SAMPLE_STEP_M` = the margin, so any corridor
+point is within margin/2 of a checked sample; the planner therefore never relies on the
+certificate to find what it missed, and the certificate (exact) confirms with room to spare.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Optional, Sequence
+
+import numpy as np
+import shapely
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from shapely.ops import unary_union
+
+from ..models import FixedWing, Limits, Multirotor, Vehicle
+from ..terrain.dem import Dem
+from ..terrain.checks import PATH_MARGIN_M
+from ..terrain.model import Terrain
+from .path_certificate import corridor_half_width_m
+from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint
+
+#: extra clearance (m) the planner keeps beyond what the certificate requires
+PLANNER_MARGIN_M = PATH_MARGIN_M
+#: sampling step (m) along legs in the planner's own check
+SAMPLE_STEP_M = 0.5
+#: corners per quarter circle of the buffered keep-out polygons (graph size vs. path length)
+_GRAPH_QUAD_SEGS = 2
+#: how far (m) beyond a blocked leg's box the visibility graph looks for polygons
+_GRAPH_WINDOW_M = 400.0
+
+
+@dataclass(frozen=True)
+class RepairReport:
+    """What the repair did to one tour."""
+
+    legs_checked: int = 0
+    climbs: int = 0
+    detours: int = 0
+    raised_waypoints: int = 0
+    moved_waypoints: int = 0
+    dropped_waypoints: int = 0
+    added_time_s: float = 0.0
+    unrepaired: tuple = ()        # human-readable, one per leg that stayed unsafe
+
+    def as_dict(self) -> dict:
+        return {"legs_checked": self.legs_checked, "climbs": self.climbs,
+                "detours": self.detours, "raised_waypoints": self.raised_waypoints,
+                "moved_waypoints": self.moved_waypoints,
+                "dropped_waypoints": self.dropped_waypoints,
+                "added_time_s": round(self.added_time_s, 3),
+                "unrepaired": list(self.unrepaired)}
+
+
+@dataclass(frozen=True, eq=False)
+class KeepOut:
+    """The planner's view of what a leg must avoid (local frame, z AMSL)."""
+
+    terrain: Terrain
+    limits: Limits
+    w_m: float
+    c2_m: float
+    margin_m: float
+    footprints: tuple
+    tops_amsl_m: np.ndarray
+    obstacle_tree: object
+    no_fly: tuple
+    no_fly_tree: object
+    dem: Optional[Dem]
+
+    @classmethod
+    def build(cls, terrain: Terrain, vehicle: Vehicle, limits: Limits,
+              margin_m: float = PLANNER_MARGIN_M) -> "KeepOut":
+        w = corridor_half_width_m(vehicle, limits)
+        dem = terrain.elevation if isinstance(terrain.elevation, Dem) else None
+        fps = tuple(ob.footprint for ob in terrain.obstacles)
+        tops = []
+        for ob in terrain.obstacles:
+            if dem is None:
+                ground = float(terrain.ground_amsl(*ob.footprint.representative_point().coords[0]))
+                if terrain.elevation is not None:
+                    c = np.asarray(ob.footprint.exterior.coords)
+                    ground = float(np.max(terrain.ground_amsl(c[:, 0], c[:, 1])))
+            else:
+                ground = dem.max_within_m(*ob.footprint.centroid.coords[0],
+                                          _half_diagonal(ob.footprint))
+            tops.append(ground + ob.height_m)
+        return cls(terrain=terrain, limits=limits, w_m=w, c2_m=float(limits.clearance_m),
+                   margin_m=margin_m, footprints=fps, tops_amsl_m=np.array(tops, float),
+                   obstacle_tree=shapely.STRtree(fps) if fps else None,
+                   no_fly=tuple(terrain.no_fly),
+                   no_fly_tree=shapely.STRtree(list(terrain.no_fly)) if terrain.no_fly else None,
+                   dem=dem)
+
+    # -- ground ---------------------------------------------------------------------------
+    def ground_amsl(self, x, y) -> np.ndarray:
+        return self.terrain.ground_amsl(x, y)
+
+    def corridor_ground_max(self, x, y) -> np.ndarray:
+        """Upper bound (m AMSL) of the ground within w + step of each (x, y)."""
+        x = np.asarray(x, float)
+        y = np.asarray(y, float)
+        if self.dem is None:
+            if self.terrain.elevation is None:
+                return np.full(x.shape, self.terrain.ground_amsl_m)
+            r = self.w_m + SAMPLE_STEP_M
+            offs = [(0, 0), (r, 0), (-r, 0), (0, r), (0, -r)]
+            return np.max([self.ground_amsl(x + a, y + b) for a, b in offs], axis=0)
+        r = self.w_m + SAMPLE_STEP_M / 2.0
+        return np.array([self.dem.max_within_m(float(a), float(b), r)
+                         for a, b in zip(x.ravel(), y.ravel())]).reshape(x.shape)
+
+
+def _half_diagonal(poly) -> float:
+    xmin, ymin, xmax, ymax = poly.bounds
+    return 0.5 * math.hypot(xmax - xmin, ymax - ymin)
+
+
+# --------------------------------------------------------------------------- checking legs
+
+@dataclass(frozen=True)
+class LegBlock:
+    """Why a leg a→b is unsafe: blocking obstacle indices, no-fly zones, terrain need."""
+
+    obstacles: tuple = ()
+    no_fly: tuple = ()
+    terrain: bool = False
+    needed_amsl_m: float = -math.inf   # altitude that clears the obstacles and ground on it
+    t_range: tuple = (0.0, 1.0)        # first and last unsafe parameter on a→b (obstacles, ground)
+
+    @property
+    def blocked(self) -> bool:
+        return bool(self.obstacles or self.no_fly or self.terrain)
+
+
+def _samples(a, b) -> np.ndarray:
+    L = max(float(np.hypot(*(b[:2] - a[:2]))), abs(float(b[2] - a[2])))
+    n = max(2, int(math.ceil(L / SAMPLE_STEP_M)) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    return a[None, :] + (b - a)[None, :] * t[:, None]
+
+
+def check_leg(a: np.ndarray, b: np.ndarray, ko: KeepOut, *, terrain_check: bool = True
+              ) -> LegBlock:
+    """The planner's own check of the straight leg a→b (x, y, z AMSL).
+
+    Sampled every ≤ :data:`SAMPLE_STEP_M` (= the margin). A point q between samples s_i and
+    s_i+1 is within one step of both and no lower than the lower of them, so the piece is
+    judged unsafe for an obstacle when both samples are within c2 + w + margin of its
+    footprint and the lower one is below top + c2; for the ground, when the lower sample is
+    less than c2 above the highest ground within w + step/2 of either sample.
+    """
+    p = _samples(a, b)
+    seg = shapely.LineString([a[:2], b[:2]]) if np.hypot(*(b[:2] - a[:2])) > 1e-9 \
+        else shapely.Point(a[:2])
+    xy = shapely.points(p[:, :2])
+    z_lo = np.minimum(p[:-1, 2], p[1:, 2])
+    tol = 1e-6
+    obst, nofly = [], []
+    need = -math.inf
+    unsafe = np.zeros(len(p) - 1, bool)
+    reach = ko.c2_m + ko.w_m + ko.margin_m
+    if ko.obstacle_tree is not None:
+        for k in ko.obstacle_tree.query(seg, predicate="dwithin", distance=reach):
+            near = shapely.distance(xy, ko.footprints[k]) < reach
+            near = near[:-1] & near[1:]
+            floor = ko.tops_amsl_m[k] + ko.c2_m
+            if np.any(near):
+                need = max(need, floor)
+                low = near & (z_lo < floor - tol)
+                if np.any(low):
+                    obst.append(int(k))
+                    unsafe |= low
+    if ko.no_fly_tree is not None:
+        for k in ko.no_fly_tree.query(seg, predicate="dwithin", distance=ko.w_m + ko.margin_m):
+            if np.any(shapely.distance(xy, ko.no_fly[k]) < ko.w_m + ko.margin_m):
+                nofly.append(int(k))
+    bad_ground = False
+    if terrain_check:
+        g = ko.corridor_ground_max(p[:, 0], p[:, 1])
+        g = np.maximum(g[:-1], g[1:]) + ko.c2_m
+        need = max(need, float(g.max()))
+        low = z_lo < g - tol
+        bad_ground = bool(np.any(low))
+        unsafe |= low
+    t_range = (0.0, 1.0)
+    if np.any(unsafe):
+        idx = np.flatnonzero(unsafe)
+        n = len(p) - 1
+        t_range = (idx[0] / n, (idx[-1] + 1) / n)
+    return LegBlock(tuple(obst), tuple(nofly), bad_ground, need, t_range)
+
+
+# --------------------------------------------------------------------------- detours
+
+def _leg_time_s(p, q, vehicle: Vehicle) -> float:
+    if isinstance(vehicle, Multirotor):
+        from .velocity import straight_leg_time_s
+        return straight_leg_time_s(p, q, vehicle)
+    return float(np.linalg.norm(np.asarray(q) - np.asarray(p)) / vehicle.cruise_speed_m_s)
+
+
+def _chain_time_s(chain: Sequence[np.ndarray], vehicle: Vehicle) -> float:
+    return sum(_leg_time_s(p, q, vehicle) for p, q in zip(chain[:-1], chain[1:]))
+
+
+def _chain_safe(chain, ko: KeepOut) -> bool:
+    return all(not check_leg(p, q, ko).blocked for p, q in zip(chain[:-1], chain[1:]))
+
+
+def _under_ceiling(chain, ko: KeepOut) -> bool:
+    """Every point of the chain at most Z_max above the ground beneath (sampled)."""
+    zmax = ko.limits.max_alt_m + 1e-6
+    for p, q in zip(chain[:-1], chain[1:]):
+        s = _samples(p, q)
+        if np.any(s[:, 2] - ko.ground_amsl(s[:, 0], s[:, 1]) > zmax):
+            return False
+    return True
+
+
+def _around_2d(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
+    """Shortest 2-D path a→b outside ``polygons`` (visibility graph over their corners);
+    None if a or b is inside one or they are not connected."""
+    if not polygons:
+        return [np.asarray(a_xy), np.asarray(b_xy)]
+    blocked = unary_union(polygons)
+    inner = blocked.buffer(-1e-3)
+    shapely.prepare(inner)
+    if inner.intersects(shapely.Point(a_xy)) or inner.intersects(shapely.Point(b_xy)):
+        return None
+    nodes = [np.asarray(a_xy, float), np.asarray(b_xy, float)]
+    for g in getattr(blocked, "geoms", [blocked]):
+        for ring in [g.exterior, *g.interiors]:
+            nodes.extend(np.asarray(ring.coords)[:-1, :2])
+    P = np.vstack(nodes)
+    n = len(P)
+    ii, jj = np.triu_indices(n, 1)
+    lines = shapely.linestrings(np.stack([P[ii], P[jj]], axis=1))
+    free = ~shapely.intersects(lines, inner)
+    ii, jj = ii[free], jj[free]
+    w = np.hypot(*(P[ii] - P[jj]).T)
+    graph = csr_matrix((np.concatenate([w, w]), (np.concatenate([ii, jj]),
+                                                 np.concatenate([jj, ii]))), shape=(n, n))
+    dist, pred = dijkstra(graph, indices=0, return_predecessors=True)
+    if not math.isfinite(dist[1]):
+        return None
+    path = [1]
+    while path[-1] != 0:
+        path.append(int(pred[path[-1]]))
+    return [P[k] for k in reversed(path)]
+
+
+def _keep_out_polygons(a, b, ko: KeepOut, floor_amsl_m: float) -> list:
+    """Buffered footprints of the obstacles that block at ``floor_amsl_m`` and the no-fly
+    zones, near the leg a→b."""
+    xmin, ymin = np.minimum(a[:2], b[:2]) - _GRAPH_WINDOW_M
+    xmax, ymax = np.maximum(a[:2], b[:2]) + _GRAPH_WINDOW_M
+    window = shapely.box(xmin, ymin, xmax, ymax)
+    circ = 1.0 / math.cos(math.pi / (4 * _GRAPH_QUAD_SEGS))
+    polys = []
+    if ko.obstacle_tree is not None:
+        r = (ko.c2_m + ko.w_m + 2 * ko.margin_m) * circ
+        for k in ko.obstacle_tree.query(window):
+            if ko.tops_amsl_m[k] + ko.c2_m + ko.margin_m > floor_amsl_m:
+                polys.append(ko.footprints[k].buffer(r, quad_segs=_GRAPH_QUAD_SEGS))
+    if ko.no_fly_tree is not None:
+        r = (ko.w_m + 2 * ko.margin_m) * circ
+        for k in ko.no_fly_tree.query(window):
+            polys.append(ko.no_fly[k].buffer(r, quad_segs=_GRAPH_QUAD_SEGS))
+    return polys
+
+
+def _around_chain(a, b, ko: KeepOut, z_amsl_m: Optional[float] = None):
+    """Detour a→b around what blocks; altitude linear a→b, or flat at ``z_amsl_m`` (then with
+    a vertical climb at a and descent at b)."""
+    floor = min(a[2], b[2]) if z_amsl_m is None else z_amsl_m
+    xy = _around_2d(a[:2], b[:2], _keep_out_polygons(a, b, ko, floor))
+    if xy is None:
+        return None
+    if z_amsl_m is None:
+        s = np.concatenate([[0.0], np.cumsum([np.hypot(*(q - p)) for p, q in zip(xy[:-1], xy[1:])])])
+        f = s / s[-1] if s[-1] > 0 else np.zeros_like(s)
+        return [np.array([p[0], p[1], a[2] + (b[2] - a[2]) * t]) for p, t in zip(xy, f)]
+    mid = [np.array([p[0], p[1], z_amsl_m]) for p in xy]
+    return _dedupe([a, *mid, b])
+
+
+def _dedupe(chain):
+    out = [chain[0]]
+    for p in chain[1:]:
+        if np.linalg.norm(p - out[-1]) > 1e-6:
+            out.append(p)
+    return out
+
+
+def safe_chain(a: np.ndarray, b: np.ndarray, ko: KeepOut, vehicle: Vehicle,
+               block: Optional[LegBlock] = None) -> tuple[Optional[list], str]:
+    """The quickest safe replacement a → … → b of a blocked multirotor leg, and its kind
+    (``climb``, ``around``, ``climb+around``); (None, reason) if there is none."""
+    block = block or check_leg(a, b, ko)
+    if not block.blocked:
+        return [a, b], "straight"
+    options = []
+    H = block.needed_amsl_m + 0.05   # a little above what the check needs (rounding)
+    if not block.no_fly and math.isfinite(H):
+        # ramp up to H where the leg first becomes unsafe, down after it last is: the leg
+        # only ever goes higher than before, so what was safe stays safe
+        t0, t1 = block.t_range
+        p0 = a + (b - a) * t0
+        p1 = a + (b - a) * t1
+        ramp = _dedupe([a, np.array([p0[0], p0[1], max(p0[2], H)]),
+                        np.array([p1[0], p1[1], max(p1[2], H)]), b])
+        options.append(("climb", ramp))
+        chain = _dedupe([a, np.array([a[0], a[1], max(a[2], H)]),
+                         np.array([b[0], b[1], max(b[2], H)]), b])
+        options.append(("climb", chain))
+    around = _around_chain(a, b, ko)
+    if around is not None:
+        options.append(("around", around))
+    if math.isfinite(H):
+        high = _around_chain(a, b, ko, z_amsl_m=max(H, a[2], b[2]))
+        if high is not None:
+            options.append(("climb+around", high))
+    best, best_t, kind = None, math.inf, "none"
+    for name, chain in options:
+        if not (_under_ceiling(chain, ko) and _chain_safe(chain, ko)):
+            continue
+        t = _chain_time_s(chain, vehicle)
+        if t < best_t:
+            best, best_t, kind = chain, t, name
+    if best is None:
+        what = ([f"no-fly zone {k}" for k in block.no_fly]
+                + [f"obstacle {k}" for k in block.obstacles]
+                + (["terrain"] if block.terrain else []))
+        return None, "no safe detour around " + ", ".join(what)
+    return best, kind
+
+
+# --------------------------------------------------------------------------- tours
+
+def _amsl(ko: KeepOut, w: TourWaypoint) -> np.ndarray:
+    return np.array([w.x_m, w.y_m, w.alt_m + float(ko.ground_amsl(w.x_m, w.y_m))])
+
+
+def _shaping_waypoint(ko: KeepOut, p: np.ndarray) -> TourWaypoint:
+    return TourWaypoint(x_m=float(p[0]), y_m=float(p[1]),
+                        alt_m=float(p[2] - float(ko.ground_amsl(p[0], p[1]))))
+
+
+def _path_indices(path: np.ndarray, pts: np.ndarray) -> list[int]:
+    """Index of each point on the path (nearest sample, searched forward)."""
+    out, start = [], 0
+    for p in pts:
+        d = np.linalg.norm(path[start:] - p, axis=1)
+        k = start + int(np.argmin(d))
+        out.append(k)
+        start = k
+    return out
+
+
+def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
+                vantage_points_m: Optional[np.ndarray] = None) -> tuple[Tour, RepairReport]:
+    """Make every leg of ``tour`` safe (take-off point → waypoints → straight home at the last
+    altitude); see the module docstring. The tour is returned unchanged when all its legs are
+    safe already.
+
+    Waypoints that are themselves unsafe are mended first: a vantage waypoint that a tour
+    planner moved within δ of its vantage point (into a roof's clearance, say) goes back to
+    the vantage point itself (``vantage_points_m`` (n, 3): x, y, alt AGL; safe by the vantage
+    envelope), and a shaping point is dropped.
+    """
+    wps = list(tour.waypoints)
+    if not wps:
+        return tour, RepairReport()
+    if isinstance(vehicle, FixedWing):
+        return _repair_fixed_wing(tour, home_xy_m, ko, vehicle)
+    hold = tour.notes.get("hold_at_waypoint_index")
+    unrepaired: list[str] = []
+    kept: list[tuple[int, TourWaypoint]] = []     # (original index, waypoint)
+    moved = dropped = 0
+    for k, w in enumerate(wps):
+        p = _amsl(ko, w)
+        if not check_leg(p, p, ko).blocked:
+            kept.append((k, w))
+            continue
+        if w.vantage_index is not None and vantage_points_m is not None:
+            v = vantage_points_m[w.vantage_index]
+            fixed = replace(w, x_m=float(v[0]), y_m=float(v[1]), alt_m=float(v[2]))
+            q = _amsl(ko, fixed)
+            if not check_leg(q, q, ko).blocked:
+                kept.append((k, fixed))
+                moved += 1
+                continue
+        if w.vantage_index is None and k != hold:
+            dropped += 1
+            continue
+        kept.append((k, w))
+        unrepaired.append(f"waypoint {k} (vantage point {w.vantage_index}) is itself unsafe")
+    pts = [_amsl(ko, w) for _, w in kept]
+    hx, hy = home_xy_m
+    take_off = np.array([hx, hy, pts[0][2] - float(ko.ground_amsl(*pts[0][:2]))
+                         + float(ko.ground_amsl(hx, hy))])
+    # RTL flies straight home at the altitude it has (it only climbs, never descends)
+    home_end = np.array([hx, hy, pts[-1][2]])
+    chain = [take_off, *pts, home_end]
+    climbs = detours = 0
+    added = 0.0
+    inserted: dict[int, list] = {}
+    for k in range(len(chain) - 1):
+        a, b = chain[k], chain[k + 1]
+        block = check_leg(a, b, ko)
+        if not block.blocked:
+            continue
+        repl, kind = safe_chain(a, b, ko, vehicle, block)
+        if repl is None:
+            unrepaired.append(_leg_name(k, len(chain)) + ": " + kind)
+            continue
+        mid = repl[1:-1]
+        if k == len(chain) - 2 and mid:
+            mid = [*mid, b]   # end over home: the RTL from there is vertical
+        inserted[k] = mid
+        climbs += kind.startswith("climb")
+        detours += kind.endswith("around")
+        added += _chain_time_s(repl, vehicle) - _leg_time_s(a, b, vehicle)
+    report = RepairReport(legs_checked=len(wps) + 1, climbs=climbs, detours=detours,
+                          moved_waypoints=moved, dropped_waypoints=dropped,
+                          added_time_s=added, unrepaired=tuple(unrepaired))
+    if not inserted and not unrepaired and not moved and not dropped:
+        return tour, report
+    # leg k of the chain ends at kept waypoint k (k < len(kept)); the last leg is the return
+    new_wps: list[TourWaypoint] = []
+    index_map = {}
+    for j, (k, w) in enumerate(kept):
+        new_wps.extend(_shaping_waypoint(ko, p) for p in inserted.get(j, []))
+        index_map[k] = len(new_wps)
+        new_wps.append(w)
+    new_wps.extend(_shaping_waypoint(ko, p) for p in inserted.get(len(kept), []))
+    notes = dict(tour.notes)
+    if hold is not None:
+        notes["hold_at_waypoint_index"] = index_map[int(hold)]
+    if notes.get("lap_waypoint_range") is not None:
+        i0, i1 = notes["lap_waypoint_range"]
+        notes["lap_waypoint_range"] = (_first_kept_at_or_after(index_map, i0, len(new_wps)),
+                                       _first_kept_at_or_after(index_map, i1, len(new_wps)))
+    notes["path_repair"] = report.as_dict()
+    notes.pop("path_t_s", None)
+    notes.pop("path_speed_m_s", None)
+    path = _flown_polyline(take_off, new_wps, home_end, ko)
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    status = tour.status if not unrepaired else PlannerStatus.INFEASIBLE
+    return replace(tour, waypoints=new_wps, path_m=path, length_m=length,
+                   time_s=tour.time_s + added, status=status, notes=notes), report
+
+
+def _first_kept_at_or_after(index_map: dict, i: int, default: int) -> int:
+    later = [v for k, v in index_map.items() if k >= i]
+    return min(later) if later else default
+
+
+def _flown_polyline(take_off, wps, home_end, ko: KeepOut, step_m: float = 1.0) -> np.ndarray:
+    """What the autopilot flies, sampled every ≤ ``step_m`` (x, y, alt AGL): the take-off
+    point, every waypoint, straight home."""
+    corners = [take_off, *(_amsl(ko, w) for w in wps), home_end]
+    out = [corners[0][None]]
+    for p, q in zip(corners[:-1], corners[1:]):
+        n = max(1, int(math.ceil(np.linalg.norm(q - p) / step_m)))
+        out.append(p + (q - p) * (np.arange(1, n + 1) / n)[:, None])
+    pts = np.vstack(out)
+    pts[:, 2] -= ko.ground_amsl(pts[:, 0], pts[:, 1])
+    return pts
+
+
+def _leg_name(k: int, n_chain: int) -> str:
+    if k == 0:
+        return "leg from the take-off point to waypoint 0"
+    if k == n_chain - 2:
+        return f"return leg from waypoint {k - 1} home"
+    return f"leg from waypoint {k - 1} to waypoint {k}"
+
+
+# --------------------------------------------------------------------------- fixed wing
+
+def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
+    """Raise the waypoint altitudes around blocked legs within the climb gradient."""
+    wps = list(tour.waypoints)
+    pts = np.array([_amsl(ko, w) for w in wps])
+    ground = np.array([float(ko.ground_amsl(*p[:2])) for p in pts])
+    hx, hy = home_xy_m
+    grad = vehicle.v_ver_m_s / vehicle.speed_m_s
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts[:, :2], axis=0).T))])
+    need = np.full(len(pts), -math.inf)
+    unrepaired = []
+    legs = len(pts) + 1
+    for _ in range(4):   # raising one leg can make a neighbour's climb steeper: iterate
+        changed = False
+        for k in range(len(pts) - 1):
+            block = check_leg(pts[k], pts[k + 1], ko)
+            if not block.blocked:
+                continue
+            if block.no_fly:
+                name = f"leg from waypoint {k} to waypoint {k + 1}: no-fly zone " \
+                       f"{', '.join(map(str, block.no_fly))} (fixed-wing detours are not planned)"
+                if name not in unrepaired:
+                    unrepaired.append(name)
+                continue
+            H = block.needed_amsl_m
+            for j in (k, k + 1):
+                if need[j] < H:
+                    need[j] = H
+                    changed = True
+        if not changed:
+            break
+        # spread every need along the tour at the climb gradient, both ways
+        req = np.max(need[None, :] - grad * np.abs(s[:, None] - s[None, :]), axis=1)
+        raised = np.maximum(pts[:, 2], req)
+        over = raised - ground > ko.limits.max_alt_m + 1e-6
+        if np.any(over):
+            unrepaired.append(f"waypoints {np.flatnonzero(over)[:5].tolist()}: clearing the "
+                              f"obstacles needs more than max-alt {ko.limits.max_alt_m:g} m")
+            raised = np.where(over, ground + ko.limits.max_alt_m, raised)
+        pts[:, 2] = raised
+    n_raised = 0
+    new_wps = []
+    for w, p, g in zip(wps, pts, ground):
+        alt = float(p[2] - g)
+        if alt > w.alt_m + 1e-9:
+            n_raised += 1
+            new_wps.append(replace(w, alt_m=alt))
+        else:
+            new_wps.append(w)
+    first = np.array([hx, hy, pts[0][2] - ground[0] + float(ko.ground_amsl(hx, hy))])
+    for a, b, name in ((first, pts[0], "take-off leg"),
+                       (pts[-1], np.array([hx, hy, pts[-1][2]]), "return leg")):
+        block = check_leg(a, b, ko)
+        if block.blocked:
+            unrepaired.append(f"{name}: " + ", ".join(
+                [f"no-fly zone {k}" for k in block.no_fly]
+                + [f"obstacle {k}" for k in block.obstacles]
+                + (["terrain"] if block.terrain else [])))
+    report = RepairReport(legs_checked=legs, raised_waypoints=n_raised,
+                          unrepaired=tuple(unrepaired))
+    if n_raised == 0 and not unrepaired:
+        return tour, report
+    notes = {**tour.notes, "path_repair": report.as_dict()}
+    status = tour.status if not unrepaired else PlannerStatus.INFEASIBLE
+    path = np.asarray(tour.path_m, float).copy()
+    if n_raised:
+        idx = _path_indices(path, np.array([[w.x_m, w.y_m, w.alt_m] for w in wps]))
+        new_alt = np.array([w.alt_m for w in new_wps])
+        path[:, 2] = np.maximum(path[:, 2], np.interp(np.arange(len(path)), idx, new_alt))
+    return replace(tour, waypoints=new_wps, path_m=path, status=status, notes=notes), report
+
+
+def repair_fleet(fleet_plan: FleetPlan, terrain: Terrain, vehicle: Vehicle,
+                 limits: Limits, vantage_points_m: Optional[np.ndarray] = None) -> FleetPlan:
+    """Every tour of the fleet with its blocked legs repaired (transits included)."""
+    ko = KeepOut.build(terrain, vehicle, limits)
+    tours = [repair_tour(t, terrain.home_xy_m, ko, vehicle, vantage_points_m)[0]
+             for t in fleet_plan.tours]
+    return replace(fleet_plan, tours=tours)
