@@ -148,6 +148,16 @@ def run_plan(args) -> int:
         from .sim.fleet_runner import simulate_and_certify
         plan.flown = simulate_and_certify(plan, flavour=args.flavour, speedup=args.speedup,
                                           progress=_progress(args))
+        flown_safety = plan.flown.get("path_safety") or {}
+        if not flown_safety.get("certified", True):
+            from .errors import PathNotCertified
+            worst = flown_safety.get("worst_sample") or {}
+            raise PathNotCertified(
+                f"the simulated flight of uav-{worst.get('uav', '?')} came within "
+                f"{flown_safety.get('min_clearance_m')} m of an obstacle, the terrain or a "
+                f"no-fly zone at {worst.get('xyz_m')} (needs ≥ "
+                f"{flown_safety.get('required_min_clearance_m')} m)",
+                flown_safety.get("unsafe_samples", 1))
     from .progress import announce, close_cli_progress
     announce(_progress(args), "writing files")
     written = plan.write(args.out)

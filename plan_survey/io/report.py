@@ -39,6 +39,7 @@ def build_report(plan: "SurveyPlan", files: dict[int, list[str]]) -> dict:
                 else round(float(tour.notes["mission_time_lower_bound_s"]), 3)),
             "item_count": len(mission.items),
             "vantage_points_visited": len(tour.order),
+            "path_repair": tour.notes.get("path_repair"),
             "files": files.get(mission.uav_id, uav_file_names(mission.uav_id)),
         })
     report = {
@@ -66,6 +67,8 @@ def build_report(plan: "SurveyPlan", files: dict[int, list[str]]) -> dict:
                                        else round(float(plan.fleet.revisit_period_s), 3))},
         "uavs": uavs,
     }
+    if plan.path_safety is not None:
+        report["path_safety"] = plan.path_safety.as_report()
     if plan.flown is not None:
         report["flown"] = plan.flown
     return report

@@ -75,6 +75,22 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         + ("certified" if c.certified else "NOT certified") + f" ({c.method}"
         + (f", {c.resolution_m:g} m cells" if c.resolution_m else "") + ")",
     ]
+    ps = plan.path_safety
+    if ps is not None:
+        worst = ps.worst_leg or {}
+        where = (f", closest on uav-{worst['uav']} leg {worst['index']} ({worst['kind']})"
+                 if worst else "")
+        lines.append(
+            f"  flight path   " + ("certified safe" if ps.certified else "NOT certified safe")
+            + f": {ps.legs_checked} legs checked, min clearance {ps.min_clearance_m:.1f} m"
+            + f" (c2 {ps.clearance_m:g} m, corridor ±{ps.corridor_half_width_m:.1f} m){where}")
+        repaired = [t.notes["path_repair"] for t in plan.fleet.tours if "path_repair" in t.notes]
+        if repaired:
+            climbs = sum(r["climbs"] for r in repaired)
+            detours = sum(r["detours"] for r in repaired)
+            added = sum(r["added_time_s"] for r in repaired)
+            lines.append(f"  safe paths    {climbs} climb(s), {detours} detour(s) around obstacles "
+                         f"or no-fly zones, +{added:.0f} s")
     rows = []
     for tour, m in zip(plan.fleet.tours, plan.missions):
         alts = [w.alt_m for w in tour.waypoints]
@@ -93,6 +109,12 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         lines.append(f"  flown         coverage {100.0 * f.get('coverage_fraction', 0):.4f} %, "
                      f"min separation {sep_text}, "
                      f"{(f.get('mission_time_s') or 0) / 60.0:.1f} min")
+        fps = f.get("path_safety")
+        if fps:
+            lines.append(f"  flown path    " + ("safe" if fps.get("certified") else "NOT safe")
+                         + f": min clearance {fps.get('min_clearance_m')} m"
+                         + (f", {fps.get('unsafe_samples')} unsafe samples"
+                            if fps.get("unsafe_samples") else ""))
     if uploaded_to:
         lines.append("  uploaded      and verified: " + ", ".join(uploaded_to))
     lines.append(f"  planned in    {plan.planning_time_s:.2f} s")

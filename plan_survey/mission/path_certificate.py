@@ -503,3 +503,60 @@ def certify_paths(missions: Sequence[Mission], terrain: Terrain, vehicle: Vehicl
                                  legs_checked=n_legs, violations=violations, worst_leg=worst_leg,
                                  corridor_half_width_m=w, clearance_m=float(limits.clearance_m),
                                  per_uav_min_clearance_m=per_uav)
+
+
+# --------------------------------------------------------------------------- flown tracks
+
+def certify_flown_tracks(tracks_xyz_amsl: Sequence[np.ndarray], terrain: Terrain,
+                         limits: Limits) -> dict:
+    """The simulator's proof: every sample of every flown track (x, y, z AMSL in the local
+    frame) checked against the same hazards as the planned path.
+
+    A sample is unsafe when it is inside a no-fly zone, or its clearance to an obstacle
+    (max(horizontal distance to the footprint, height above the top)) or to the ground
+    beneath (bilinear DEM) is below c2 − δ: the plan keeps c2 from the edge of a corridor
+    δ wide, so an aircraft tracking within δ of it keeps at least c2 − δ. The ground is not
+    judged while climbing out over the launch point before the first time the track is
+    c2 above the ground, nor after the last time (the landing).
+    """
+    c2, delta = float(limits.clearance_m), float(limits.delta_m)
+    floor = c2 - delta
+    hz = Hazards.build(terrain, 0.0, c2)
+    min_clear = math.inf
+    unsafe = 0
+    worst = None
+    n = 0
+    for uav, tr in enumerate(tracks_xyz_amsl, start=1):
+        p = np.asarray(tr, float).reshape(-1, 3)
+        if len(p) == 0:
+            continue
+        n += len(p)
+        pts = shapely.points(p[:, :2])
+        clear = np.full(len(p), math.inf)
+        inside = np.zeros(len(p), bool)
+        for zone in hz.no_fly:
+            inside |= shapely.contains_xy(zone, p[:, 0], p[:, 1])
+        for k, fp in enumerate(hz.footprints):
+            d = shapely.distance(pts, fp)
+            c = np.maximum(d, p[:, 2] - hz.obstacle_tops_amsl_m[k])
+            clear = np.minimum(clear, c)
+        height = p[:, 2] - terrain.ground_amsl(p[:, 0], p[:, 1])
+        up = np.flatnonzero(height >= c2)
+        if len(up):
+            judged = np.zeros(len(p), bool)
+            judged[up[0]:up[-1] + 1] = True
+            clear = np.where(judged, np.minimum(clear, height), clear)
+        bad = inside | (clear < floor - 1e-9)
+        unsafe += int(bad.sum())
+        k = int(np.argmin(clear))
+        if clear[k] < min_clear:
+            min_clear = float(clear[k])
+            worst = {"uav": uav, "sample": k, "xyz_m": [round(float(v), 2) for v in p[k]]}
+        if inside.any() and (worst is None or "no_fly" not in worst):
+            j = int(np.flatnonzero(inside)[0])
+            worst = {"uav": uav, "sample": j, "no_fly": True,
+                     "xyz_m": [round(float(v), 2) for v in p[j]]}
+    return {"certified": unsafe == 0,
+            "min_clearance_m": None if not math.isfinite(min_clear) else round(min_clear, 3),
+            "required_min_clearance_m": round(floor, 3),
+            "samples_checked": n, "unsafe_samples": unsafe, "worst_sample": worst}

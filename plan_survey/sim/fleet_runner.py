@@ -462,7 +462,11 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     cert = flown_certificate(tracks_for_certificate(result), plan.terrain, plan.camera,
                              choose_certifier(plan.terrain), min_alt_m=min_alt,
                              spacing_m=spacing)
+    from ..mission.path_certificate import certify_flown_tracks
+
     out = result.to_report()
+    out["path_safety"] = certify_flown_tracks([tr.xyz_m for tr in result.tracks],
+                                              plan.terrain, limits)
     out.update({
         "coverage_fraction": float(cert.fraction_seen),
         "coverage_certified": bool(cert.certified),
