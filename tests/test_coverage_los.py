@@ -298,8 +298,12 @@ def test_fixed_altitude_lattice_inside_a_building_is_made_safe_by_the_pipeline()
     vs, cert = certify_and_repair(lat, t, cam, lim)
     assert cert.fraction_seen == 1.0
     _independent_safety(vs, t, lim)
-    over = np.array([box(30, 20, 50, 40).buffer(0.5).contains(Point(x, y)) for x, y in vs.xy_m])
+    # the flown path keeps c2 + δ (+ the planners' margin) from a footprint, or c2 above it
+    from plan_survey.terrain.checks import PATH_MARGIN_M
+    reach = lim.clearance_m + lim.delta_m + PATH_MARGIN_M
+    over = np.array([box(30, 20, 50, 40).buffer(reach).contains(Point(x, y))
+                     for x, y in vs.xy_m])
     roof = np.array([box(30, 20, 50, 40).contains(Point(x, y)) for x, y in vs.xy_m])
     assert np.all(vs.alt_m[~over] == pytest.approx(10.0))   # the fixed altitude …
     assert np.all(vs.alt_m[roof] >= 12.5 - 1e-9)            # … except over the roof
-    assert np.all(vs.alt_m[over] > 12.0)                    # and within c2 of its edge
+    assert np.all(vs.alt_m[over] >= 12.5 - 1e-9)            # and within c2 + δ of its edge

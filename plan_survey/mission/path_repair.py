@@ -508,37 +508,133 @@ def _leg_name(k: int, n_chain: int) -> str:
 
 # --------------------------------------------------------------------------- fixed wing
 
+def _heading_at(pts: np.ndarray, k: int) -> float:
+    """Direction of travel (rad) at waypoint k of a fixed-wing tour (central difference)."""
+    a = pts[max(k - 1, 0), :2]
+    b = pts[min(k + 1, len(pts) - 1), :2]
+    d = b - a
+    return float(math.atan2(d[1], d[0]))
+
+
+def _dubins_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int,
+                   ko: KeepOut, vehicle: FixedWing) -> Optional[tuple[int, int, list]]:
+    """Fixed-wing detour from waypoint i0 to waypoint i1 of ``pts`` (x, y, z AMSL) around the
+    no-fly zones and the footprints that block: the visibility path around them buffered by
+    w + 2·margin + k·ρ (k = 0.5, 0.25, 1, 0: a wide berth first, so the Dubins paths fit), its
+    corners given the bisector heading, consecutive poses joined by Dubins shortest paths
+    with a waypoint at every junction and every ≤ 30° of arc (the rule of tours_fixedwing);
+    altitude linear in arc length. The ends move outwards along the tour (over shaping
+    waypoints only) until they are outside the buffered polygons. Returns (new i0, new i1,
+    the waypoints (x, y, z AMSL) between them), or None."""
+    from . import dubins
+    from .tours_fixedwing import path_waypoints
+
+    rho = vehicle.min_turn_radius_m
+    for k in (0.5, 0.25, 1.0, 0.0):
+        floor = min(pts[i0][2], pts[i1][2])
+        polys = [g.buffer(k * rho, quad_segs=_GRAPH_QUAD_SEGS)
+                 for g in _keep_out_polygons(pts[i0], pts[i1], ko, floor)]
+        if not polys:
+            return None
+        blocked = unary_union(polys)
+        a, b = i0, i1
+        while a > 0 and not is_vantage[a] and blocked.intersects(shapely.Point(pts[a][:2])):
+            a -= 1
+        while b < len(pts) - 1 and not is_vantage[b] and \
+                blocked.intersects(shapely.Point(pts[b][:2])):
+            b += 1
+        xy = _around_2d(pts[a][:2], pts[b][:2], polys)
+        if xy is None:
+            continue
+        poses = [(float(pts[a][0]), float(pts[a][1]), _heading_at(pts, a))]
+        for j in range(1, len(xy) - 1):
+            d_in = xy[j] - xy[j - 1]
+            d_out = xy[j + 1] - xy[j]
+            u = d_in / np.linalg.norm(d_in) + d_out / np.linalg.norm(d_out)
+            poses.append((float(xy[j][0]), float(xy[j][1]), float(math.atan2(u[1], u[0]))))
+        poses.append((float(pts[b][0]), float(pts[b][1]), _heading_at(pts, b)))
+        pts2, s_all, s0 = [], [], 0.0
+        for j in range(len(poses) - 1):
+            sh, s_at = path_waypoints(poses[j], poses[j + 1], rho)
+            if j > 0:
+                pts2.append(poses[j][:2])
+                s_all.append(s0)
+            pts2.extend(map(tuple, sh))
+            s_all.extend((s0 + s_at).tolist())
+            s0 += dubins.shortest_path(poses[j], poses[j + 1], rho).length_m
+        if s0 <= 0:
+            continue
+        z = pts[a][2] + (pts[b][2] - pts[a][2]) * np.asarray(s_all) / s0
+        chain = [pts[a]] + [np.array([x, y, zz]) for (x, y), zz in zip(pts2, z)] + [pts[b]]
+        # no-fly only: obstacles and ground on the detour are cleared by raising it next
+        if all(not check_leg(p, q, ko, terrain_check=False).no_fly
+               for p, q in zip(chain[:-1], chain[1:])):
+            return a, b, chain[1:-1]
+    return None
+
+
 def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
-    """Raise the waypoint altitudes around blocked legs within the climb gradient."""
+    """No-fly crossings: Dubins detours (:func:`_dubins_detour`) between the safe waypoints
+    either side of each run of crossing legs (through any vantage waypoint inside the run).
+    Obstacles and ground: waypoint altitudes around blocked legs raised within the climb
+    gradient v_ver / v, never above Z_max."""
     wps = list(tour.waypoints)
+    unrepaired: list[str] = []
+    detours = 0
     pts = np.array([_amsl(ko, w) for w in wps])
+    # 1. runs of legs into no-fly zones, replaced by Dubins detours
+    crossing = [bool(check_leg(pts[k], pts[k + 1], ko).no_fly) for k in range(len(pts) - 1)]
+    if any(crossing):
+        is_v = [w.vantage_index is not None for w in wps]
+        keep = list(range(len(wps)))          # indices of the original waypoints kept
+        extra: dict[int, list] = {}           # detour points inserted after waypoint i
+        k = 0
+        while k < len(crossing):
+            if not crossing[k]:
+                k += 1
+                continue
+            j = k
+            while j < len(crossing) and crossing[j]:
+                j += 1
+            anchors = [k] + [i for i in range(k + 1, j) if is_v[i]] + [j]
+            for i0, i1 in zip(anchors[:-1], anchors[1:]):
+                found = _dubins_detour(pts, is_v, i0, i1, ko, vehicle)
+                if found is None:
+                    unrepaired.append(f"leg from waypoint {i0} to waypoint {i1}: no Dubins "
+                                      f"detour around the no-fly zone found")
+                    continue
+                a, b, mid = found
+                detours += 1
+                for i in range(a + 1, b):
+                    if i in keep:
+                        keep.remove(i)
+                extra[a] = [_shaping_waypoint(ko, p) for p in mid]
+            k = j
+        out: list[TourWaypoint] = []
+        for i in keep:
+            out.append(wps[i])
+            out.extend(extra.get(i, []))
+        wps = out
+        pts = np.array([_amsl(ko, w) for w in wps])
     ground = np.array([float(ko.ground_amsl(*p[:2])) for p in pts])
     hx, hy = home_xy_m
     grad = vehicle.v_ver_m_s / vehicle.speed_m_s
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts[:, :2], axis=0).T))])
     need = np.full(len(pts), -math.inf)
-    unrepaired = []
-    legs = len(pts) + 1
+    # 2. obstacles and ground: raise the altitude profile
     for _ in range(4):   # raising one leg can make a neighbour's climb steeper: iterate
         changed = False
         for k in range(len(pts) - 1):
             block = check_leg(pts[k], pts[k + 1], ko)
-            if not block.blocked:
+            if not block.blocked or block.no_fly:
                 continue
-            if block.no_fly:
-                name = f"leg from waypoint {k} to waypoint {k + 1}: no-fly zone " \
-                       f"{', '.join(map(str, block.no_fly))} (fixed-wing detours are not planned)"
-                if name not in unrepaired:
-                    unrepaired.append(name)
-                continue
-            H = block.needed_amsl_m
+            H = block.needed_amsl_m + 0.05
             for j in (k, k + 1):
                 if need[j] < H:
                     need[j] = H
                     changed = True
         if not changed:
             break
-        # spread every need along the tour at the climb gradient, both ways
         req = np.max(need[None, :] - grad * np.abs(s[:, None] - s[None, :]), axis=1)
         raised = np.maximum(pts[:, 2], req)
         over = raised - ground > ko.limits.max_alt_m + 1e-6
@@ -546,6 +642,8 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
             unrepaired.append(f"waypoints {np.flatnonzero(over)[:5].tolist()}: clearing the "
                               f"obstacles needs more than max-alt {ko.limits.max_alt_m:g} m")
             raised = np.where(over, ground + ko.limits.max_alt_m, raised)
+            pts[:, 2] = raised
+            break
         pts[:, 2] = raised
     n_raised = 0
     new_wps = []
@@ -556,27 +654,58 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
             new_wps.append(replace(w, alt_m=alt))
         else:
             new_wps.append(w)
+    for k in range(len(pts) - 1):
+        block = check_leg(pts[k], pts[k + 1], ko)
+        if block.blocked:
+            unrepaired.append(f"leg from waypoint {k} to waypoint {k + 1}: " + _what(block))
     first = np.array([hx, hy, pts[0][2] - ground[0] + float(ko.ground_amsl(hx, hy))])
     for a, b, name in ((first, pts[0], "take-off leg"),
                        (pts[-1], np.array([hx, hy, pts[-1][2]]), "return leg")):
         block = check_leg(a, b, ko)
         if block.blocked:
-            unrepaired.append(f"{name}: " + ", ".join(
-                [f"no-fly zone {k}" for k in block.no_fly]
-                + [f"obstacle {k}" for k in block.obstacles]
-                + (["terrain"] if block.terrain else [])))
-    report = RepairReport(legs_checked=legs, raised_waypoints=n_raised,
-                          unrepaired=tuple(unrepaired))
-    if n_raised == 0 and not unrepaired:
+            unrepaired.append(f"{name}: " + _what(block))
+    report = RepairReport(legs_checked=len(pts) + 1, detours=detours, raised_waypoints=n_raised,
+                          unrepaired=tuple(dict.fromkeys(unrepaired)))
+    if n_raised == 0 and not detours and not unrepaired:
         return tour, report
     notes = {**tour.notes, "path_repair": report.as_dict()}
     status = tour.status if not unrepaired else PlannerStatus.INFEASIBLE
-    path = np.asarray(tour.path_m, float).copy()
-    if n_raised:
-        idx = _path_indices(path, np.array([[w.x_m, w.y_m, w.alt_m] for w in wps]))
-        new_alt = np.array([w.alt_m for w in new_wps])
-        path[:, 2] = np.maximum(path[:, 2], np.interp(np.arange(len(path)), idx, new_alt))
-    return replace(tour, waypoints=new_wps, path_m=path, status=status, notes=notes), report
+    take_off = np.array([hx, hy, float(new_wps[0].alt_m) + float(ko.ground_amsl(hx, hy))])
+    path = _flown_polyline(take_off, new_wps, np.array([hx, hy, pts[-1][2]]), ko)
+    length = float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum())
+    added = (length - tour.length_m) / vehicle.speed_m_s
+    report = replace(report, added_time_s=max(added, 0.0))
+    notes["path_repair"] = report.as_dict()
+    return replace(tour, waypoints=new_wps, path_m=path, length_m=length,
+                   time_s=tour.time_s + max(added, 0.0), status=status, notes=notes), report
+
+
+def _what(block: LegBlock) -> str:
+    return ", ".join([f"no-fly zone {k}" for k in block.no_fly]
+                     + [f"obstacle {k}" for k in block.obstacles]
+                     + (["terrain"] if block.terrain else []))
+
+
+def safe_take_off_heading_rad(home_xy_m, climb_to_agl_m: float, preferred_rad: float,
+                              ko: KeepOut, vehicle: FixedWing) -> float:
+    """A fixed wing's launch heading whose straight-ahead climb (at v_ver / v, to
+    ``climb_to_agl_m``, then one turn radius more) clears every no-fly zone and obstacle:
+    the preferred heading if it does, else the nearest one in 15° steps (the preferred one
+    if none does: the path certificate then says so)."""
+    hx, hy = home_xy_m
+    g0 = float(ko.ground_amsl(hx, hy))
+    run = climb_to_agl_m * vehicle.speed_m_s / vehicle.v_ver_m_s
+    for step in range(0, 13):
+        for sign in ((1,) if step in (0, 12) else (1, -1)):
+            h = preferred_rad + sign * math.radians(15.0 * step)
+            u = np.array([math.cos(h), math.sin(h)])
+            a = np.array([hx, hy, g0])
+            top = np.array([hx + u[0] * run, hy + u[1] * run, g0 + climb_to_agl_m])
+            on = top + np.array([*(u * vehicle.min_turn_radius_m), 0.0])
+            if not check_leg(a, top, ko, terrain_check=False).blocked and \
+                    not check_leg(top, on, ko).blocked:
+                return h
+    return preferred_rad
 
 
 def repair_fleet(fleet_plan: FleetPlan, terrain: Terrain, vehicle: Vehicle,

@@ -525,6 +525,11 @@ def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, 
     pts = vantage.points_m
     home = home_pose_m(terrain, vantage)
     heading = default_home_heading_rad(pts, home)
+    if terrain.no_fly or terrain.obstacles:
+        # the take-off climbs straight ahead: point it where the climb-out is clear
+        from .path_repair import KeepOut, safe_take_off_heading_rad
+        heading = safe_take_off_heading_rad(terrain.home_xy_m, float(home[2]), heading,
+                                            KeepOut.build(terrain, vehicle, limits), vehicle)
 
     def one(p, h, v, lim, *, seed=0):
         return plan_one(p, h, v, lim, seed=seed, home_heading_rad=heading)

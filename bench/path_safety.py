@@ -1,0 +1,129 @@
+"""Path safety: unsafe legs before and after the repair, and what safety costs.
+
+    python bench/path_safety.py [--quick]
+
+For the shipped examples and ten seeded random urban blocks with a no-fly strip, plans each
+case twice from the same vantage set and seed: with the path repair off (today's tour planners
+alone; the path certificate still judges the written missions) and on. Prints the unsafe legs
+before and after (target after: 0), and the cost of safety as ratios measured in this run:
+mission time (sum over UAVs of the planned tour time) and planning time, repaired over
+unrepaired (targets: mission time <= 1.10x on the urban examples, planning time <= 1.5x).
+"""
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from shapely.geometry import box
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from plan_survey import load_terrain  # noqa: E402
+from plan_survey.errors import PlanSurveyError  # noqa: E402
+from plan_survey.models import Camera, FixedWing, Limits, Multirotor  # noqa: E402
+from plan_survey.pipeline import plan_survey  # noqa: E402
+from plan_survey.terrain.frame import LocalFrame  # noqa: E402
+from plan_survey.terrain.model import Obstacle, Terrain  # noqa: E402
+
+LOW = dict(camera=Camera(fov_deg=90), limits=Limits(max_alt_m=60))
+
+
+def random_block(seed: int) -> Terrain:
+    """A 240 m x 180 m block with 6-10 buildings 6-36 m tall and a no-fly strip across it
+    (a gap at one end), home at the south-west corner."""
+    rng = np.random.default_rng(seed)
+    frame = LocalFrame.for_lonlat_bounds(150.31, -33.71, 150.31, -33.71)
+    area = box(0, 0, 240, 180)
+    x_strip = float(rng.uniform(90, 150))
+    gap_south = bool(rng.integers(2))
+    strip = box(x_strip, 25 if gap_south else 0, x_strip + 10, 180 if gap_south else 155)
+    obstacles = []
+    while len(obstacles) < int(rng.integers(6, 11)):
+        w, h = rng.uniform(10, 30, 2)
+        x, y = rng.uniform(5, 235 - w), rng.uniform(5, 175 - h)
+        fp = box(x, y, x + w, y + h)
+        if fp.distance(strip) < 8 or any(fp.distance(o.footprint) < 8 for o in obstacles):
+            continue
+        if fp.distance(box(0, 0, 15, 15)) < 8:
+            continue
+        obstacles.append(Obstacle(footprint=fp, top=fp, height_m=float(rng.uniform(6, 36)),
+                                  feature_index=len(obstacles)))
+    return Terrain(source=f"random-block-{seed}", frame=frame, areas=[area],
+                   home_xy_m=(5.0, 5.0), obstacles=tuple(obstacles), no_fly=(strip,))
+
+
+def cases(quick: bool):
+    urban = load_terrain(str(ROOT / "examples" / "urban-block.geojson"))
+    out = [("urban-block --fov 90 --max-alt 60", urban, dict(LOW), True),
+           ("urban-block (defaults)", urban, {}, True),
+           ("urban-block 2 UAVs shared loop, low", urban, dict(LOW, uavs=2), True),
+           ("urban-block 2 UAVs partition, low", urban, dict(LOW, uavs=2, fleet="partition"),
+            True)]
+    if not quick:
+        out += [("thesis-occlusion-20x20", load_terrain(
+                    str(ROOT / "examples" / "thesis-occlusion-20x20.geojson")),
+                 dict(camera=Camera(fov_deg=90),
+                      limits=Limits(min_alt_m=4, max_alt_m=30, delta_m=0.2, separation_m=1,
+                                    clearance_m=0.5),
+                      vehicle=Multirotor(v_hor_m_s=1.2, a_hor_m_s2=1.2, v_ver_m_s=0.5,
+                                         a_ver_m_s2=0.5)), False),
+                ("mountain-jacksboro (DEM)", load_terrain(
+                    str(ROOT / "examples" / "mountain-jacksboro.geojson"),
+                    dem_path=str(ROOT / "examples" / "jacksboro-dem.tif")), {}, False),
+                ("urban-block fixed wing", urban, dict(vehicle=FixedWing()), False)]
+    blocks = range(3) if quick else range(10)
+    for s in blocks:
+        for uavs, fleet in ((1, "shared-loop"), (2, "partition"), (2, "shared-loop")):
+            out.append((f"random block {s}, {uavs} UAV {fleet}", random_block(s),
+                        dict(LOW, uavs=uavs, fleet=fleet), True))
+    return out
+
+
+def run(terrain, kw, repair: bool):
+    t0 = time.perf_counter()
+    try:
+        plan = plan_survey(terrain, repair_paths=repair, require_safe_path=False, **kw)
+    except PlanSurveyError as exc:
+        return None, time.perf_counter() - t0, str(exc)
+    return plan, time.perf_counter() - t0, None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="urban example and 3 random blocks")
+    args = ap.parse_args()
+    print(f"machine: {platform.node()} {platform.machine()} python {platform.python_version()}")
+    print(f"{'case':44s} {'unsafe before':>13s} {'after':>6s} {'min clr m':>9s} "
+          f"{'mission x':>9s} {'planning x':>10s}")
+    mt_ratios, pt_ratios, after_total, before_total = [], [], 0, 0
+    for name, terrain, kw, urban in cases(args.quick):
+        raw, t_raw, err_raw = run(terrain, kw, False)
+        fixed, t_fix, err_fix = run(terrain, kw, True)
+        if raw is None or fixed is None:
+            print(f"{name:44s} error: {err_raw or err_fix}")
+            continue
+        before = len(raw.path_safety.violations)
+        after = len(fixed.path_safety.violations)
+        before_total += before
+        after_total += after
+        mt = sum(t.time_s for t in fixed.tours) / sum(t.time_s for t in raw.tours)
+        pt = t_fix / t_raw
+        if urban:
+            mt_ratios.append(mt)
+            pt_ratios.append(pt)
+        print(f"{name:44s} {before:13d} {after:6d} {fixed.path_safety.min_clearance_m:9.2f} "
+              f"{mt:9.3f} {pt:10.3f}")
+    print(f"unsafe legs: {before_total} before, {after_total} after (target 0)")
+    if mt_ratios:
+        print(f"urban cases: mission time repaired/unrepaired median {np.median(mt_ratios):.3f}, "
+              f"max {max(mt_ratios):.3f} (target <= 1.10); planning time median "
+              f"{np.median(pt_ratios):.3f}, max {max(pt_ratios):.3f} (target <= 1.5)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,205 @@
+"""Planned paths are safe end to end: the pipeline repairs what its tour planners cut
+through, the written `.waypoints` pass an independent dense check, and what cannot be made
+safe ends in exit 3 with nothing written.
+
+The dense check (``dense_unsafe``) re-reads the QGC WPL 110 text itself, rebuilds the legs as
+autopilots fly them (vertical take-off over home, straight legs, RTL straight home at the last
+altitude) and samples them every 10 cm against the footprints and no-fly polygons.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import Polygon, box
+
+from plan_survey.cli import main
+from plan_survey.errors import PathNotCertified
+from plan_survey.models import Camera, Limits, Multirotor
+from plan_survey.pipeline import plan_survey
+
+from occlusion_cases import EXAMPLES, terrain
+
+STEP_M = 0.1
+
+
+def read_wpl(path: Path) -> list[list[float]]:
+    rows = []
+    for line in Path(path).read_text().splitlines()[1:]:
+        f = line.split("\t")
+        rows.append([float(v) for v in f])
+    return rows
+
+
+def flown_legs(rows, t) -> list[tuple[np.ndarray, np.ndarray, str]]:
+    """(a, b, kind) in local x, y and altitude above home ground (flat terrains)."""
+    hx, hy = t.home_xy_m
+    legs, pos = [], None
+    for r in rows[1:]:                        # line 0 is home
+        cmd, frame = int(r[3]), int(r[2])
+        if cmd == 22:                         # NAV_TAKEOFF: vertical over home
+            pos = np.array([hx, hy, r[10]])
+            legs.append((np.array([hx, hy, 0.0]), pos, "takeoff"))
+        elif cmd == 16:
+            assert frame in (3, 6), frame     # relative to home
+            x, y = t.frame.to_local(r[9], r[8])
+            q = np.array([float(x), float(y), r[10]])
+            legs.append((pos, q, "leg"))
+            pos = q
+        elif cmd == 20:                       # RTL: straight home at the last altitude
+            legs.append((pos, np.array([hx, hy, pos[2]]), "return"))
+    return legs
+
+
+def dense_unsafe(legs, t, lim: Limits) -> list[str]:
+    bad = []
+    for k, (a, b, kind) in enumerate(legs):
+        n = max(2, int(math.ceil(np.linalg.norm(b - a) / STEP_M)) + 1)
+        p = a[None] + (b - a)[None] * np.linspace(0, 1, n)[:, None]
+        pts = shapely.points(p[:, :2])
+        for j, zone in enumerate(t.no_fly):
+            if np.any(shapely.distance(pts, zone) < lim.delta_m - 0.02):
+                bad.append(f"leg {k} ({kind}) in no-fly {j}")
+        for j, ob in enumerate(t.obstacles):
+            d = shapely.distance(pts, ob.footprint)
+            if np.any((d < lim.clearance_m + lim.delta_m - 0.02)
+                      & (p[:, 2] < ob.height_m + lim.clearance_m - 0.02)):
+                bad.append(f"leg {k} ({kind}) at obstacle {j}")
+        if kind not in ("takeoff",) and np.any(p[:, 2] < lim.clearance_m - 0.02):
+            bad.append(f"leg {k} ({kind}) near the ground")
+    return bad
+
+
+def block_with_strip(home=(20.0, 60.0)):
+    """A 220 m x 120 m block: two buildings, and a no-fly strip that splits it but for a
+    gap along the south edge."""
+    area = box(0, 0, 220, 120)
+    buildings = [(box(40, 70, 70, 100), None, 30.0), (box(150, 20, 175, 45), None, 22.0)]
+    strip = box(100, 20, 112, 120)
+    return terrain(area, buildings, no_fly=(strip,), home=home)
+
+
+FAST = dict(camera=Camera(fov_deg=90), limits=Limits(max_alt_m=60))
+
+
+@pytest.mark.parametrize("uavs,fleet", [(1, "shared-loop"), (2, "shared-loop"),
+                                         (2, "partition")])
+def test_no_fly_strip_forces_detours_and_certifies(uavs, fleet, tmp_path):
+    t = block_with_strip()
+    raw = plan_survey(t, uavs=uavs, fleet=fleet, repair_paths=False,
+                      require_safe_path=False, **FAST)
+    plan = plan_survey(t, uavs=uavs, fleet=fleet, **FAST)
+    assert plan.path_safety.certified
+    # the unrepaired tours of the same vantage set do cut the strip or a building
+    assert not raw.path_safety.certified
+    repairs = [tour.notes.get("path_repair") for tour in plan.tours]
+    assert any(r and (r["detours"] or r["climbs"]) for r in repairs)
+    plan.write(tmp_path)
+    for m in plan.missions:
+        legs = flown_legs(read_wpl(tmp_path / f"uav-{m.uav_id}.waypoints"), t)
+        assert dense_unsafe(legs, t, plan.limits) == []
+    # repaired time is in the tour time
+    for tour, r in zip(plan.tours, repairs):
+        if r:
+            assert r["added_time_s"] > 0
+
+
+def test_dense_oracle_sees_what_the_planner_cut(tmp_path):
+    """The oracle itself can fail: on the unrepaired plan it finds the unsafe legs."""
+    t = block_with_strip()
+    raw = plan_survey(t, repair_paths=False, require_safe_path=False, **FAST)
+    raw.write(tmp_path)
+    legs = flown_legs(read_wpl(tmp_path / "uav-1.waypoints"), t)
+    assert dense_unsafe(legs, t, raw.limits) != []
+
+
+def test_enclosed_home_is_exit_3_and_nothing_written(tmp_path):
+    """Home in a courtyard ringed by a no-fly zone: no safe path out of it."""
+    ring = box(0, 0, 60, 60).difference(box(20, 20, 40, 40))
+    t = terrain(box(100, 0, 250, 120), no_fly=(ring,), home=(30.0, 30.0))
+    with pytest.raises(PathNotCertified) as exc:
+        plan_survey(t, **FAST)
+    assert "no-fly zone 0" in str(exc.value)
+    assert "uav-1" in str(exc.value)
+
+
+def _geojson(t, path: Path, *, home_xy):
+    def ring(poly):
+        x, y = poly.exterior.coords.xy
+        lon, lat = t.frame.to_wgs84(np.asarray(x), np.asarray(y))
+        return [list(map(float, p)) for p in zip(lon, lat)]
+    feats = [{"type": "Feature", "properties": {"role": "area"},
+              "geometry": {"type": "Polygon", "coordinates": [ring(a)]}} for a in t.areas]
+    for z in t.no_fly:
+        feats.append({"type": "Feature", "properties": {"role": "no-fly"},
+                      "geometry": {"type": "Polygon", "coordinates": [ring(z)]}})
+    hlon, hlat = t.frame.to_wgs84(*home_xy)
+    feats.append({"type": "Feature", "properties": {"role": "home"},
+                  "geometry": {"type": "Point", "coordinates": [float(hlon), float(hlat)]}})
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}))
+
+
+def test_cli_enclosed_home_exit_3(tmp_path, capsys):
+    ring = Polygon([(0, 0), (60, 0), (60, 60), (0, 60)], [[(20, 20), (40, 20), (40, 40),
+                                                           (20, 40)]])
+    t = terrain(box(100, 0, 250, 120), no_fly=(ring,), home=(30.0, 30.0))
+    src = tmp_path / "enclosed.geojson"
+    _geojson(t, src, home_xy=(30.0, 30.0))
+    out = tmp_path / "out"
+    code = main([str(src), "--fov", "90", "--max-alt", "60", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "flight path not certified safe" in err and "no-fly zone" in err
+    assert "Traceback" not in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("extra", [["--fov", "90", "--max-alt", "60"], []])
+def test_shipped_urban_example_certified_and_dense_check_agrees(extra, tmp_path):
+    out = tmp_path / "out"
+    code = main([str(EXAMPLES / "urban-block.geojson"), *extra, "--out", str(out), "--quiet"])
+    assert code == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["path_safety"]["certified"] is True
+    assert report["path_safety"]["min_clearance_m"] >= 3.0 - 1e-6
+    from plan_survey.io.geojson_in import load_terrain
+    t = load_terrain(str(EXAMPLES / "urban-block.geojson"))
+    lim = Limits(**report["limits"])
+    legs = flown_legs(read_wpl(out / "uav-1.waypoints"), t)
+    assert dense_unsafe(legs, t, lim) == []
+
+
+def test_dem_ridge_between_vantage_points_forces_a_raised_leg():
+    """Two areas either side of a ridge that rises above the survey band: the leg across it
+    is climbed over, and the certificate (DEM cell maxima) agrees."""
+    from plan_survey.terrain.dem import Dem
+    from plan_survey.mission.path_repair import KeepOut, check_leg, repair_tour
+    from plan_survey.mission.types import Tour, TourWaypoint
+
+    ridge = lambda x, y: 100.0 + 50.0 * np.exp(-((x - 100.0) / 10.0) ** 2)  # noqa: E731
+    dem = Dem.from_function(ridge, (-50, -50, 250, 250), 5.0)
+    t = terrain(box(0, 0, 200, 100), dem=dem, home=(20.0, 50.0))
+    lim = Limits(max_alt_m=120)
+    ko = KeepOut.build(t, Multirotor(), lim)
+    wps = [TourWaypoint(x_m=30.0, y_m=50.0, alt_m=25.0, vantage_index=0),
+           TourWaypoint(x_m=170.0, y_m=50.0, alt_m=25.0, vantage_index=1)]
+    path = np.array([[20.0, 50, 25], [30, 50, 25], [170, 50, 25], [20, 50, 25]])
+    tour = Tour(path_m=path, waypoints=wps, order=[0, 1], length_m=300.0, time_s=60.0,
+                planner="test")
+    a = np.array([30.0, 50, 125.0])
+    b = np.array([170.0, 50, 125.0])
+    assert check_leg(a, b, ko).terrain
+    fixed, rep = repair_tour(tour, t.home_xy_m, ko, Multirotor())
+    assert rep.climbs >= 1 and not rep.unrepaired
+    assert fixed.time_s > tour.time_s
+    from plan_survey.mission.items import build_missions
+    from plan_survey.mission.path_certificate import certify_paths
+    before = certify_paths(build_missions([tour], t, Multirotor(), lim), t, Multirotor(), lim)
+    after = certify_paths(build_missions([fixed], t, Multirotor(), lim), t, Multirotor(), lim)
+    assert not before.certified and any(v.hazard == "terrain" for v in before.violations)
+    assert after.certified
