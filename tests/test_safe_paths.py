@@ -99,6 +99,10 @@ def test_no_fly_strip_forces_detours_and_certifies(uavs, fleet, tmp_path):
     repairs = [tour.notes.get("path_repair") for tour in plan.tours]
     assert any(r and (r["detours"] or r["climbs"]) for r in repairs)
     plan.write(tmp_path)
+    page = (tmp_path / "plan.html").read_text()
+    assert 'id="path-safety">certified safe' in page and "worst-leg" in page
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["path_safety"]["certified"] and report["path_safety"]["unsafe_legs"] == 0
     for m in plan.missions:
         legs = flown_legs(read_wpl(tmp_path / f"uav-{m.uav_id}.waypoints"), t)
         assert dense_unsafe(legs, t, plan.limits) == []

@@ -259,7 +259,35 @@ def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
         "tours": tours,
         "rasters": _rasters(plan, coverage),
         "notes": notes,
+        "path_safety": _path_safety_data(plan),
     }
+
+
+def _path_safety_data(plan) -> dict | None:
+    """The path certificate's verdict and its worst leg (the closest the flown path comes to
+    an obstacle, a no-fly zone or the ground), for the page to mark."""
+    ps = getattr(plan, "path_safety", None)
+    if ps is None:
+        return None
+    worst = ps.worst_leg or None
+    leg = None
+    if worst and worst.get("from_m") and worst.get("to_m"):
+        xy = np.array([worst["from_m"][:2], worst["to_m"][:2]], float)
+        leg = _latlon(plan.terrain, xy)
+    return {"certified": bool(ps.certified), "min_clearance_m": ps.min_clearance_m,
+            "legs_checked": ps.legs_checked, "worst": worst, "worst_latlon": leg}
+
+
+def _path_safety_text(data: dict) -> str:
+    ps = data.get("path_safety")
+    if not ps:
+        return "not checked"
+    verdict = "certified safe" if ps["certified"] else "NOT certified safe"
+    w = ps.get("worst") or {}
+    where = (f"; closest: uav-{w['uav']} leg {w['index']} ({html.escape(str(w['kind']))}), "
+             f"dashed on the map" if w else "")
+    return (f"{verdict}: {ps['legs_checked']} legs, min clearance "
+            f"{ps['min_clearance_m']:.1f} m{where}")
 
 
 def _summary_html(data: dict, plan) -> str:
@@ -288,6 +316,7 @@ def _summary_html(data: dict, plan) -> str:
   ({html.escape(data["vantage_method"])})</dd>
 <dt>altitude</dt><dd>{alt}</dd>
 <dt>fleet</dt><dd>{len(data["tours"])} UAV(s), {html.escape(data["fleet_mode"])}</dd>
+<dt>flight path</dt><dd id="path-safety">{_path_safety_text(data)}</dd>
 <dt>planned in</dt><dd>{plan.planning_time_s:.2f} s</dd>
 </dl>
 <table id="uav-table">
@@ -396,6 +425,15 @@ _PAGE_JS = r"""
       color: altColour(p.alt_m), weight: 1, opacity: 0.6, fill: false, interactive: false });
   });
   group("footprints", footprints);
+  if (data.path_safety && data.path_safety.worst_latlon) {
+    var w = data.path_safety.worst;
+    group("closest leg", [L.polyline(data.path_safety.worst_latlon, {
+      className: "worst-leg", color: data.path_safety.certified ? "#b36b00" : "#d00000",
+      weight: 6, dashArray: "4 6", opacity: 0.95 })
+      .bindTooltip("closest leg: uav-" + w.uav + " leg " + w.index + " (" + w.kind + "), " +
+                   "clearance " + w.clearance_m.toFixed(2) + " m" +
+                   (w.obstacle ? " to " + w.obstacle : ""), { sticky: true })]);
+  }
   var tourLayers = {};
   data.tours.forEach(function (t, k) {
     // tours sharing one loop overlap: earlier UAVs are drawn wider beneath (as in plan.png)
