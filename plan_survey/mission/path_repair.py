@@ -228,8 +228,41 @@ def _leg_time_s(p, q, vehicle: Vehicle) -> float:
     return float(np.linalg.norm(np.asarray(q) - np.asarray(p)) / vehicle.cruise_speed_m_s)
 
 
-def _chain_time_s(chain: Sequence[np.ndarray], vehicle: Vehicle) -> float:
-    return sum(_leg_time_s(p, q, vehicle) for p, q in zip(chain[:-1], chain[1:]))
+def _chain_time_s(chain: Sequence[np.ndarray], vehicle: Vehicle,
+                  corner_radius_m: float = 2.0) -> float:
+    """Time (s) to fly the polyline ``chain`` from rest to rest. A multirotor flies through
+    its interior corners (an autopilot does not stop at a shaping waypoint): each corner is
+    rounded by a quadratic curve cut back ≤ ``corner_radius_m`` (the acceptance sphere) along
+    its legs, and the whole is timed by the velocity model (:func:`.velocity.speed_profile`).
+    A fixed wing: length over airspeed."""
+    pts = [np.asarray(p, float) for p in chain]
+    if not isinstance(vehicle, Multirotor):
+        return sum(_leg_time_s(p, q, vehicle) for p, q in zip(pts[:-1], pts[1:]))
+    if len(pts) == 2:
+        return _leg_time_s(pts[0], pts[1], vehicle)
+    from .velocity import speed_profile
+
+    out = [pts[0]]
+    for k in range(1, len(pts) - 1):
+        a, v, b = pts[k - 1], pts[k], pts[k + 1]
+        la, lb = np.linalg.norm(v - a), np.linalg.norm(b - v)
+        r = min(corner_radius_m, 0.4 * la, 0.4 * lb)
+        if r <= 1e-6:
+            out.append(v)
+            continue
+        p0 = v + (a - v) * (r / la)
+        p1 = v + (b - v) * (r / lb)
+        t = np.linspace(0.0, 1.0, 9)[:, None]
+        curve = (1 - t) ** 2 * p0 + 2 * (1 - t) * t * v + t ** 2 * p1
+        out.extend(curve)
+    out.append(pts[-1])
+    dense = [out[0][None]]
+    for p, q in zip(out[:-1], out[1:]):
+        n = max(1, int(math.ceil(np.linalg.norm(q - p) / 1.0)))
+        dense.append(p + (q - p) * (np.arange(1, n + 1) / n)[:, None])
+    path = np.vstack(dense)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
+    return float(speed_profile(path[keep], vehicle).time_s)
 
 
 def _chain_safe(chain, ko: KeepOut) -> bool:
@@ -353,7 +386,7 @@ def safe_chain(a: np.ndarray, b: np.ndarray, ko: KeepOut, vehicle: Vehicle,
     for name, chain in options:
         if not (_under_ceiling(chain, ko) and _chain_safe(chain, ko)):
             continue
-        t = _chain_time_s(chain, vehicle)
+        t = _chain_time_s(chain, vehicle, ko.limits.delta_m)
         if t < best_t:
             best, best_t, kind = chain, t, name
     if best is None:
@@ -449,7 +482,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
         inserted[k] = mid
         climbs += kind.startswith("climb")
         detours += kind.endswith("around")
-        added += _chain_time_s(repl, vehicle) - _leg_time_s(a, b, vehicle)
+        added += _chain_time_s(repl, vehicle, ko.limits.delta_m) - _leg_time_s(a, b, vehicle)
     report = RepairReport(legs_checked=len(wps) + 1, climbs=climbs, detours=detours,
                           moved_waypoints=moved, dropped_waypoints=dropped,
                           added_time_s=added, unrepaired=tuple(unrepaired))
