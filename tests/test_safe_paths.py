@@ -141,6 +141,10 @@ def _geojson(t, path: Path, *, home_xy):
     for z in t.no_fly:
         feats.append({"type": "Feature", "properties": {"role": "no-fly"},
                       "geometry": {"type": "Polygon", "coordinates": [ring(z)]}})
+    for ob in t.obstacles:
+        feats.append({"type": "Feature", "properties": {"role": "obstacle",
+                                                         "height_m": ob.height_m},
+                      "geometry": {"type": "Polygon", "coordinates": [ring(ob.footprint)]}})
     hlon, hlat = t.frame.to_wgs84(*home_xy)
     feats.append({"type": "Feature", "properties": {"role": "home"},
                   "geometry": {"type": "Point", "coordinates": [float(hlon), float(hlat)]}})
@@ -207,3 +211,39 @@ def test_dem_ridge_between_vantage_points_forces_a_raised_leg():
     after = certify_paths(build_missions([fixed], t, Multirotor(), lim), t, Multirotor(), lim)
     assert not before.certified and any(v.hazard == "terrain" for v in before.violations)
     assert after.certified
+
+
+def test_flown_track_check_against_a_building_and_a_zone():
+    """The simulator's sample-wise check: a track through a roof or a no-fly zone fails it,
+    one that keeps c2 - δ passes; the numbers are plain distances."""
+    from plan_survey.mission.path_certificate import certify_flown_tracks
+
+    t = block_with_strip()
+    lim = Limits()
+    x = np.linspace(0, 90, 200)
+    clear = np.column_stack([x, np.full_like(x, 85.0), np.full_like(x, 34.0)])  # 4 m over roof
+    low = clear.copy()
+    low[:, 2] = 30.5                                       # 0.5 m over the 30 m roof: < c2 - δ
+    through = np.column_stack([np.linspace(90, 130, 50), np.full(50, 60.0), np.full(50, 50.0)])
+    ok = certify_flown_tracks([clear], t, lim)
+    assert ok["certified"] and ok["min_clearance_m"] == pytest.approx(4.0, abs=1e-6)
+    bad = certify_flown_tracks([low], t, lim)
+    assert not bad["certified"] and bad["min_clearance_m"] == pytest.approx(0.5, abs=1e-6)
+    zone = certify_flown_tracks([through], t, lim)
+    assert not zone["certified"] and zone["worst_sample"]["no_fly"]
+
+
+@pytest.mark.slow
+def test_simulated_flight_keeps_clear_of_buildings_and_the_strip(tmp_path):
+    t = block_with_strip()
+    src = tmp_path / "block.geojson"
+    _geojson(t, src, home_xy=t.home_xy_m)
+    out = tmp_path / "out"
+    code = main([str(src), "--fov", "90", "--max-alt", "60", "--uavs", "2", "--simulate",
+                 "--speedup", "200", "--out", str(out), "--quiet"])
+    assert code == 0
+    report = json.loads((out / "report.json").read_text())
+    flown = report["flown"]["path_safety"]
+    lim = Limits(**report["limits"])
+    assert flown["certified"] and flown["samples_checked"] > 1000
+    assert flown["min_clearance_m"] >= lim.clearance_m - lim.delta_m

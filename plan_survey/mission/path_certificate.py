@@ -202,25 +202,28 @@ def cell_max_amsl_m(terrain: Terrain, dem: Optional[Dem], bounds) -> float:
     return float(_dem_box_max(dem, *bounds))
 
 
-def _dem_box_max(dem: Dem, xmin, ymin, xmax, ymax):
-    """Vectorised: highest post of the cells meeting each box (arrays or scalars)."""
+def _dem_box_posts(dem: Dem, xmin, ymin, xmax, ymax):
+    """Post index ranges (i0, j0, i1, j1), inclusive, of the cells meeting each box."""
     ny, nx = dem.shape
     i0 = np.clip(np.floor((np.asarray(xmin) - dem.x0_m) / dem.res_m), 0, nx - 1).astype(int)
     i1 = np.clip(np.ceil((np.asarray(xmax) - dem.x0_m) / dem.res_m), 0, nx - 1).astype(int)
     j0 = np.clip(np.floor((np.asarray(ymin) - dem.y0_m) / dem.res_m), 0, ny - 1).astype(int)
     j1 = np.clip(np.ceil((np.asarray(ymax) - dem.y0_m) / dem.res_m), 0, ny - 1).astype(int)
+    return i0, j0, i1, j1
+
+
+def _dem_box_max(dem: Dem, xmin, ymin, xmax, ymax):
+    """Highest post of the cells meeting each box (arrays or scalars)."""
+    i0, j0, i1, j1 = _dem_box_posts(dem, xmin, ymin, xmax, ymax)
     if np.ndim(i0) == 0:
         return dem.z_m[j0:j1 + 1, i0:i1 + 1].max()
     return np.array([dem.z_m[b:d + 1, a:c + 1].max() for a, b, c, d in zip(i0, j0, i1, j1)])
 
 
-def _dem_box_min(dem: Dem, xmin, ymin, xmax, ymax):
-    ny, nx = dem.shape
-    i0 = np.clip(np.floor((np.asarray(xmin) - dem.x0_m) / dem.res_m), 0, nx - 1).astype(int)
-    i1 = np.clip(np.ceil((np.asarray(xmax) - dem.x0_m) / dem.res_m), 0, nx - 1).astype(int)
-    j0 = np.clip(np.floor((np.asarray(ymin) - dem.y0_m) / dem.res_m), 0, ny - 1).astype(int)
-    j1 = np.clip(np.ceil((np.asarray(ymax) - dem.y0_m) / dem.res_m), 0, ny - 1).astype(int)
-    return np.array([dem.z_m[b:d + 1, a:c + 1].min() for a, b, c, d in zip(i0, j0, i1, j1)])
+def _dem_box_min(dem: Dem, xmin, ymin, xmax, ymax) -> float:
+    """Lowest post of the cells meeting one box."""
+    i0, j0, i1, j1 = _dem_box_posts(dem, xmin, ymin, xmax, ymax)
+    return float(dem.z_m[j0:j1 + 1, i0:i1 + 1].min())
 
 
 # --------------------------------------------------------------------------- one leg
@@ -299,7 +302,7 @@ def _z_low_amsl(leg: Leg, hz: Hazards, t0: float, t1: float) -> float:
     if hz.dem is None:
         ground = float(hz.terrain.ground_amsl_m)
     else:
-        ground = float(_dem_box_min(hz.dem, *[np.array([v]) for v in box])[0])
+        ground = _dem_box_min(hz.dem, *box)
     return ground + float(min(z0, z1))
 
 
