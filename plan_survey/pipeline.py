@@ -144,8 +144,9 @@ def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
 
 def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
                planner: str = "auto", uavs: int = 1, fleet: str = "shared-loop",
-               seed: int = 0) -> FleetPlan:
-    """Tours for ``uavs`` UAVs: one loop (shared, evenly spaced) or a partition."""
+               seed: int = 0, repair_paths: bool = True) -> FleetPlan:
+    """Tours for ``uavs`` UAVs: one loop (shared, evenly spaced) or a partition. A shared
+    multirotor loop is made safe (``repair_paths``) before it is shared."""
     if fleet not in FLEET_MODES:
         raise InputError("--fleet", f"unknown fleet mode '{fleet}'; choose from "
                                     f"{', '.join(FLEET_MODES)}")
@@ -165,9 +166,10 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     tour = plan_one(points, home, vehicle, limits, seed=seed)
     # the loop itself is made safe before it is shared, so that its timing (and so the
     # spacing of the UAVs along it) includes its detours; transits are repaired afterwards
-    from .mission.path_repair import KeepOut, repair_tour
-    tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
-                          vehicle, points)
+    if repair_paths:
+        from .mission.path_repair import KeepOut, repair_tour
+        tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
+                              vehicle, points)
     # straight transits to and from the loop: quicker (3 UAVs on a 260 m x 180 m box: 421 s
     # against 639 s along the loop). Transits along the loop once came within 0.3 m in the
     # simulator, while it still circled back for overshot waypoints and so drifted off the
@@ -258,7 +260,7 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
         raise CoverageNotCertified(certificate.uncovered_area_m2, certificate.fraction_seen)
     say("tours")
     fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
-                            fleet=fleet, seed=seed)
+                            fleet=fleet, seed=seed, repair_paths=repair_paths)
     fleet_plan = with_time_bounds(fleet_plan, vantage, terrain, vehicle, limits)
     if repair_paths:
         say("safe paths")

@@ -279,9 +279,16 @@ def _obstacle_name(hz: Hazards, k: int) -> str:
     return f"{k}" if fi is None else f"{k} (feature {fi})"
 
 
+def terrain_piece_m(res_m: float, w_m: float) -> float:
+    """Length (m) of the pieces a leg is cut into for the DEM test: at most half a post
+    spacing and at most w (so a piece's box is little larger than its corridor), ≥ 0.5 m."""
+    return max(0.5, min(res_m / 2.0, w_m))
+
+
 def _pieces(leg: Leg, hz: Hazards) -> np.ndarray:
-    """Parameters 0 = t_0 < … < t_m = 1 cutting the leg into pieces ≤ half a post spacing."""
-    step = (hz.dem.res_m / 2.0) if hz.dem is not None else math.inf
+    """Parameters 0 = t_0 < … < t_m = 1 cutting the leg into pieces of at most
+    :func:`terrain_piece_m`."""
+    step = terrain_piece_m(hz.dem.res_m, hz.w_m) if hz.dem is not None else math.inf
     n = max(1, int(math.ceil(leg.length_2d_m / step))) if math.isfinite(step) else 1
     return np.linspace(0.0, 1.0, n + 1)
 

@@ -45,13 +45,13 @@ from ..models import FixedWing, Limits, Multirotor, Vehicle
 from ..terrain.dem import Dem
 from ..terrain.checks import PATH_MARGIN_M
 from ..terrain.model import Terrain
-from .path_certificate import corridor_half_width_m
+from .path_certificate import corridor_half_width_m, terrain_piece_m
 from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint
 
 #: extra clearance (m) the planner keeps beyond what the certificate requires
 PLANNER_MARGIN_M = PATH_MARGIN_M
 #: sampling step (m) along legs in the planner's own check
-SAMPLE_STEP_M = 0.5
+SAMPLE_STEP_M = PATH_MARGIN_M
 #: corners per quarter circle of the buffered keep-out polygons (graph size vs. path length)
 _GRAPH_QUAD_SEGS = 2
 #: how far (m) beyond a blocked leg's box the visibility graph looks for polygons
@@ -134,9 +134,17 @@ class KeepOut:
             r = self.w_m + SAMPLE_STEP_M
             offs = [(0, 0), (r, 0), (-r, 0), (0, r), (0, -r)]
             return np.max([self.ground_amsl(x + a, y + b) for a, b in offs], axis=0)
-        r = self.w_m + SAMPLE_STEP_M / 2.0
+        r = terrain_reach_m(self.w_m, self.dem.res_m)
         return np.array([self.dem.max_within_m(float(a), float(b), r)
                          for a, b in zip(x.ravel(), y.ravel())]).reshape(x.shape)
+
+
+def terrain_reach_m(w_m: float, res_m: float) -> float:
+    """Half-side (m) of the square around a sample whose DEM cells bound the ground the
+    planner keeps c2 above: w + one certificate piece + one sample step, so every box the
+    certificate judges a piece by lies inside the squares of the samples on that piece
+    (the planner is never less strict than the certificate)."""
+    return w_m + terrain_piece_m(res_m, w_m) + SAMPLE_STEP_M
 
 
 def _half_diagonal(poly) -> float:

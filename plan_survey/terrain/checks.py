@@ -61,8 +61,11 @@ def min_safe_alt_agl_m(x_m: float, y_m: float, terrain: Terrain, occ: Occluders,
     g = float(occ.ground(np.array([x_m]), np.array([y_m]))[0])
     need = g + limits.min_alt_m
     if occ.dem is not None:
-        # the ground within δ (+ margin) of the point, flown through, is below it by c2
-        reach_dem = max(c2, limits.delta_m + PATH_MARGIN_M)
+        # the ground near the point, flown through within δ, is below it by c2; the reach
+        # is the one the path planner judges a leg's ground by (path_repair.terrain_reach_m)
+        w = limits.delta_m
+        piece = max(PATH_MARGIN_M, min(occ.dem.res_m / 2.0, w))
+        reach_dem = max(c2, w + piece + PATH_MARGIN_M)
         need = max(need, occ.dem.max_within_m(x_m, y_m, reach_dem) + c2)
     # the aircraft passes anywhere within δ of the point: the flown-path rule (path
     # certificate) wants c2 + δ horizontally from a footprint, or c2 above its top
