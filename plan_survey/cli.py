@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Optional, Sequence
@@ -72,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="mission altitude reference (relative to home)")
     g.add_argument("--upload", help="pymavlink URL(s), comma-separated: uav-k goes to the k-th")
     g.add_argument("--signing-key", help="file with a 32-byte MAVLink 2 signing key")
+    g.add_argument("--link-timeout", metavar="S",
+                   help="overall deadline of each vehicle's mission upload and verifying "
+                        "download, seconds (default 20 s + 1 s per mission item)")
     g.add_argument("--simulate", action="store_true",
                    help="fly the plan in the built-in simulator over UDP loopback")
     g.add_argument("--flavour", default="px4", choices=["px4", "ardupilot"],
@@ -136,6 +140,7 @@ def run_plan(args) -> int:
     from .pipeline import plan_survey
 
     camera, vehicle, limits = _models(args)
+    link_timeout_s = _link_timeout(args.link_timeout)
     upload_urls = _parse_urls(args.upload) if args.upload else None
     terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem)
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
@@ -159,13 +164,27 @@ def run_plan(args) -> int:
     if upload_urls is not None:
         from .io.mavlink_client import upload_missions
         upload_missions(upload_urls, plan.missions, signing_key_path=args.signing_key,
-                        progress=_progress(args))
+                        progress=_progress(args), link_timeout_s=link_timeout_s)
     close_cli_progress(args)
     if args.json:
         print(json.dumps(plan.report(), indent=2))
     elif not args.quiet:
         print(plan_summary(plan, written, uploaded_to=upload_urls))
     return 0
+
+
+def _link_timeout(text: Optional[str]) -> Optional[float]:
+    """--link-timeout S: a finite number of seconds > 0 (None: the size-derived default)."""
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError("--link-timeout", f"expected seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise InputError("--link-timeout", f"must be a finite number of seconds > 0, "
+                                           f"got {text}")
+    return value
 
 
 def _parse_urls(text: str) -> list[str]:

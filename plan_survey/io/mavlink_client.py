@@ -52,6 +52,14 @@ MAX_RETRIES = 5
 #: ~0.1 ms, and a sleeping thread (or a halted virtual CPU) takes about as long again to
 #: wake; on a radio link the poll is at most this much CPU per item
 TRANSFER_POLL_S = 0.001
+#: replies that do not advance a transfer (a repeated or out-of-range request, a stale or
+#: INVALID_SEQUENCE ack, an item other than the one requested) tolerated per item; lossy
+#: links with duplicates produce a few, a vehicle stuck in a loop produces them forever
+MAX_USELESS_REPLIES = 16
+#: overall deadline of one vehicle's mission transfer: LINK_DEADLINE_BASE_S +
+#: LINK_DEADLINE_PER_ITEM_S × items (upload, both attempts and the verifying download)
+LINK_DEADLINE_BASE_S = 20.0
+LINK_DEADLINE_PER_ITEM_S = 1.0
 GCS_SYSID = 255
 GCS_COMPID = M.MAV_COMP_ID_MISSIONPLANNER  # 190
 
@@ -130,6 +138,45 @@ class TransferTimeout(LinkError):
     """The retries of one message ran out (a lossy link); a fresh transfer may succeed."""
 
 
+class VehicleMisbehaves(TransferTimeout):
+    """The vehicle kept replying without advancing the transfer (MAX_USELESS_REPLIES)."""
+
+
+def link_deadline_s(n_items: int, override_s: Optional[float] = None) -> float:
+    """Overall deadline (s) of a mission transfer of ``n_items`` items on the wire:
+    ``override_s`` (``--link-timeout``) if given, else 20 s + 1 s per item."""
+    if override_s is not None:
+        return float(override_s)
+    return LINK_DEADLINE_BASE_S + LINK_DEADLINE_PER_ITEM_S * max(0, int(n_items))
+
+
+class _Useless:
+    """Replies that did not advance a transfer since it last advanced, by kind."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.total = 0
+        self._kinds: dict[str, list] = {}
+
+    def add(self, key: str, what: str, tail: str = "") -> None:
+        self.total += 1
+        k = self._kinds.setdefault(key, [0, what, tail])
+        k[0] += 1
+        k[1], k[2] = what, tail
+
+    @property
+    def exhausted(self) -> bool:
+        return self.total > MAX_USELESS_REPLIES
+
+    def describe(self) -> str:
+        if not self._kinds:
+            return "sent nothing useful"
+        count, what, tail = max(self._kinds.values(), key=lambda k: k[0])
+        return f"{what} {count} times" + (f" {tail}" if tail else "")
+
+
 @dataclass
 class UploadResult:
     """Outcome of one vehicle's upload. ``ok`` only with ACK ACCEPTED and a matching download."""
@@ -177,7 +224,7 @@ class MavlinkLink:
 
     def __init__(self, url: str, *, name: Optional[str] = None,
                  signing_key: Optional[bytes] = None, source_system: int = GCS_SYSID,
-                 source_component: int = GCS_COMPID):
+                 source_component: int = GCS_COMPID, link_timeout_s: Optional[float] = None):
         from pymavlink import mavutil
 
         self.url = url
@@ -219,6 +266,9 @@ class MavlinkLink:
         self._queue: list = []
         self._last_hb_tx = 0.0
         self._poll_s = 0.0          # TRANSFER_POLL_S while a mission transfer runs
+        #: overall deadline of each mission transfer (None: link_deadline_s of its size)
+        self.link_timeout_s = link_timeout_s
+        self._deadline_total_s: Optional[float] = None
         self.closed = False
 
     # ------------------------------------------------------------------ low level
@@ -391,14 +441,32 @@ class MavlinkLink:
                     and int(getattr(m, "mission_type", 0) or 0) == mission_type)
         return pred
 
+    def _deadline(self, n_items: int, deadline: Optional[float]) -> float:
+        """Absolute monotonic deadline of a transfer: the caller's, or one from now."""
+        if deadline is not None:
+            return deadline
+        self._deadline_total_s = link_deadline_s(n_items, self.link_timeout_s)
+        return time.monotonic() + self._deadline_total_s
+
+    def _past_deadline(self, deadline: float, what: str, useless: "_Useless") -> LinkError:
+        total = self._deadline_total_s
+        why = f"; the vehicle {useless.describe()}" if useless.total else ""
+        budget = f" of {total:g} s" if total else ""
+        return LinkError(self.name, f"{what} did not finish within the link deadline"
+                                    f"{budget}{why}")
+
     def upload_items(self, items: Sequence[WireItem], mission_type: int = 0,
-                     progress: Optional[Callable[[int, int], None]] = None) -> str:
-        """Upload ``items`` (seq 0..n-1). Returns the ACK name; LinkError on failure."""
+                     progress: Optional[Callable[[int, int], None]] = None, *,
+                     deadline: Optional[float] = None) -> str:
+        """Upload ``items`` (seq 0..n-1). Returns the ACK name; LinkError on failure.
+
+        Ends by ``deadline`` (time.monotonic(); default: :func:`link_deadline_s` from now)."""
         with self._transfer():
-            return self._upload_items(items, mission_type, progress)
+            return self._upload_items(items, mission_type, progress,
+                                      self._deadline(len(items), deadline))
 
     def _upload_items(self, items: Sequence[WireItem], mission_type: int,
-                      progress: Optional[Callable[[int, int], None]]) -> str:
+                      progress: Optional[Callable[[int, int], None]], deadline: float) -> str:
         ts, tc = self.target_system, self.target_component
         n = len(items)
         for k, it in enumerate(items):
@@ -422,88 +490,157 @@ class MavlinkLink:
         self.mav.mission_count_send(ts, tc, n, mission_type)
         last = None          # None: the COUNT; else the seq of the last item sent
         sent_last = False
-        highest = -1
-        retries = 0
+        highest = -1         # the highest seq sent in order (0, 1, 2, ...)
+        timeouts = 0         # per item: timeouts since the transfer last advanced
+        useless = _Useless()  # per item: replies that did not advance it
         timeout = DEFAULT_TIMEOUT_S
+        wait_until = time.monotonic() + timeout   # not extended by useless replies
         pred = self._mission_msg(mission_type)
+
+        def wanted() -> str:
+            return "the MISSION_ACK" if sent_last else f"item {highest + 1}"
+
         while True:
-            m = self.wait(pred, timeout)
+            now = time.monotonic()
+            if now >= deadline:
+                raise self._past_deadline(deadline, f"mission upload ({n} items, at "
+                                          f"{wanted()})", useless)
+            m = self.wait(pred, min(wait_until, deadline) - now)
             if m is None:
-                retries += 1
-                if retries > MAX_RETRIES:
+                if time.monotonic() >= deadline:
+                    continue
+                timeouts += 1
+                if timeouts > MAX_RETRIES:
                     what = ("MISSION_REQUEST after MISSION_COUNT" if last is None else
                             f"reply after item {last}")
+                    did = f"; the vehicle {useless.describe()}" if useless.total else ""
                     raise TransferTimeout(self.name, f"mission upload timed out: no {what} after "
-                                               f"{MAX_RETRIES} retries")
+                                               f"{MAX_RETRIES} retries{did}")
                 if last is None:
                     self.mav.mission_count_send(ts, tc, n, mission_type)
                 else:
                     send_item(last)
+                wait_until = time.monotonic() + timeout
                 continue
             if m.get_type() == "MISSION_ACK":
                 code = int(m.type)
                 if code == M.MAV_MISSION_ACCEPTED:
                     if n == 0 or sent_last:
                         return mission_result_name(code)
-                    continue  # a stale ACK of an earlier transfer: not ours
-                if code == M.MAV_MISSION_INVALID_SEQUENCE:
-                    continue  # ArduPilot: duplicate/out-of-order item; transfer continues
-                raise LinkError(self.name, f"vehicle rejected the mission: "
-                                           f"{mission_result_name(code)} ({code})")
-            seq = int(m.seq)
-            if not 0 <= seq < n:
-                continue
-            send_item(seq)
-            last = seq
-            if seq == n - 1:
-                sent_last = True
-            if seq > highest:
-                highest = seq
-                retries = 0
-                if progress:
-                    progress(seq + 1, n)
-            timeout = ITEM_TIMEOUT_S if not sent_last else DEFAULT_TIMEOUT_S / 3
+                    # a stale ACK of an earlier transfer: not ours
+                    useless.add("stale", "kept acknowledging stale MAV_MISSION_ACCEPTED",
+                                f"(before our last item was sent) instead of requesting "
+                                f"{wanted()}")
+                elif code == M.MAV_MISSION_INVALID_SEQUENCE:
+                    # ArduPilot: duplicate/out-of-order item; the transfer continues
+                    useless.add("invalid", "kept acknowledging MAV_MISSION_INVALID_SEQUENCE",
+                                f"instead of requesting {wanted()}")
+                else:
+                    raise LinkError(self.name, f"vehicle rejected the mission: "
+                                               f"{mission_result_name(code)} ({code})")
+            else:
+                seq = int(m.seq)
+                if not 0 <= seq < n:
+                    useless.add("range", f"requested seq {seq} outside 0..{n - 1}")
+                else:
+                    send_item(seq)
+                    last = seq
+                    wait_until = time.monotonic() + timeout
+                    if seq == highest + 1:        # the transfer advances
+                        highest = seq
+                        timeouts = 0
+                        useless.reset()
+                        if seq == n - 1:
+                            sent_last = True
+                        if progress:
+                            progress(seq + 1, n)
+                        timeout = ITEM_TIMEOUT_S if not sent_last else DEFAULT_TIMEOUT_S / 3
+                        wait_until = time.monotonic() + timeout
+                    else:
+                        useless.add(f"seq{seq}", f"requested seq {seq}",
+                                    f"while {wanted()} was due")
+            if useless.exhausted:
+                raise VehicleMisbehaves(self.name, f"mission upload ({n} items) abandoned: "
+                                                   f"the vehicle {useless.describe()}")
 
-    def download_items(self, mission_type: int = 0) -> list[WireItem]:
-        """Download the vehicle's stored list (ArduPilot: with home at seq 0)."""
+    def download_items(self, mission_type: int = 0, *, expected_count: Optional[int] = None,
+                       deadline: Optional[float] = None) -> list[WireItem]:
+        """Download the vehicle's stored list (ArduPilot: with home at seq 0).
+
+        With ``expected_count`` (what was uploaded) a different MISSION_COUNT ends the
+        download at once (LinkError) instead of fetching up to 65,535 items first."""
         with self._transfer():
-            return self._download_items(mission_type)
+            return self._download_items(mission_type, expected_count, deadline)
 
-    def _download_items(self, mission_type: int) -> list[WireItem]:
+    def _download_items(self, mission_type: int, expected_count: Optional[int],
+                        deadline: Optional[float]) -> list[WireItem]:
         ts, tc = self.target_system, self.target_component
         self._queue.clear()
+        # until the count is known, the deadline of the expected (or an empty) list
+        end = self._deadline(expected_count or 0, deadline)
+        useless = _Useless()
 
-        def is_count(m):
-            return (m.get_type() == "MISSION_COUNT"
+        def mission_msg(m) -> bool:
+            return (m.get_type() in ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM",
+                                     "MISSION_ACK")
                     and int(getattr(m, "mission_type", 0) or 0) == mission_type)
 
-        for attempt in range(MAX_RETRIES + 1):
-            self.mav.mission_request_list_send(ts, tc, mission_type)
-            m = self.wait(lambda m: is_count(m) or self._is_nack(m, mission_type),
-                          DEFAULT_TIMEOUT_S)
-            if m is not None:
-                break
-        else:
-            raise TransferTimeout(self.name, f"mission download timed out: no MISSION_COUNT after "
-                                       f"{MAX_RETRIES} retries")
+        def exchange(send, accept, what: str):
+            """Send, wait for the reply ``accept`` takes; retries and useless replies
+            bounded."""
+            useless.reset()
+            for attempt in range(MAX_RETRIES + 1):
+                send()
+                wait_until = time.monotonic() + (DEFAULT_TIMEOUT_S if "COUNT" in what
+                                                 else ITEM_TIMEOUT_S)
+                while True:
+                    now = time.monotonic()
+                    if now >= end:
+                        raise self._past_deadline(end, f"mission download (at {what})", useless)
+                    m = self.wait(mission_msg, min(wait_until, end) - now)
+                    if m is None:
+                        if time.monotonic() >= end:
+                            continue
+                        break
+                    t = m.get_type()
+                    if t == "MISSION_ACK" and self._is_nack(m, mission_type):
+                        return m
+                    if accept(m):
+                        return m
+                    if t == "MISSION_ACK":
+                        useless.add(f"ack{int(m.type)}", f"kept acknowledging "
+                                    f"{mission_result_name(int(m.type))}",
+                                    f"instead of sending {what}")
+                    elif t == "MISSION_COUNT":
+                        useless.add("count", f"sent MISSION_COUNT {int(m.count)}",
+                                    f"instead of {what}")
+                    else:
+                        useless.add(f"item{int(m.seq)}", f"sent item {int(m.seq)}",
+                                    f"instead of {what}")
+                    if useless.exhausted:
+                        raise VehicleMisbehaves(self.name, f"mission download abandoned: the "
+                                                           f"vehicle {useless.describe()}")
+            did = f"; the vehicle {useless.describe()}" if useless.total else ""
+            raise TransferTimeout(self.name, f"mission download timed out: no {what} after "
+                                             f"{MAX_RETRIES} retries{did}")
+
+        m = exchange(lambda: self.mav.mission_request_list_send(ts, tc, mission_type),
+                     lambda m: m.get_type() == "MISSION_COUNT", "the MISSION_COUNT")
         if m.get_type() == "MISSION_ACK":
             raise LinkError(self.name, f"vehicle refused the download: "
                                        f"{mission_result_name(int(m.type))} ({int(m.type)})")
         count = int(m.count)
+        if expected_count is not None and count != expected_count:
+            raise LinkError(self.name, f"downloaded mission does not match the upload: the "
+                                       f"vehicle reports {count} items, uploaded "
+                                       f"{expected_count}")
+        if deadline is None and expected_count is None:
+            end = self._deadline(count, None)
         items: list[WireItem] = []
         for seq in range(count):
-            for attempt in range(MAX_RETRIES + 1):
-                self.mav.mission_request_int_send(ts, tc, seq, mission_type)
-                got = self.wait(lambda m: (m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
-                                           and int(m.seq) == seq
-                                           and int(getattr(m, "mission_type", 0) or 0)
-                                           == mission_type)
-                                or self._is_nack(m, mission_type), ITEM_TIMEOUT_S)
-                if got is not None:
-                    break
-            else:
-                raise TransferTimeout(self.name, f"mission download timed out at item {seq} after "
-                                           f"{MAX_RETRIES} retries")
+            got = exchange(lambda: self.mav.mission_request_int_send(ts, tc, seq, mission_type),
+                           lambda m: (m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
+                                      and int(m.seq) == seq), f"item {seq}")
             if got.get_type() == "MISSION_ACK":
                 raise LinkError(self.name, f"vehicle aborted the download at item {seq}: "
                                            f"{mission_result_name(int(got.type))}")
@@ -517,14 +654,19 @@ class MavlinkLink:
                 and int(getattr(m, "mission_type", 0) or 0) == mission_type
                 and int(m.type) not in (M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_INVALID_SEQUENCE))
 
-    def clear(self, mission_type: int = 0) -> None:
+    def clear(self, mission_type: int = 0, *, deadline: Optional[float] = None) -> None:
+        """MISSION_CLEAR_ALL → MISSION_ACK (retried; ends by the deadline)."""
         ts, tc = self.target_system, self.target_component
+        end = self._deadline(0, deadline)
         self._queue.clear()
         for attempt in range(MAX_RETRIES + 1):
+            left = end - time.monotonic()
+            if left <= 0:
+                raise self._past_deadline(end, "mission clear", _Useless())
             self.mav.mission_clear_all_send(ts, tc, mission_type)
             m = self.wait(lambda m: m.get_type() == "MISSION_ACK"
                           and int(getattr(m, "mission_type", 0) or 0) == mission_type,
-                          DEFAULT_TIMEOUT_S)
+                          min(DEFAULT_TIMEOUT_S, left))
             if m is None:
                 continue
             if int(m.type) != M.MAV_MISSION_ACCEPTED:
@@ -538,19 +680,23 @@ class MavlinkLink:
         """Upload a types.Mission, then download and compare. LinkError unless both succeed.
 
         A transfer whose retries ran out (TransferTimeout) is started afresh, ``attempts``
-        times in all; a rejection (NACK) or a mismatch is never retried.
+        times in all; a rejection (NACK) or a mismatch is never retried. Everything (every
+        attempt, the verifying download) ends within :func:`link_deadline_s` of the item
+        count (or ``link_timeout_s``), else LinkError.
         """
         t0 = time.monotonic()
         if self.target_system is None:
             raise LinkError(self.name, "not connected (no heartbeat yet)")
         wire = wire_items_from_mission(mission, self.flavour or GENERIC)
+        self._deadline_total_s = link_deadline_s(len(wire), self.link_timeout_s)
+        deadline = t0 + self._deadline_total_s
         for attempt in range(attempts):
             try:
-                ack = self.upload_items(wire, progress=progress)
-                got = self.download_items()
+                ack = self.upload_items(wire, progress=progress, deadline=deadline)
+                got = self.download_items(expected_count=len(wire), deadline=deadline)
                 break
             except TransferTimeout:
-                if attempt == attempts - 1:
+                if attempt == attempts - 1 or time.monotonic() >= deadline:
                     raise
         why = compare_downloads(wire, got, self.flavour or GENERIC)
         if why is not None:
@@ -651,10 +797,12 @@ class MavlinkLink:
 
 
 def connect(url: str, *, signing_key: Optional[bytes] = None, timeout_s: float = 5.0,
-            name: Optional[str] = None, target_system: Optional[int] = None) -> MavlinkLink:
+            name: Optional[str] = None, target_system: Optional[int] = None,
+            link_timeout_s: Optional[float] = None) -> MavlinkLink:
     """Open ``url`` and wait for a vehicle heartbeat (LinkError: malformed URL, port in use,
-    no heartbeat within ``timeout_s``)."""
-    link = MavlinkLink(url, name=name, signing_key=signing_key)
+    no heartbeat within ``timeout_s``). ``link_timeout_s`` overrides the deadline of each
+    mission transfer (:func:`link_deadline_s`)."""
+    link = MavlinkLink(url, name=name, signing_key=signing_key, link_timeout_s=link_timeout_s)
     try:
         link.wait_heartbeat(timeout_s, target_system=target_system)
     except BaseException:
@@ -666,7 +814,8 @@ def connect(url: str, *, signing_key: Optional[bytes] = None, timeout_s: float =
 def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=None,
                     progress=None, *,
                     heartbeat_timeout_s: float = 5.0, raise_on_error: bool = True,
-                    signing_key: Optional[bytes] = None) -> list[UploadResult]:
+                    signing_key: Optional[bytes] = None,
+                    link_timeout_s: Optional[float] = None) -> list[UploadResult]:
     """Send mission k to URL k, all vehicles concurrently (one thread each).
 
     ``progress`` is the project's progress callable (plan_survey.progress): one step
@@ -674,7 +823,8 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
     vehicle; a result
     is ok only after MISSION_ACK ACCEPTED and a matching download. With ``raise_on_error``
     (the default) a LinkError naming every failed vehicle is raised after all threads end;
-    it carries ``.results``.
+    it carries ``.results``. Each vehicle ends within ``heartbeat_timeout_s`` plus its
+    transfer deadline (``link_timeout_s``, default :func:`link_deadline_s` of its items).
     """
     if len(urls) != len(missions):
         raise InputError("--upload", f"{len(urls)} URL(s) for {len(missions)} mission(s); "
@@ -699,7 +849,7 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
 
         try:
             with connect(url, signing_key=key, timeout_s=heartbeat_timeout_s,
-                         name=name) as link:
+                         name=name, link_timeout_s=link_timeout_s) as link:
                 res = link.upload_mission(mission, progress=cb)
                 res.url = url
                 results[k] = res

@@ -1,0 +1,387 @@
+"""Issue 12 hardening of the MAVLink side: every transfer ends, signing cannot be jammed,
+the simulator refuses non-finite commands and items.
+
+A fake misbehaving vehicle (``FakeVehicle``: a pymavlink endpoint on a loopback UDP socket in
+a thread, written here and independent of the simulator) plays each hostile behaviour; the
+oracles are the documented bound (``link_deadline_s``: 20 s + 1 s per item, or
+``--link-timeout``), measured wall time, what the fake vehicle received, and the simulator's
+own stored state.
+"""
+from __future__ import annotations
+
+import json
+import random
+import socket
+import threading
+import time
+
+import pytest
+
+from plan_survey.errors import LinkError
+from plan_survey.io.mavlink_client import (MAX_RETRIES, MAX_USELESS_REPLIES, connect,
+                                           link_deadline_s, upload_missions)
+from plan_survey.io.mavlink_defs import M, wire_items_from_mission
+from simhelpers import make_mission, make_terrain
+
+TERRAIN = make_terrain()
+PTS = [(40, 0), (40, 40), (0, 40), (-30, 10), (-10, -20)]
+MISSION = make_mission(TERRAIN, PTS)
+N_WIRE = len(wire_items_from_mission(MISSION, "px4"))
+HEARTBEAT_S = 2.0
+SLACK_S = 2.0      # thread start, the last 1.5 s wait in flight, a loaded 2-core machine
+
+
+class FakeVehicle:
+    """A PX4-looking vehicle (sysid 7) on 127.0.0.1 that heartbeats at 2 Hz and hands every
+    received message to ``on_msg(fake, msg)``; ``tick(fake)`` runs every ``tick_s``."""
+
+    def __init__(self, on_msg=None, tick=None, tick_s: float = 0.1, key: bytes | None = None):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.01)
+        self.url = f"udpout:127.0.0.1:{self.sock.getsockname()[1]}"
+        self.mav = M.MAVLink(None, srcSystem=7, srcComponent=1)
+        self.mav.robust_parsing = True
+        if key is not None:
+            self.mav.signing.secret_key = key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+        self.on_msg, self.tick, self.tick_s = on_msg, tick, tick_s
+        self.peer = None
+        self.received: list = []
+        self.sent_raw: list[bytes] = []
+        self.state: dict = {}
+        self._stop = threading.Event()
+        self._th = threading.Thread(target=self._run, daemon=True)
+
+    def send(self, msg) -> None:
+        if self.peer is None:
+            return
+        buf = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.sent_raw.append(bytes(buf))
+        self.sock.sendto(buf, self.peer)
+
+    def send_raw(self, data: bytes) -> None:
+        if self.peer is not None:
+            self.sock.sendto(data, self.peer)
+
+    def _run(self) -> None:
+        next_hb = next_tick = 0.0
+        while not self._stop.is_set():
+            try:
+                data, self.peer = self.sock.recvfrom(65535)
+                msgs = self.mav.parse_buffer(data) or []
+                self.mav.buf, self.mav.buf_index = bytearray(), 0
+                for m in msgs:
+                    if m.get_type() == "BAD_DATA":
+                        continue
+                    self.received.append(m)
+                    if self.on_msg:
+                        self.on_msg(self, m)
+            except socket.timeout:
+                pass
+            now = time.monotonic()
+            if self.peer is not None and now >= next_hb:
+                next_hb = now + 0.5
+                self.send(self.mav.heartbeat_encode(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4,
+                                                    0, 0, M.MAV_STATE_STANDBY))
+            if self.tick and self.peer is not None and now >= next_tick:
+                next_tick = now + self.tick_s
+                self.tick(self)
+
+    def __enter__(self) -> "FakeVehicle":
+        self._th.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._th.join()
+        self.sock.close()
+
+    def count_of(self, mtype: str) -> int:
+        return sum(1 for m in self.received if m.get_type() == mtype)
+
+
+def _req(fake, seq):
+    fake.send(fake.mav.mission_request_int_encode(255, 190, seq, 0))
+
+
+def _ack(fake, code):
+    fake.send(fake.mav.mission_ack_encode(255, 190, code, 0))
+
+
+def _on_count_or_item(fn):
+    def on_msg(fake, m):
+        if m.get_type() == "MISSION_COUNT":
+            fake.state["n"] = int(m.count)
+            fn(fake, m)
+        elif m.get_type() == "MISSION_ITEM_INT":
+            fn(fake, m)
+    return on_msg
+
+
+def _seq0_forever(fake, m):
+    _req(fake, 0)
+
+
+def _backwards(fake, m):
+    n = fake.state["n"]
+    k = fake.state.get("k", 0)
+    fake.state["k"] = k + 1
+    _req(fake, n - 1 - k % n)
+
+
+def _random_seq(fake, m):
+    rng = fake.state.setdefault("rng", random.Random(5))
+    _req(fake, rng.randrange(fake.state["n"]))
+
+
+def _out_of_range(fake, m):
+    """Honest for items 0 and 1, then asks for seq 9999 after every item."""
+    seq = -1 if m.get_type() == "MISSION_COUNT" else int(m.seq)
+    _req(fake, seq + 1 if seq < 1 else 9999)
+
+
+def _first_then_seq0(fake, m):
+    """Honest for item 0, then asks for it again and again."""
+    if m.get_type() == "MISSION_COUNT":
+        _req(fake, 0)
+    elif int(m.seq) == 0 and not fake.state.get("got0"):
+        fake.state["got0"] = True
+        _req(fake, 1)
+    else:
+        _req(fake, 0)
+
+
+SCENARIOS = {
+    # name: (on_msg, tick, the words the error must contain)
+    "seq0-again-and-again": (_on_count_or_item(_seq0_forever), None, "requested seq 0"),
+    "seq0-after-advancing": (_on_count_or_item(_first_then_seq0), None, "requested seq 0"),
+    "backwards": (_on_count_or_item(_backwards), None, "requested seq"),
+    "random": (_on_count_or_item(_random_seq), None, "requested seq"),
+    "out-of-range": (_on_count_or_item(_out_of_range), None, "outside 0..6"),
+    "out-of-range-every-100ms": (None, lambda f: _req(f, 9999), "requested seq 9999 outside"),
+    "stale-accepted-every-100ms": (None, lambda f: _ack(f, M.MAV_MISSION_ACCEPTED),
+                                   "kept acknowledging stale MAV_MISSION_ACCEPTED"),
+    "invalid-sequence-every-100ms": (None, lambda f: _ack(f, M.MAV_MISSION_INVALID_SEQUENCE),
+                                     "kept acknowledging MAV_MISSION_INVALID_SEQUENCE"),
+    "seq0-every-100ms": (None, lambda f: _req(f, 0), "requested seq 0"),
+}
+
+
+def _upload_fails(fake, link_timeout_s=None) -> tuple[str, float]:
+    """Upload MISSION to the fake vehicle; returns (error text, elapsed s). Never success."""
+    t0 = time.monotonic()
+    with pytest.raises(LinkError) as ei:
+        upload_missions([fake.url], [MISSION], heartbeat_timeout_s=HEARTBEAT_S,
+                        link_timeout_s=link_timeout_s)
+    elapsed = time.monotonic() - t0
+    res = ei.value.results
+    assert len(res) == 1 and not res[0].ok and not res[0].verified
+    return str(ei.value), elapsed
+
+
+def test_deadline_formula():
+    assert link_deadline_s(0) == 20.0
+    assert link_deadline_s(7) == 27.0
+    assert link_deadline_s(1000) == 1020.0
+    assert link_deadline_s(1000, 3.5) == 3.5
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_misbehaving_vehicle_ends_within_the_bound(name):
+    on_msg, tick, words = SCENARIOS[name]
+    with FakeVehicle(on_msg, tick) as fake:
+        err, elapsed = _upload_fails(fake)
+    assert elapsed <= HEARTBEAT_S + link_deadline_s(N_WIRE) + SLACK_S, (name, elapsed)
+    assert err.startswith(f"uav-1 ({fake.url}): ") and "\n" not in err
+    assert words in err, err
+    # it ended on the per-item limit of useless replies, long before the deadline: at most
+    # 2 attempts × (MAX_USELESS_REPLIES + 1) replies 100 ms apart, 1.5 s before each
+    assert elapsed <= HEARTBEAT_S + 2 * (1.5 + (MAX_USELESS_REPLIES + 1) * 0.1 * 1.5) + SLACK_S
+
+
+def test_repeated_seq0_names_the_count():
+    with FakeVehicle(_on_count_or_item(_seq0_forever)) as fake:
+        err, _ = _upload_fails(fake)
+    # one honest first request, then MAX_USELESS_REPLIES + 1 repeats end the transfer
+    assert f"requested seq 0 {MAX_USELESS_REPLIES + 1} times" in err, err
+    # the client answered every in-range request: 2 attempts
+    assert fake.count_of("MISSION_COUNT") == 2
+
+
+def test_silent_vehicle_ends_at_the_link_timeout():
+    """Heartbeats only; --link-timeout 3 caps it (the retries alone would take 2 × 9 s)."""
+    with FakeVehicle() as fake:
+        err, elapsed = _upload_fails(fake, link_timeout_s=3.0)
+    assert elapsed <= HEARTBEAT_S + 3.0 + SLACK_S, elapsed
+    assert "did not finish within the link deadline of 3 s" in err, err
+    assert fake.count_of("MISSION_COUNT") >= 2        # it did retry before the deadline
+
+
+def test_silent_vehicle_ends_within_the_default_bound():
+    """No override: 1 + MAX_RETRIES COUNTs 1.5 s apart per attempt, 2 attempts, then the
+    retries are spent; all inside 20 s + 1 s per item."""
+    with FakeVehicle() as fake:
+        err, elapsed = _upload_fails(fake)
+    assert elapsed <= HEARTBEAT_S + link_deadline_s(N_WIRE) + SLACK_S, elapsed
+    assert "retries" in err or "deadline" in err, err
+    assert fake.count_of("MISSION_COUNT") == 2 * (1 + MAX_RETRIES)
+
+
+def _replaying_vehicle(recorded: list[bytes]):
+    """Replays a recording of a genuine vehicle's upload replies every 100 ms, whatever we
+    send."""
+    def tick(fake):
+        k = fake.state.get("k", 0)
+        fake.state["k"] = k + 1
+        fake.send_raw(recorded[k % len(recorded)])
+    return tick
+
+
+def test_replaying_vehicle_is_never_a_success():
+    """A vehicle that replays the packets of an earlier, genuine transfer (requests 0..n-1
+    and an ACCEPTED ack) but stores nothing: the ACK may look right, the verifying download
+    cannot, so the upload ends in LinkError within the bound."""
+    rec = FakeVehicle()
+    rec.peer = ("127.0.0.1", 9)          # packed only; recorded in sent_raw
+    for seq in range(N_WIRE):
+        _req(rec, seq)
+    _ack(rec, M.MAV_MISSION_ACCEPTED)
+    rec.sock.close()
+    recorded = rec.sent_raw
+    with FakeVehicle(tick=_replaying_vehicle(recorded), tick_s=0.05) as fake:
+        err, elapsed = _upload_fails(fake, link_timeout_s=6.0)
+    assert elapsed <= HEARTBEAT_S + 6.0 + SLACK_S, elapsed
+    assert "MISSION_COUNT" in err or "deadline" in err or "does not match" in err, err
+
+
+def _honest_upload_then(download_count: int):
+    """Accepts the upload like a vehicle, then reports ``download_count`` items and serves
+    any item requested."""
+    def on_msg(fake, m):
+        t = m.get_type()
+        if t == "MISSION_COUNT":
+            fake.state["n"] = int(m.count)
+            fake.state["items"] = []
+            _req(fake, 0)
+        elif t == "MISSION_ITEM_INT":
+            items = fake.state["items"]
+            if int(m.seq) == len(items):
+                items.append(m)
+            if len(items) < fake.state["n"]:
+                _req(fake, len(items))
+            else:
+                _ack(fake, M.MAV_MISSION_ACCEPTED)
+        elif t == "MISSION_REQUEST_LIST":
+            fake.send(fake.mav.mission_count_encode(255, 190, download_count, 0))
+        elif t == "MISSION_REQUEST_INT":
+            items = fake.state["items"]
+            fake.send(_item_to_gcs(items[int(m.seq) % len(items)], int(m.seq)))
+    return on_msg
+
+
+def _item_to_gcs(it, seq: int):
+    """A received MISSION_ITEM_INT sent back to the ground station as item ``seq``."""
+    return M.MAVLink_mission_item_int_message(255, 190, seq, it.frame, it.command, it.current,
+                                              it.autocontinue, it.param1, it.param2,
+                                              it.param3, it.param4, it.x, it.y, it.z, 0)
+
+
+@pytest.mark.parametrize("count", [65535, N_WIRE + 1, N_WIRE - 1])
+def test_wrong_download_count_stops_at_once(count):
+    """The download checks the count against what was uploaded before fetching anything."""
+    with FakeVehicle(_honest_upload_then(count)) as fake:
+        err, elapsed = _upload_fails(fake)
+    assert f"reports {count} items, uploaded {N_WIRE}" in err, err
+    assert fake.count_of("MISSION_REQUEST_INT") == 0
+    assert elapsed <= HEARTBEAT_S + SLACK_S + 1.5
+
+
+def test_honest_fake_vehicle_succeeds():
+    """The same fake vehicle with the right count: the checks above are not just failing
+    everything."""
+    with FakeVehicle(_honest_upload_then(N_WIRE)) as fake:
+        res = upload_missions([fake.url], [MISSION], heartbeat_timeout_s=HEARTBEAT_S)
+    assert res[0].ok and res[0].verified and res[0].items_sent == N_WIRE
+    assert fake.count_of("MISSION_REQUEST_INT") == N_WIRE
+
+
+def test_download_with_useless_replies_is_bounded():
+    """A vehicle that answers every item request of the download with the wrong item, three
+    times over."""
+    honest = _honest_upload_then(N_WIRE)
+
+    def wrong_items(fake, m):
+        if m.get_type() == "MISSION_REQUEST_INT":
+            it = _item_to_gcs(fake.state["items"][0], (int(m.seq) + 1) % N_WIRE)
+            for _ in range(3):
+                fake.send(it)
+        else:
+            honest(fake, m)
+
+    with FakeVehicle(wrong_items) as fake:
+        err, elapsed = _upload_fails(fake)
+    assert "sent item 1" in err and "instead of item 0" in err, err
+    assert elapsed <= HEARTBEAT_S + link_deadline_s(N_WIRE) + SLACK_S
+
+
+def test_clear_is_bounded():
+    """A vehicle that never acknowledges MISSION_CLEAR_ALL: clear() ends by the deadline."""
+    with FakeVehicle() as fake:
+        with connect(fake.url, timeout_s=HEARTBEAT_S, link_timeout_s=2.0) as link:
+            t0 = time.monotonic()
+            with pytest.raises(LinkError, match="mission clear did not finish"):
+                link.clear()
+            assert time.monotonic() - t0 <= 2.0 + SLACK_S
+    assert fake.count_of("MISSION_CLEAR_ALL") >= 2
+
+
+def _small_area(tmp_path) -> str:
+    """An 80 m × 80 m area near the simulator's home (plans in well under a second)."""
+    d = 0.0004
+    ring = [[150.31, -33.71], [150.31 + 2 * d, -33.71], [150.31 + 2 * d, -33.71 + 1.6 * d],
+            [150.31, -33.71 + 1.6 * d], [150.31, -33.71]]
+    p = tmp_path / "small.geojson"
+    p.write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"role": "area"},
+         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}))
+    return str(p)
+
+
+@pytest.mark.parametrize("link_timeout", [None, "2.5"])
+def test_cli_misbehaving_vehicle_exit_4(tmp_path, capsys, link_timeout):
+    """The command: exit 4, one line naming uav-1 and what the vehicle did; with
+    --link-timeout the upload ends by it (here before the per-item limit would)."""
+    from plan_survey.cli import main
+    area = _small_area(tmp_path)
+    extra = [] if link_timeout is None else ["--link-timeout", link_timeout]
+    # a stale ACCEPTED every 0.3 s: the per-item limit takes 2 × 17 × 0.3 s ≈ 10 s
+    # (COUNT resent every 1.5 s meanwhile)
+    with FakeVehicle(None, lambda f: _ack(f, M.MAV_MISSION_ACCEPTED), tick_s=0.3) as fake:
+        code = main([area, "--out", str(tmp_path / "o"), "--upload", fake.url, "--quiet"]
+                    + extra)
+        n_counts = fake.count_of("MISSION_COUNT")
+    err = capsys.readouterr().err
+    assert code == 4, err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"plan-survey: uav-1 ({fake.url}): "), err
+    if link_timeout is None:
+        assert "kept acknowledging stale MAV_MISSION_ACCEPTED" in err, err
+        assert 2 <= n_counts <= 2 * (1 + MAX_RETRIES)
+    else:
+        assert "did not finish within the link deadline of 2.5 s" in err, err
+        assert "kept acknowledging stale MAV_MISSION_ACCEPTED" in err, err
+        assert n_counts <= 3      # COUNT at 0, 1.5 s (a third would be due at 3 s)
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "x"])
+def test_cli_bad_link_timeout_exit_2(tmp_path, capsys, value):
+    from plan_survey.cli import main
+    out = tmp_path / "o"
+    code = main([_small_area(tmp_path), "--out", str(out),
+                 "--link-timeout", value, "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--link-timeout" in err and err.count("\n") == 1, err
+    assert not out.exists()
