@@ -385,3 +385,148 @@ def test_cli_bad_link_timeout_exit_2(tmp_path, capsys, value):
     err = capsys.readouterr().err
     assert code == 2 and "--link-timeout" in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+# ======================================================================= item 2: signing
+JAM_TS = 2 ** 48 - 2          # the largest timestamp 6 bytes hold, less one
+
+
+def _signer(key: bytes, sysid: int, compid: int, link_id: int = 0, ts: int | None = None):
+    mav = M.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    mav.signing.secret_key = key
+    mav.signing.sign_outgoing = True
+    mav.signing.link_id = link_id
+    mav.signing.timestamp = (int((time.time() - 1420070400) * 100_000) if ts is None else ts)
+    return mav
+
+
+def _pack(mav, msg) -> bytes:
+    buf = bytes(msg.pack(mav))
+    mav.seq = (mav.seq + 1) % 256
+    return buf
+
+
+def _jam(sysid: int, compid: int) -> list[bytes]:
+    """256 heartbeats signed with a WRONG key, one per link id, timestamp ≈ 2⁴⁸, claiming
+    (sysid, compid)."""
+    out = []
+    wrong = bytes(range(32))
+    for link_id in range(256):
+        mav = _signer(wrong, sysid, compid, link_id, JAM_TS)
+        out.append(_pack(mav, mav.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID,
+                                                   0, 0, 0)))
+    return out
+
+
+def _decodes(mav, data: bytes) -> bool:
+    try:
+        mav.decode(bytearray(data))
+        return True
+    except Exception:
+        return False
+
+
+@pytest.mark.parametrize("codec", ["pymavlink", "ours"])
+def test_jam_attack_on_a_decoder(codec):
+    """The attack is real on pymavlink's own check (so the socket tests below mean
+    something) and harmless on ours; a wrong key and a replay stay refused on ours."""
+    from plan_survey.io.mavlink_defs import MAVLink
+    key = bytes(range(100, 132))
+    victim = (M.MAVLink if codec == "pymavlink" else MAVLink)(None, srcSystem=1,
+                                                              srcComponent=1)
+    victim.signing.secret_key = key
+    victim.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+    for p in _jam(255, 190):
+        assert not _decodes(victim, p)
+    peer = _signer(key, 255, 190, link_id=3)
+    genuine = _pack(peer, peer.heartbeat_encode(6, 8, 0, 0, 4))
+    if codec == "pymavlink":
+        assert not _decodes(victim, genuine), "pymavlink fixed the bug: drop the override"
+        return
+    assert _decodes(victim, genuine)
+    assert not _decodes(victim, genuine)                         # replay: old timestamp
+    assert max(victim.signing.stream_timestamps.values()) < JAM_TS
+    assert victim.signing.timestamp < JAM_TS
+    other = _signer(bytes(32), 255, 190, link_id=3)                # wrong key, fresh time
+    assert not _decodes(victim, _pack(other, other.heartbeat_encode(6, 8, 0, 0, 4)))
+    # a new stream more than a minute behind our clock is refused, a fresh one accepted
+    old = _signer(key, 255, 190, link_id=9, ts=victim.signing.timestamp - 7_000_000)
+    assert not _decodes(victim, _pack(old, old.heartbeat_encode(6, 8, 0, 0, 4)))
+    new = _signer(key, 255, 190, link_id=10)
+    assert _decodes(victim, _pack(new, new.heartbeat_encode(6, 8, 0, 0, 4)))
+
+
+def test_jam_burst_cannot_lock_the_client_out_of_the_simulator():
+    """Client → simulator: the jam claims the client's sysid/compid on every link id; the
+    genuine client still uploads, a wrong-key command and a replayed genuine one are
+    refused."""
+    from simhelpers import RawGCS, sim_world, stored_matches
+    key = bytes(range(7, 39))
+    with sim_world(signing_key=key) as w:
+        veh = w.vehicles[0]
+        attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for p in _jam(255, 190):
+            attacker.sendto(p, ("127.0.0.1", w.ports[0]))
+        deadline = time.monotonic() + 3
+        while veh.bad_packets < 256 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert veh.bad_packets >= 256
+        with connect(w.url(0), signing_key=key, timeout_s=3) as link:
+            assert link.upload_mission(MISSION).ok
+        assert stored_matches(veh, MISSION)
+        # a wrong key is still refused: its arm command does nothing and gets no ack
+        wrong = RawGCS(w.ports[0], sysid=255, compid=190, key=bytes(32))
+        wrong.send(wrong.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                                 1, 0, 0, 0, 0, 0, 0))
+        assert wrong.recv(lambda m: True, timeout=0.5) is None and not veh.armed
+        wrong.close()
+        # a genuine command is obeyed once; the same datagram replayed is refused
+        gcs = RawGCS(w.ports[0], sysid=255, compid=190, key=key)
+        gcs.mav.signing.link_id = 42
+        arm = _pack(gcs.mav, gcs.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM,
+                                                         0, 1, 0, 0, 0, 0, 0, 0))
+        gcs.send_raw(arm)
+        assert gcs.recv(lambda m: m.get_type() == "COMMAND_ACK") is not None and veh.armed
+        gcs.send(gcs.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0,
+                                             0, 0, 0, 0, 0))
+        assert gcs.recv(lambda m: m.get_type() == "COMMAND_ACK") is not None
+        assert not veh.armed
+        bad = veh.bad_packets
+        gcs.send_raw(arm)
+        time.sleep(0.3)
+        assert not veh.armed and veh.bad_packets == bad + 1
+        gcs.close()
+        attacker.close()
+
+
+def test_jam_burst_cannot_lock_the_vehicle_out_of_the_client():
+    """Simulator → client: the jam claims the vehicle's sysid/compid towards the client's
+    own socket; the upload still succeeds; a wrong key and a replay are refused."""
+    from simhelpers import sim_world, stored_matches
+    key = bytes(range(50, 82))
+    with sim_world(signing_key=key) as w:
+        with connect(w.url(0), signing_key=key, timeout_s=3) as link:
+            client_port = link.conn.port.getsockname()[1]
+            attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            for p in _jam(1, 1):
+                attacker.sendto(p, ("127.0.0.1", client_port))
+            link.pump(0.3)
+            assert link.mav.signing.badsig_count >= 256
+            assert max(link.mav.signing.stream_timestamps.values()) < JAM_TS
+            assert link.upload_mission(MISSION).ok
+            assert stored_matches(w.vehicles[0], MISSION)
+            # wrong key, fresh timestamp, from "the vehicle": not seen
+            other = _signer(bytes(32), 1, 1, link_id=5)
+            attacker.sendto(_pack(other, other.statustext_encode(6, b"forged")),
+                            ("127.0.0.1", client_port))
+            # genuine (right key) text seen once; the same datagram replayed is not
+            peer = _signer(key, 1, 1, link_id=6)
+            text = _pack(peer, peer.statustext_encode(6, b"genuine"))
+            attacker.sendto(text, ("127.0.0.1", client_port))
+            link.pump(0.3)
+            attacker.sendto(text, ("127.0.0.1", client_port))
+            link.pump(0.3)
+            texts = [t for t in link.telemetry.statustext]
+            assert texts.count("genuine") == 1, texts
+            assert "forged" not in texts
+            attacker.close()

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 from ..errors import InputError, LinkError
-from .mavlink_defs import (ARDUPILOT, GENERIC, M, WireItem, command_name,
+from .mavlink_defs import (ARDUPILOT, GENERIC, M, MAVLink, WireItem, command_name,
                            compare_downloads, flavour_of_autopilot, iter_msgs, mav_result_name,
                            mission_result_name, wire_items_from_mission,
                            PX4_MAIN_AUTO, PX4_SUB_MISSION, COPTER_MODES, PLANE_MODES)
@@ -245,7 +245,7 @@ class MavlinkLink:
             raise LinkError(self.name, f"cannot open {url!r}: {exc}")
         self.conn = conn
         # MAVLink 2 on this connection only (see mavlink_defs)
-        conn.mav = M.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
+        conn.mav = MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
         conn.mav.robust_parsing = True
         conn.WIRE_PROTOCOL_VERSION = "2.0"
         conn.first_byte = False

@@ -11,6 +11,8 @@ signing always works and nothing global is changed.
 """
 from __future__ import annotations
 
+import hashlib
+import hmac
 import math
 from dataclasses import dataclass, replace
 from typing import Iterable, Optional, Sequence
@@ -18,6 +20,40 @@ from typing import Iterable, Optional, Sequence
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 M = mavlink2
+
+
+class MAVLink(M.MAVLink):
+    """pymavlink's MAVLink 2 codec with the incoming signature check done in the order of
+    the MAVLink 2 signing spec: signature first, timestamp second.
+
+    pymavlink 2.4.50's ``check_signature`` stores the stream's timestamp *before* it
+    compares the signature, so anyone on the link can send packets signed with a wrong key,
+    claiming the peer's (link id, sysid, compid) with a timestamp near 2⁴⁸, and every
+    genuine packet afterwards looks old: signing jammed until restart. Here a stream's
+    timestamp, and our own, only advance on a packet whose signature verified; a replayed
+    genuine packet (timestamp not newer than its stream's) and a new stream more than one
+    minute behind our clock are still refused.
+    """
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
+        sig = self.signing
+        if sig.secret_key is None or len(msgbuf) < 13:
+            return False
+        digest = hashlib.sha256(bytes(sig.secret_key) + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
+            return False
+        tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+        timestamp = tlow + (thigh << 32)
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        last = sig.stream_timestamps.get(stream)
+        if last is not None:
+            if timestamp <= last:
+                return False          # replay or reordered: old timestamp
+        elif timestamp + 6000 * 1000 < sig.timestamp:
+            return False              # a new stream more than a minute behind us
+        sig.stream_timestamps[stream] = timestamp
+        sig.timestamp = max(sig.timestamp, timestamp)
+        return True
 
 # --- flavours -----------------------------------------------------------------------------
 PX4 = "px4"

@@ -31,7 +31,7 @@ import math
 import time
 from typing import Callable, Optional
 
-from ..io.mavlink_defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M,
+from ..io.mavlink_defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M, MAVLink,
                                PX4, PX4_AUTO_LAND, PX4_AUTO_LOITER,
                                PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_TAKEOFF, PX4_POSCTL,
                                RELATIVE_FRAMES, TERRAIN_FRAMES, WireItem, is_nav_command,
@@ -136,7 +136,7 @@ class SimVehicle:
         self._sub: Optional[dict] = None     # takeoff / rtl / land sub-behaviour
         self._hold_xyz: Optional[tuple] = None
         # MAVLink
-        self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=self.compid)
+        self.mav = MAVLink(None, srcSystem=sysid, srcComponent=self.compid)
         self.mav.robust_parsing = True
         if signing_key is not None:
             if len(signing_key) != 32:
