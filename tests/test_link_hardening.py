@@ -10,6 +10,7 @@ own stored state.
 from __future__ import annotations
 
 import json
+import math
 import random
 import socket
 import threading
@@ -530,3 +531,166 @@ def test_jam_burst_cannot_lock_the_vehicle_out_of_the_client():
             assert texts.count("genuine") == 1, texts
             assert "forged" not in texts
             attacker.close()
+
+
+# ======================================================================= item 9: simulator
+NAN, INF = math.nan, math.inf
+ARM, TAKEOFF = M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_CMD_NAV_TAKEOFF
+
+#: (name, command, params 1..7, arm first): each must be answered MAV_RESULT_DENIED
+DENIED = [
+    ("arm p1 +inf", ARM, (INF, 0, 0, 0, 0, 0, 0), False),
+    ("arm p1 -inf", ARM, (-INF, 0, 0, 0, 0, 0, 0), False),
+    ("arm p1 nan", ARM, (NAN, 0, 0, 0, 0, 0, 0), False),
+    ("arm p1 0.7", ARM, (0.7, 0, 0, 0, 0, 0, 0), False),
+    ("arm p1 2", ARM, (2.0, 0, 0, 0, 0, 0, 0), False),
+    ("arm p2 inf", ARM, (1.0, INF, 0, 0, 0, 0, 0), False),
+    ("takeoff +inf", TAKEOFF, (0, 0, 0, NAN, NAN, NAN, INF), True),
+    ("takeoff 3e38", TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 3e38), True),
+    ("takeoff yaw inf", TAKEOFF, (0, 0, 0, INF, NAN, NAN, 30.0), True),
+    ("mission start inf", M.MAV_CMD_MISSION_START, (INF, 0, 0, 0, 0, 0, 0), False),
+    ("set mode nan", M.MAV_CMD_DO_SET_MODE, (NAN, 4, 4, 0, 0, 0, 0), False),
+    ("set mode inf", M.MAV_CMD_DO_SET_MODE, (1, INF, 4, 0, 0, 0, 0), False),
+    ("set current nan", M.MAV_CMD_DO_SET_MISSION_CURRENT, (NAN, 0, 0, 0, 0, 0, 0), False),
+    ("set current inf", M.MAV_CMD_DO_SET_MISSION_CURRENT, (INF, 0, 0, 0, 0, 0, 0), False),
+    ("change speed nan", M.MAV_CMD_DO_CHANGE_SPEED, (1, NAN, -1, 0, 0, 0, 0), False),
+    ("change speed inf", M.MAV_CMD_DO_CHANGE_SPEED, (1, INF, -1, 0, 0, 0, 0), False),
+    ("request message nan", M.MAV_CMD_REQUEST_MESSAGE, (NAN, 0, 0, 0, 0, 0, 0), False),
+    ("message interval inf", M.MAV_CMD_SET_MESSAGE_INTERVAL, (33, INF, 0, 0, 0, 0, 0), False),
+    ("message interval nan id", M.MAV_CMD_SET_MESSAGE_INTERVAL, (NAN, 1e5, 0, 0, 0, 0, 0),
+     False),
+]
+
+
+def _command(gcs, cmd, params):
+    gcs.send(gcs.mav.command_long_encode(1, 1, cmd, 0, *params))
+    return gcs.recv(lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd, timeout=2.0)
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_non_finite_or_invalid_command_parameters_are_denied(flavour):
+    from simhelpers import RawGCS, sim_world
+    with sim_world(flavour=flavour) as w:
+        veh = w.vehicles[0]
+        gcs = RawGCS(w.ports[0])
+        if flavour == "ardupilot":
+            assert _command(gcs, M.MAV_CMD_DO_SET_MODE, (1, 4, 0, 0, 0, 0, 0)).result == 0
+        for name, cmd, params, arm_first in DENIED:
+            if arm_first:
+                ack = _command(gcs, ARM, (1, 0, 0, 0, 0, 0, 0))
+                assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED and veh.armed
+            alt0, mode0, speed0 = veh.state.z, veh.mode, veh.cruise_speed
+            ack = _command(gcs, cmd, params)
+            assert ack is not None, f"{name}: no COMMAND_ACK"
+            assert ack.result == M.MAV_RESULT_DENIED, (name, ack.result)
+            assert veh.landed and veh.state.z == alt0 and veh.mode == mode0, name
+            assert veh.cruise_speed == speed0, name
+            if not arm_first:
+                assert not veh.armed, name
+            else:
+                assert _command(gcs, ARM, (0, 0, 0, 0, 0, 0, 0)).result == 0
+        # controls: the valid forms still work, NaN in unread (reserved) params included
+        ack = _command(gcs, ARM, (1, 0, NAN, NAN, NAN, NAN, NAN))
+        assert ack.result == M.MAV_RESULT_ACCEPTED and veh.armed
+        ack = _command(gcs, TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 30.0))
+        assert ack.result == M.MAV_RESULT_ACCEPTED and not veh.landed
+        gcs.close()
+
+
+def _raw_upload(gcs, items):
+    """MISSION_COUNT then each item as requested; returns the final MISSION_ACK type."""
+    gcs.send(gcs.mav.mission_count_encode(1, 1, len(items), 0))
+    while True:
+        m = gcs.recv(lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST",
+                                                "MISSION_ACK"))
+        assert m is not None
+        if m.get_type() == "MISSION_ACK":
+            return int(m.type)
+        gcs.send(items[m.seq].to_msg(gcs.mav, 1, 1))
+
+
+def _wp(seq, *, command=M.MAV_CMD_NAV_WAYPOINT, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        p=(0.0, 2.0, 0.0, NAN), x=-337100000, y=1503100000, z=30.0):
+    from plan_survey.io.mavlink_defs import WireItem
+    return WireItem(seq, frame, command, 0, 1, *p, x, y, z)
+
+
+BAD_ITEMS = [
+    ("waypoint at 3e38 m", dict(z=3e38), M.MAV_MISSION_INVALID_PARAM7),
+    ("waypoint at -3e38 m", dict(z=-3e38), M.MAV_MISSION_INVALID_PARAM7),
+    ("waypoint at 83 km", dict(z=83_000.0), M.MAV_MISSION_INVALID_PARAM7),
+    ("waypoint at +inf", dict(z=INF), M.MAV_MISSION_INVALID_PARAM7),
+    ("take-off to +inf", dict(command=TAKEOFF, p=(0, 0, 0, NAN), z=INF),
+     M.MAV_MISSION_INVALID_PARAM7),
+    ("take-off to 3e38", dict(command=TAKEOFF, p=(0, 0, 0, NAN), z=3e38),
+     M.MAV_MISSION_INVALID_PARAM7),
+    ("latitude 91°", dict(x=910_000_000), M.MAV_MISSION_INVALID_PARAM5_X),
+    ("latitude -90.0000001°", dict(x=-900_000_001), M.MAV_MISSION_INVALID_PARAM5_X),
+    ("longitude 181°", dict(y=1_810_000_000), M.MAV_MISSION_INVALID_PARAM6_Y),
+    ("longitude -180.0000001°", dict(y=-1_800_000_001), M.MAV_MISSION_INVALID_PARAM6_Y),
+    ("hold +inf", dict(p=(INF, 2.0, 0.0, NAN)), M.MAV_MISSION_INVALID_PARAM1),
+    ("acceptance +inf", dict(p=(0.0, INF, 0.0, NAN)), M.MAV_MISSION_INVALID_PARAM2),
+    ("pass radius -inf", dict(p=(0.0, 2.0, -INF, NAN)), M.MAV_MISSION_INVALID_PARAM3),
+    ("yaw +inf", dict(p=(0.0, 2.0, 0.0, INF)), M.MAV_MISSION_INVALID_PARAM4),
+    ("DO_JUMP to NaN", dict(command=M.MAV_CMD_DO_JUMP, frame=M.MAV_FRAME_MISSION,
+                            p=(NAN, 1, 0, 0), x=0, y=0, z=0.0), M.MAV_MISSION_INVALID_PARAM1),
+    ("DO_JUMP NaN times", dict(command=M.MAV_CMD_DO_JUMP, frame=M.MAV_FRAME_MISSION,
+                               p=(0, NAN, 0, 0), x=0, y=0, z=0.0),
+     M.MAV_MISSION_INVALID_PARAM2),
+]
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_out_of_range_mission_items_are_rejected(flavour):
+    """Each bad item as item 1 of 2 (after a good one): the ack names the parameter as
+    AP_Mission does, and the stored mission stays what it was."""
+    from simhelpers import RawGCS, sim_world
+    with sim_world(flavour=flavour) as w:
+        veh = w.vehicles[0]
+        gcs = RawGCS(w.ports[0])
+        before = list(veh.server.mission)
+        for name, kw, code in BAD_ITEMS:
+            assert _raw_upload(gcs, [_wp(0), _wp(1, **kw)]) == code, name
+            assert veh.server.mission == before, name
+        # controls: the same items with sane values are stored
+        good = [_wp(0), _wp(1, z=82_999.0), _wp(2, x=900_000_000, y=-1_800_000_000),
+                _wp(3, p=(0.0, 2.0, 0.0, NAN))]
+        assert _raw_upload(gcs, good) == M.MAV_MISSION_ACCEPTED
+        assert len(veh.server.mission) == 4 and veh.server.mission[1].z == 82_999.0
+        gcs.close()
+
+
+def test_client_reports_the_rejected_altitude():
+    from plan_survey.mission.types import MissionItem, Mission
+    from simhelpers import LAT0, LON0, HOME_AMSL, sim_world
+    items = list(MISSION.items)
+    items[1] = MissionItem(1, items[1].frame, items[1].command, param2=2.0, param4=NAN,
+                           lat_deg=items[1].lat_deg, lon_deg=items[1].lon_deg, z_m=3e38)
+    bad = Mission(1, items, LAT0, LON0, HOME_AMSL, "multirotor", 8.0, 8.0)
+    with sim_world() as w:
+        with connect(w.url(0), timeout_s=3) as link:
+            with pytest.raises(LinkError, match=rf"MAV_MISSION_INVALID_PARAM7 "
+                                                rf"\({M.MAV_MISSION_INVALID_PARAM7}\)"):
+                link.upload_mission(bad)
+        assert w.vehicles[0].server.mission == []
+
+
+def test_sys_status_bits_are_consistent():
+    """Enabled ⊆ present, present sensors healthy, and the geofence either not present or
+    healthy with its health bit set (a clear health bit reads as a breach in MAVProxy)."""
+    from simhelpers import RawGCS, sim_world
+    G = M.MAV_SYS_STATUS_GEOFENCE
+    for flavour in ("px4", "ardupilot"):
+        with sim_world(flavour=flavour) as w:
+            gcs = RawGCS(w.ports[0])
+            gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))
+            st = gcs.recv(lambda m: m.get_type() == "SYS_STATUS", timeout=3.0)
+            gcs.close()
+        assert st is not None
+        present, enabled = st.onboard_control_sensors_present, st.onboard_control_sensors_enabled
+        health = st.onboard_control_sensors_health
+        assert enabled & ~present == 0
+        assert present & ~health == 0
+        assert health & G
+        assert not present & G or enabled & G
+        assert present & M.MAV_SYS_STATUS_PREARM_CHECK and present & M.MAV_SYS_STATUS_AHRS

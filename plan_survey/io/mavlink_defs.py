@@ -124,6 +124,11 @@ NAV_COMMANDS_WITH_POSITION = {
 SIM_NAV_COMMANDS = NAV_COMMANDS_WITH_POSITION | {M.MAV_CMD_NAV_RETURN_TO_LAUNCH}
 
 
+#: largest altitude magnitude (m) an ArduPilot Location holds (int32 cm in 24 bits is
+#: ±83 km): AP_Mission rejects a mission item at or above it with MAV_MISSION_INVALID_PARAM7
+LOCATION_ALT_MAX_M = 83_000.0
+
+
 def is_nav_command(command: int) -> bool:
     """MAV_CMD_NAV_* are below 100 (MAV_CMD_NAV_LAST = 95); DO_/CONDITION_ above."""
     return command < 100

@@ -27,8 +27,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
-from ..io.mavlink_defs import (ARDUPILOT, GLOBAL_FRAMES, M, PX4, SIM_NAV_COMMANDS,
-                               TERRAIN_FRAMES, WireItem, is_nav_command)
+from ..io.mavlink_defs import (ARDUPILOT, GLOBAL_FRAMES, LOCATION_ALT_MAX_M, M, PX4,
+                               SIM_NAV_COMMANDS, TERRAIN_FRAMES, WireItem, is_nav_command)
+
+_INVALID_PARAM = (M.MAV_MISSION_INVALID_PARAM1, M.MAV_MISSION_INVALID_PARAM2,
+                  M.MAV_MISSION_INVALID_PARAM3, M.MAV_MISSION_INVALID_PARAM4)
 
 ITEM_TIMEOUT_S = 0.25
 DEFAULT_TIMEOUT_S = 1.5
@@ -109,6 +112,12 @@ class MissionServer:
             return M.MAV_MISSION_ACCEPTED
         if self.flavour == ARDUPILOT and it.seq == 0:
             return M.MAV_MISSION_ACCEPTED  # home slot
+        for k, code in enumerate(_INVALID_PARAM):
+            v = (it.param1, it.param2, it.param3, it.param4)[k]
+            # ±inf is never a parameter; NaN only where it means "unchanged" (e.g. yaw),
+            # not in DO_JUMP's target and repeat count
+            if math.isinf(v) or (math.isnan(v) and it.command == M.MAV_CMD_DO_JUMP and k < 2):
+                return code
         nav = is_nav_command(it.command)
         if nav and it.command not in SIM_NAV_COMMANDS:
             return M.MAV_MISSION_UNSUPPORTED
@@ -126,8 +135,8 @@ class MissionServer:
                 return M.MAV_MISSION_INVALID_PARAM5_X
             if abs(it.y) > 1_800_000_000:
                 return M.MAV_MISSION_INVALID_PARAM6_Y
-            if not math.isfinite(it.z):
-                return M.MAV_MISSION_INVALID_PARAM7
+            if not math.isfinite(it.z) or abs(it.z) >= LOCATION_ALT_MAX_M:
+                return M.MAV_MISSION_INVALID_PARAM7   # AP_Mission's test
         return M.MAV_MISSION_ACCEPTED
 
     # ----------------------------------------------------------------- messages

@@ -34,7 +34,8 @@ from typing import Callable, Optional
 from ..io.mavlink_defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M, MAVLink,
                                PX4, PX4_AUTO_LAND, PX4_AUTO_LOITER,
                                PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_TAKEOFF, PX4_POSCTL,
-                               RELATIVE_FRAMES, TERRAIN_FRAMES, WireItem, is_nav_command,
+                               LOCATION_ALT_MAX_M, RELATIVE_FRAMES, TERRAIN_FRAMES, WireItem,
+                               is_nav_command,
                                iter_msgs, px4_custom_mode)
 from .dynamics import FixedWingDynamics, MultirotorDynamics, State, corner_speed_m_s
 from .frames import TangentPlaneFrame
@@ -59,6 +60,21 @@ _PLANE_CUSTOM_OF = {MANUAL: 0, HOLD: 12, GUIDED: 15, TAKEOFF: 13, MISSION: 10, R
                     LAND: 11}
 
 _VERSION = {PX4: (1, 14, 3), ARDUPILOT: (4, 5, 7)}
+
+#: COMMAND_LONG parameters (0-based) each handled command reads, and those of them where
+#: NaN means "default / unchanged" (MAVLink common.xml); a read parameter that is ±inf, or
+#: NaN elsewhere, is MAV_RESULT_DENIED. Unread (reserved) parameters may be anything:
+#: MAVSDK and QGC send NaN or 0 there.
+_COMMAND_PARAMS = {
+    M.MAV_CMD_COMPONENT_ARM_DISARM: ((0, 1), (1,)),
+    M.MAV_CMD_NAV_TAKEOFF: ((3, 6), (3, 6)),             # yaw, altitude
+    M.MAV_CMD_MISSION_START: ((0, 1), (0, 1)),
+    M.MAV_CMD_DO_SET_MODE: ((0, 1, 2), (2,)),
+    M.MAV_CMD_DO_SET_MISSION_CURRENT: ((0,), ()),
+    M.MAV_CMD_DO_CHANGE_SPEED: ((0, 1, 2), (0, 2)),
+    M.MAV_CMD_REQUEST_MESSAGE: ((0,), ()),
+    M.MAV_CMD_SET_MESSAGE_INTERVAL: ((0, 1), ()),
+}
 
 MISSION_STATE_UNKNOWN, NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 0, 1, 2, 3, 4, 5
 
@@ -266,18 +282,46 @@ class SimVehicle:
 
     # ================================================================== commands
     def _command(self, cmd: int, p: list, msg, addr, frame) -> None:
+        """Every COMMAND_LONG/COMMAND_INT gets one COMMAND_ACK: a parameter the command reads
+        that is ±inf, or NaN where NaN means nothing, is MAV_RESULT_DENIED (as is anything
+        the handler cannot use), never silence."""
+        try:
+            result, after = self._command_result(cmd, p)
+        except (ValueError, OverflowError, TypeError) as exc:
+            self._log(f"command {cmd} denied: {exc}")
+            result, after = M.MAV_RESULT_DENIED, None
+        self._ack(cmd, result, msg, addr)
+        if after is not None:
+            self._send_message(after)
+        if cmd in (M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_COMPONENT_ARM_DISARM) and \
+                result == M.MAV_RESULT_ACCEPTED:
+            self._send_message(M.MAVLINK_MSG_ID_HEARTBEAT)
+
+    def _command_result(self, cmd: int, p: list) -> tuple[int, Optional[int]]:
+        """(MAV_RESULT, message id to send after the ack or None)."""
         A, D, U = M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED
         result = U
         after = None
+        used = _COMMAND_PARAMS.get(cmd)
+        if used is not None:
+            reads, nan_ok = used
+            for k in reads:
+                v = float(p[k])
+                if math.isinf(v) or (math.isnan(v) and k not in nan_ok):
+                    return D, None
         if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
-            result = self._arm(p[0] > 0.5, abs(p[1] - 21196) < 0.5)
+            # param1 exactly 1 (arm) or 0 (disarm), param2 21196 forces (MAVLink common.xml)
+            if p[0] not in (0.0, 1.0):
+                return D, None
+            result = self._arm(p[0] == 1.0, abs(p[1] - 21196) < 0.5)
         elif cmd == M.MAV_CMD_NAV_TAKEOFF:
             result = self._takeoff_cmd(p[6])
         elif cmd == M.MAV_CMD_MISSION_START:
             result = self._mission_start(int(p[0]) if p[0] > 0 else None)
         elif cmd == M.MAV_CMD_DO_SET_MODE:
             if self.flavour == PX4:
-                ok = self._set_mode_custom(int(p[0]), px4_custom_mode(int(p[1]), int(p[2])))
+                sub = 0 if math.isnan(p[2]) else int(p[2])
+                ok = self._set_mode_custom(int(p[0]), px4_custom_mode(int(p[1]), sub))
             else:
                 ok = self._set_mode_custom(int(p[0]), int(p[1]))
             result = A if ok else D
@@ -312,11 +356,7 @@ class SimVehicle:
                 result = U
         elif cmd == M.MAV_CMD_DO_SET_HOME:
             result = A
-        self._ack(cmd, result, msg, addr)
-        if after is not None:
-            self._send_message(after)
-        if cmd in (M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_COMPONENT_ARM_DISARM) and result == A:
-            self._send_message(M.MAVLINK_MSG_ID_HEARTBEAT)
+        return result, after
 
     def _arm(self, arm: bool, force: bool) -> int:
         if arm:
@@ -379,6 +419,8 @@ class SimVehicle:
             return M.MAV_RESULT_DENIED
         if self.flavour == ARDUPILOT and self.mode != GUIDED and not self.is_plane:
             return M.MAV_RESULT_FAILED
+        if not math.isnan(alt) and abs(alt) >= LOCATION_ALT_MAX_M:
+            return M.MAV_RESULT_DENIED               # ArduPilot's bound (±inf included)
         if math.isnan(alt):
             tz = self.home_amsl + 2.5                # PX4 MIS_TAKEOFF_ALT default
         elif self.flavour == PX4:
@@ -916,8 +958,14 @@ class SimVehicle:
         if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
             msg = self._heartbeat_msg()
         elif mid == M.MAVLINK_MSG_ID_SYS_STATUS:
-            sensors = 0x3F | 0x8000 | 0x200000  # gyro..gps, motors, prearm ok (nominal)
-            msg = mav.sys_status_encode(sensors, sensors, sensors, 200, 16800, -1, 100, 0, 0,
+            # present = enabled: gyro, accel, mag, baro, airspeed, GPS, motors, AHRS and the
+            # pre-arm checks; healthy: those and the geofence bit, which ArduPilot sets
+            # whenever no fence is breached (no fence is enforced here, so none is present:
+            # a clear health bit made MAVProxy report a breach)
+            present = (0x3F | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_AHRS
+                       | M.MAV_SYS_STATUS_PREARM_CHECK)
+            health = present | M.MAV_SYS_STATUS_GEOFENCE
+            msg = mav.sys_status_encode(present, present, health, 200, 16800, -1, 100, 0, 0,
                                         0, 0, 0, 0)
         elif mid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             lon, lat = self.frame.to_wgs84(s.x, s.y)
