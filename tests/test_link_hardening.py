@@ -466,8 +466,10 @@ def test_jam_burst_cannot_lock_the_client_out_of_the_simulator():
     with sim_world(signing_key=key) as w:
         veh = w.vehicles[0]
         attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        for p in _jam(255, 190):
+        for k, p in enumerate(_jam(255, 190)):
             attacker.sendto(p, ("127.0.0.1", w.ports[0]))
+            if k % 32 == 31:
+                time.sleep(0.02)      # bursts a socket buffer holds
         deadline = time.monotonic() + 3
         while veh.bad_packets < 256 and time.monotonic() < deadline:
             time.sleep(0.01)
@@ -509,9 +511,12 @@ def test_jam_burst_cannot_lock_the_vehicle_out_of_the_client():
         with connect(w.url(0), signing_key=key, timeout_s=3) as link:
             client_port = link.conn.port.getsockname()[1]
             attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            for p in _jam(1, 1):
-                attacker.sendto(p, ("127.0.0.1", client_port))
-            link.pump(0.3)
+            jam = _jam(1, 1)
+            for k in range(0, 256, 32):    # in bursts a socket buffer holds, read between
+                for p in jam[k:k + 32]:
+                    attacker.sendto(p, ("127.0.0.1", client_port))
+                link.pump(0.05)
+            link.pump(0.2)
             assert link.mav.signing.badsig_count >= 256
             assert max(link.mav.signing.stream_timestamps.values()) < JAM_TS
             assert link.upload_mission(MISSION).ok

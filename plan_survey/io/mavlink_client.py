@@ -488,7 +488,7 @@ class MavlinkLink:
                 ahead = (seq + 1, self.mav.seq, msgs[seq + 1].pack(self.mav))
         self._queue.clear()
         self.mav.mission_count_send(ts, tc, n, mission_type)
-        last = None          # None: the COUNT; else the seq of the last item sent
+        last = None          # None: the COUNT; else the last item sent in order
         sent_last = False
         highest = -1         # the highest seq sent in order (0, 1, 2, ...)
         timeouts = 0         # per item: timeouts since the transfer last advanced
@@ -543,11 +543,10 @@ class MavlinkLink:
                 if not 0 <= seq < n:
                     useless.add("range", f"requested seq {seq} outside 0..{n - 1}")
                 else:
-                    send_item(seq)
-                    last = seq
+                    send_item(seq)    # a repeat too: our item may have been lost
                     wait_until = time.monotonic() + timeout
                     if seq == highest + 1:        # the transfer advances
-                        highest = seq
+                        highest = last = seq      # a timeout resends this one
                         timeouts = 0
                         useless.reset()
                         if seq == n - 1:
