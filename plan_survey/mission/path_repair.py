@@ -250,6 +250,15 @@ def _chain_time_s(chain: Sequence[np.ndarray], vehicle: Vehicle,
         return _leg_time_s(pts[0], pts[1], vehicle)
     from .velocity import speed_profile
 
+    return float(speed_profile(rounded_polyline(pts, corner_radius_m), vehicle).time_s)
+
+
+def rounded_polyline(chain: Sequence[np.ndarray], corner_radius_m: float,
+                     step_m: float = 1.0) -> np.ndarray:
+    """The polyline ``chain`` sampled every ≤ ``step_m`` with each interior corner replaced by
+    a quadratic curve that starts and ends ≤ ``corner_radius_m`` from it (how a multirotor
+    flies through a waypoint's acceptance sphere)."""
+    pts = [np.asarray(p, float) for p in chain]
     out = [pts[0]]
     for k in range(1, len(pts) - 1):
         a, v, b = pts[k - 1], pts[k], pts[k + 1]
@@ -261,16 +270,15 @@ def _chain_time_s(chain: Sequence[np.ndarray], vehicle: Vehicle,
         p0 = v + (a - v) * (r / la)
         p1 = v + (b - v) * (r / lb)
         t = np.linspace(0.0, 1.0, 9)[:, None]
-        curve = (1 - t) ** 2 * p0 + 2 * (1 - t) * t * v + t ** 2 * p1
-        out.extend(curve)
+        out.extend((1 - t) ** 2 * p0 + 2 * (1 - t) * t * v + t ** 2 * p1)
     out.append(pts[-1])
     dense = [out[0][None]]
     for p, q in zip(out[:-1], out[1:]):
-        n = max(1, int(math.ceil(np.linalg.norm(q - p) / 1.0)))
+        n = max(1, int(math.ceil(np.linalg.norm(q - p) / step_m)))
         dense.append(p + (q - p) * (np.arange(1, n + 1) / n)[:, None])
     path = np.vstack(dense)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
-    return float(speed_profile(path[keep], vehicle).time_s)
+    return path[keep]
 
 
 def _chain_safe(chain, ko: KeepOut) -> bool:
@@ -490,12 +498,18 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
         inserted[k] = mid
         climbs += kind.startswith("climb")
         detours += kind.endswith("around")
-        added += _chain_time_s(repl, vehicle, ko.limits.delta_m) - _leg_time_s(a, b, vehicle)
+    if not inserted and not unrepaired and not moved and not dropped:
+        return tour, RepairReport(legs_checked=len(wps) + 1)
+    path = _splice_path(tour.path_m, [wps[k] for k, _ in kept], inserted, ko)
+    if inserted:
+        # the detours' cost under the velocity model, on the same footing as the tour's
+        # own time: the spliced path against the planner's path, both from rest to rest
+        from .velocity import speed_profile
+        added = (speed_profile(path, vehicle).time_s
+                 - speed_profile(np.asarray(tour.path_m, float), vehicle).time_s)
     report = RepairReport(legs_checked=len(wps) + 1, climbs=climbs, detours=detours,
                           moved_waypoints=moved, dropped_waypoints=dropped,
                           added_time_s=added, unrepaired=tuple(unrepaired))
-    if not inserted and not unrepaired and not moved and not dropped:
-        return tour, report
     # leg k of the chain ends at kept waypoint k (k < len(kept)); the last leg is the return
     new_wps: list[TourWaypoint] = []
     index_map = {}
@@ -514,11 +528,53 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     notes["path_repair"] = report.as_dict()
     notes.pop("path_t_s", None)
     notes.pop("path_speed_m_s", None)
-    path = _flown_polyline(take_off, new_wps, home_end, ko)
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     status = tour.status if not unrepaired else PlannerStatus.INFEASIBLE
     return replace(tour, waypoints=new_wps, path_m=path, length_m=length,
                    time_s=tour.time_s + added, status=status, notes=notes), report
+
+
+def _back_by(path: np.ndarray, i: int, dist_m: float, lo: int = 0,
+             hi: Optional[int] = None) -> int:
+    """Index of the sample ``dist_m`` of arc length before (negative: after) sample i,
+    within [lo, hi]."""
+    hi = len(path) - 1 if hi is None else hi
+    step = -1 if dist_m > 0 else 1
+    k, s = i, 0.0
+    while lo < k < hi and s < abs(dist_m):
+        s += float(np.linalg.norm(path[k + step] - path[k]))
+        k += step
+    return k
+
+
+def _splice_path(path_m: np.ndarray, kept_original: Sequence[TourWaypoint], inserted: dict,
+                 ko: KeepOut) -> np.ndarray:
+    """The planner's sampled path (x, y, alt AGL) with each repaired leg's stretch replaced by
+    its detour (corners rounded within δ): the rest of the curve, and so its timing, is kept.
+    Leg j runs from kept waypoint j − 1 (the path's start for j = 0) to kept waypoint j (the
+    path's end for the return leg)."""
+    path = np.asarray(path_m, float)
+    idx = _path_indices(path, np.array([[w.x_m, w.y_m, w.alt_m] for w in kept_original]))
+    bounds = [0, *idx, len(path) - 1]
+    pieces, last = [], 0
+    for j in sorted(inserted):
+        i0, i1 = bounds[j], bounds[j + 1]
+        if i1 < i0:
+            continue
+        mid = [np.array([p[0], p[1], p[2] - float(ko.ground_amsl(p[0], p[1]))])
+               for p in inserted[j]]
+        # join the curve a little before and after, so that the junctions are rounded too
+        r = ko.limits.delta_m
+        a0 = _back_by(path, i0, 2 * r, lo=last)
+        b1 = _back_by(path, i1, -2 * r, hi=bounds[j + 2] if j + 2 < len(bounds) else None)
+        corners = [path[a0], path[i0], *mid, path[i1], path[b1]]
+        detour = rounded_polyline([c for k, c in enumerate(corners)
+                                   if k == 0 or np.linalg.norm(c - corners[k - 1]) > 1e-9], r)
+        pieces.append(path[last:a0])
+        pieces.append(detour[:-1])
+        last = b1
+    pieces.append(path[last:])
+    return np.vstack([p for p in pieces if len(p)])
 
 
 def _first_kept_at_or_after(index_map: dict, i: int, default: int) -> int:
