@@ -39,6 +39,7 @@ import numpy as np
 import shapely
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
+import shapely.ops
 from shapely.ops import unary_union
 
 from ..models import FixedWing, Limits, Multirotor, Vehicle
@@ -303,8 +304,28 @@ def _around_2d(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
     blocked = unary_union(polygons)
     inner = blocked.buffer(-1e-3)
     shapely.prepare(inner)
-    if inner.intersects(shapely.Point(a_xy)) or inner.intersects(shapely.Point(b_xy)):
+
+    def escape(p):
+        """p itself if outside the buffered polygons, else the nearest point just outside
+        (a waypoint may sit inside the berth the detour keeps; the step out is checked)."""
+        p = np.asarray(p, float)
+        if not inner.intersects(shapely.Point(p)):
+            return p, None
+        q = np.asarray(shapely.ops.nearest_points(blocked.boundary, shapely.Point(p))[0]
+                       .coords[0])
+        d = q - p
+        q = q + d / (np.linalg.norm(d) or 1.0) * 1e-2
+        return (q, p) if not inner.intersects(shapely.Point(q)) else (None, p)
+
+    a_out, a_in = escape(a_xy)
+    b_out, b_in = escape(b_xy)
+    if a_out is None or b_out is None:
         return None
+    if a_in is not None or b_in is not None:
+        mid = _around_2d(a_out, b_out, polygons)
+        if mid is None:
+            return None
+        return ([a_in] if a_in is not None else []) + mid + ([b_in] if b_in is not None else [])
     nodes = [np.asarray(a_xy, float), np.asarray(b_xy, float)]
     for g in getattr(blocked, "geoms", [blocked]):
         for ring in [g.exterior, *g.interiors]:
