@@ -137,6 +137,7 @@ def run_plan(args) -> int:
 
     camera, vehicle, limits = _models(args)
     upload_urls = _parse_urls(args.upload) if args.upload else None
+    signing_key = _check_output_and_key(args)
     terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem)
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
                        fleet=args.fleet, method=args.method, planner=args.planner,
@@ -148,24 +149,38 @@ def run_plan(args) -> int:
         from .sim.fleet_runner import simulate_and_certify
         plan.flown = simulate_and_certify(plan, flavour=args.flavour, speedup=args.speedup,
                                           progress=_progress(args))
+    from .io.report import write_plan_files
     from .progress import announce, close_cli_progress
     announce(_progress(args), "writing files")
-    written = plan.write(args.out)
-    if args.plot:
-        announce(_progress(args), "plot")
+    extra = {}
+    if args.plot:  # part of the one output set: written all or nothing with the rest
         from .io.plot import write_plot
-        write_plot(plan, Path(args.out) / "plan.png")
-        written.append(Path(args.out) / "plan.png")
+        extra["plan.png"] = lambda path: write_plot(plan, path)
+    written = write_plan_files(plan, Path(args.out), extra=extra)
     if upload_urls is not None:
         from .io.mavlink_client import upload_missions
-        upload_missions(upload_urls, plan.missions, signing_key_path=args.signing_key,
+        upload_missions(upload_urls, plan.missions, signing_key=signing_key,
                         progress=_progress(args))
     close_cli_progress(args)
     if args.json:
-        print(json.dumps(plan.report(), indent=2))
+        print((Path(args.out) / "report.json").read_text(encoding="utf-8"), end="")
     elif not args.quiet:
         print(plan_summary(plan, written, uploaded_to=upload_urls))
     return 0
+
+
+def _check_output_and_key(args) -> Optional[bytes]:
+    """Before any planning: ``--out`` can receive the plan, and the ``--signing-key`` file
+    is a valid key (read and returned; one warning line if group or others can read it)."""
+    from .io.output_dir import check_output_dir
+    check_output_dir(args.out)
+    if args.signing_key is None:
+        return None
+    from .io.signing_key import read_signing_key, shared_key_warning
+    key, shared = read_signing_key(args.signing_key)
+    if shared:
+        sys.stderr.write(shared_key_warning(args.signing_key) + "\n")
+    return key
 
 
 def _parse_urls(text: str) -> list[str]:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable, Mapping, Optional
 
 import numpy as np
 
@@ -71,9 +71,11 @@ def build_report(plan: "SurveyPlan", files: dict[int, list[str]]) -> dict:
     return report
 
 
-def write_plan_files(plan: "SurveyPlan", directory: Path) -> list[Path]:
-    """uav-<k>.plan, uav-<k>.waypoints per UAV, plan.geojson, plan.html and report.json into
-    ``directory``."""
+def write_plan_files(plan: "SurveyPlan", directory: Path,
+                     extra: Optional[Mapping[str, Callable[[Path], None]]] = None) -> list[Path]:
+    """uav-<k>.plan, uav-<k>.waypoints per UAV, plan.geojson, plan.html, the ``extra`` files
+    (name -> writer, e.g. plan.png) and report.json, replacing ``directory`` as a whole
+    (:func:`.output_dir.write_all`; InputError if it holds anything but an older plan)."""
     t = plan.terrain
     fence = []
     for zone in t.no_fly:
@@ -89,6 +91,9 @@ def write_plan_files(plan: "SurveyPlan", directory: Path) -> list[Path]:
         files[m.uav_id] = [plan_name, wpl_name]
     writers["plan.geojson"] = lambda p: write_plan_geojson(p, t, plan.vantage, plan.fleet.tours)
     writers["plan.html"] = lambda p: write_html_map(plan, p)  # offline interactive map
+    writers.update(extra or {})
     report = build_report(plan, files)
+    # what this directory holds, so that the next write recognises all of it as a plan's
+    report["output_files"] = sorted([*writers, "report.json"])
     writers["report.json"] = lambda p: Path(p).write_text(json.dumps(report, indent=2) + "\n")
     return write_all(directory, writers)
