@@ -112,15 +112,6 @@ _ETSP_MEMO: dict = {}
 _ETSP_MEMO_SIZE = 8
 
 
-def etsp_time_limit_s(n: int) -> float:
-    """fast-tsp search budget (s) for n nodes: the default (≈ 2 ms a node) up to ~185 nodes,
-    then 0.4 s + 0.1 ms a node. Past a few hundred nodes fast-tsp has converged long before
-    its default budget (1,000 random points: 0.1 s gives a tour 0.5 % longer than 2 s, and
-    the Dubins local search of ``best`` erases the difference)."""
-    from .etsp import default_time_limit_s
-    return float(min(default_time_limit_s(n), 0.4 + 1e-4 * n))
-
-
 def etsp_cycle(xy: np.ndarray, *, start: int = 0) -> list[int]:
     """A short Euclidean TSP cycle through ``xy`` starting at ``start`` (indices)."""
     n = len(xy)
@@ -131,7 +122,7 @@ def etsp_cycle(xy: np.ndarray, *, start: int = 0) -> list[int]:
     hit = _ETSP_MEMO.get(key)
     if hit is not None:
         return list(hit)
-    order = solve_etsp(a, start=start, time_limit_s=etsp_time_limit_s(n))
+    order = solve_etsp(a, start=start)
     if len(_ETSP_MEMO) >= _ETSP_MEMO_SIZE:
         _ETSP_MEMO.pop(next(iter(_ETSP_MEMO)))
     _ETSP_MEMO[key] = tuple(order)

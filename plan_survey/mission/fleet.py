@@ -319,7 +319,7 @@ def _cost_matrix_s(nodes: np.ndarray, vehicle) -> np.ndarray:
     return np.linalg.norm(d, axis=-1) / vehicle.cruise_speed_m_s
 
 
-def _ortools_parts(cost_s, m, scales, *, seed, time_limit_s):
+def _ortools_parts(cost_s, m, scales, *, seed, solution_limit):
     """Min–max vehicle routing from depot 0: returns m lists of node indices (≥ 1)."""
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
@@ -343,10 +343,11 @@ def _ortools_parts(cost_s, m, scales, *, seed, time_limit_s):
     params = pywrapcp.DefaultRoutingSearchParameters()
     params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
     # greedy descent stops at a local optimum: deterministic, unlike a time-limited
-    # guided local search (the time limit is only a safety net)
+    # guided local search; its budget is a count of solutions, never a clock (a clock
+    # would let machine load change the plan)
     params.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT)
-    params.time_limit.FromMilliseconds(int(time_limit_s * 1000))
+    params.solution_limit = int(solution_limit)
     sol = routing.SolveWithParameters(params)
     if sol is None:
         return None
@@ -416,7 +417,7 @@ def _remap(tour: Tour, idx: np.ndarray) -> Tour:
 
 def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Callable,
               vehicle, limits: Limits, seed: int = 0, *,
-              time_limit_s: float = 10.0, ortools_max_points: int = 80) -> FleetPlan:
+              solution_limit: int = 100_000, ortools_max_points: int = 80) -> FleetPlan:
     """Split the vantage points into ``uavs`` tours balanced by mission time.
 
     ``plan_one(points, home, vehicle, limits, *, seed) -> Tour`` plans one part (any
@@ -456,7 +457,8 @@ def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Cal
     if m <= len(pts) <= ortools_max_points:
         scales = [1.0] * m
         for rnd in range(2):
-            parts = _ortools_parts(cost, m, scales, seed=seed, time_limit_s=time_limit_s)
+            parts = _ortools_parts(cost, m, scales, seed=seed,
+                                   solution_limit=solution_limit)
             if parts is None:
                 break
             parts_v = [[i - 1 for i in p] for p in parts]

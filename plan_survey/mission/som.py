@@ -124,12 +124,11 @@ def _metric_cost(P, wz):
 
 
 def _lk_order(targets, wz):
-    """fast-tsp tour over the targets (row 0 first) in the cruise-time metric (wz > 0,
-    vertical stretched by wz) or the Euclidean one; None if fast-tsp is missing."""
-    try:
-        import fast_tsp
-    except ImportError:
-        return None
+    """Short tour over the targets (row 0 first) in the cruise-time metric (wz > 0,
+    vertical stretched by wz) or the Euclidean one (deterministic:
+    :func:`.etsp.solve_tsp_matrix`)."""
+    from .etsp import solve_tsp_matrix
+
     n = len(targets)
     if n <= 3:
         return np.arange(n, dtype=np.int64)
@@ -138,13 +137,7 @@ def _lk_order(targets, wz):
         dist = np.maximum(np.linalg.norm(d[..., :2], axis=-1), wz * np.abs(d[..., 2]))
     else:
         dist = np.linalg.norm(d, axis=-1)
-    scale = 65000.0 / max(float(dist.max()), 1e-9)
-    di = np.rint(dist * scale).astype(np.int64)
-    budget = float(min(3.0, 0.05 + 0.002 * n))
-    order = list(fast_tsp.find_tour(di.tolist(), duration_seconds=budget, max_threads=1,
-                                    stop_when_converged=True))
-    k = order.index(0)
-    return np.asarray(order[k:] + order[:k], np.int64)
+    return np.asarray(solve_tsp_matrix(dist, start=0), np.int64)
 
 
 def _initial_chain(W):
