@@ -51,7 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--delta", type=float, default=2.0, help="neighbourhood radius δ, m (2)")
     g.add_argument("--separation", type=float, default=5.0, help="min separation c1, m (5)")
     g.add_argument("--clearance", type=float, default=3.0, help="min clearance c2, m (3)")
-    g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"])
+    g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"],
+                   help="vantage points: lattice (flat, open ground), colouring (obstacles, "
+                        "DEM), auto picks (auto)")
     g = p.add_argument_group("vehicle and tours")
     g.add_argument("--vehicle", default="multirotor", choices=["multirotor", "fixed-wing"])
     g.add_argument("--planner", default="auto",
@@ -65,7 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--a-hor", type=float, help="multirotor horizontal acceleration, m/s² (2)")
     g.add_argument("--v-ver", type=float, help="vertical speed limit, m/s (3)")
     g.add_argument("--a-ver", type=float, help="multirotor vertical acceleration, m/s² (1)")
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--seed", type=int, default=0,
+                   help="seed of the randomised steps; the same input and seed give the same "
+                        "files (0)")
     g = p.add_argument_group("output and vehicles")
     g.add_argument("--out", default="plan-out", help="output directory (./plan-out)")
     g.add_argument("--alt-frame", default="relative", choices=["relative", "amsl", "terrain"],
@@ -75,7 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--simulate", action="store_true",
                    help="fly the plan in the built-in simulator over UDP loopback")
     g.add_argument("--flavour", default="px4", choices=["px4", "ardupilot"],
-                   help="simulated autopilot flavour (px4)")
+                   help="autopilot the missions are for and that --simulate runs: px4 or "
+                        "ardupilot (px4); --alt-frame terrain needs ardupilot")
     g.add_argument("--speedup", type=float, default=50.0, help="simulator clock speed-up (50)")
     g.add_argument("--plot", action="store_true", help="also write plan.png")
     g.add_argument("--json", action="store_true", help="print only the report as JSON")
@@ -137,6 +142,7 @@ def run_plan(args) -> int:
 
     camera, vehicle, limits = _models(args)
     upload_urls = _parse_urls(args.upload) if args.upload else None
+    _check_alt_frame(args)
     signing_key = _check_output_and_key(args)
     terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem)
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
@@ -167,6 +173,17 @@ def run_plan(args) -> int:
     elif not args.quiet:
         print(plan_summary(plan, written, uploaded_to=upload_urls))
     return 0
+
+
+def _check_alt_frame(args) -> None:
+    """Altitude frames a real autopilot would misread are refused before planning."""
+    if args.alt_frame == "terrain" and args.flavour == "px4":
+        raise InputError("--alt-frame", "terrain frames are rejected by PX4 missions "
+                                        "(MAV_MISSION_UNSUPPORTED_FRAME); use relative or amsl, "
+                                        "or --flavour ardupilot for an ArduPilot vehicle")
+    if args.alt_frame == "amsl" and not args.dem:
+        raise InputError("--alt-frame", "amsl needs --dem: without an elevation model the "
+                                        "ground altitude is unknown (use relative)")
 
 
 def _check_output_and_key(args) -> Optional[bytes]:

@@ -92,7 +92,9 @@ def test_wpl_loads_in_pymavlink_with_same_items(tmp_path):
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(path)) == len(m.items) + 1  # + home line
     home = loader.wp(0)
-    assert home.x == pytest.approx(m.home_lat_deg) and home.z == pytest.approx(120.0)
+    # line 0: over home at the take-off altitude, in the mission's frame (never the ground)
+    assert home.x == pytest.approx(m.home_lat_deg) and home.y == pytest.approx(m.home_lon_deg)
+    assert (home.frame, home.z) == (m.items[0].frame, pytest.approx(m.items[0].z_m))
     for it in m.items:
         w = loader.wp(it.seq + 1)
         assert (w.command, w.frame) == (it.command, it.frame)

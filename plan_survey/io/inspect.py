@@ -163,8 +163,11 @@ def _read_wpl(path: str, text: str) -> MissionFile:
         home, items = parse_wpl(text)
     except ValueError as exc:
         raise InputError(path, str(exc)) from None
+    # line 0's altitude is a ground altitude only in an AMSL frame (plan-survey writes the
+    # take-off point there, relative to home)
+    alt = home.z_m if home.frame in (0, 5) else math.nan
     return MissionFile(path=path, kind="QGC WPL 110", items=items,
-                       home=(home.lat_deg, home.lon_deg, home.z_m))
+                       home=(home.lat_deg, home.lon_deg, alt))
 
 
 def read_mission_file(path: str | Path) -> MissionFile:

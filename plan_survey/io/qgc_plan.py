@@ -59,8 +59,11 @@ def plan_document(mission: Mission, *, fence_polygons: Sequence[Sequence[tuple[f
             "cruiseSpeed": mission.cruise_speed_m_s,
             "hoverSpeed": mission.hover_speed_m_s,
             "globalPlanAltitudeMode": _ALTITUDE_MODE.get(mission.alt_frame, 1),
+            # QGC needs a number here; it is the ground AMSL only where a DEM (or the
+            # Terrain) gives it, else 0 as a placeholder, flagged below. QGC uses it for
+            # display; it uploads no home to PX4 and ArduPilot replaces seq 0 with its own
             "plannedHomePosition": [mission.home_lat_deg, mission.home_lon_deg,
-                                    mission.home_amsl_m],
+                                    mission.home_amsl_m if mission.home_amsl_known else 0.0],
             "items": items,
         },
         "geoFence": {
@@ -70,6 +73,8 @@ def plan_document(mission: Mission, *, fence_polygons: Sequence[Sequence[tuple[f
                           "version": 1} for poly in fence_polygons],
         },
         "rallyPoints": {"version": 2, "points": []},
+        # ignored by QGroundControl (unknown keys are not read)
+        "planSurvey": {"homeAltitudeKnown": bool(mission.home_amsl_known)},
     }
 
 

@@ -2,8 +2,15 @@
 
 Line 1 is ``QGC WPL 110``; then one tab-separated item per line:
 INDEX CURRENT FRAME COMMAND P1 P2 P3 P4 LAT LON ALT AUTOCONTINUE. By the convention of
-QGroundControl and Mission Planner, index 0 is the home position (AMSL, frame GLOBAL); the
-mission's items follow from index 1.
+QGroundControl and Mission Planner, index 0 is the home position; the mission's items follow
+from index 1.
+
+Line 0 is written as a NAV_WAYPOINT above home at the take-off altitude, in the mission's
+own altitude frame (not the ground AMSL in frame GLOBAL). QGroundControl and Mission Planner
+take only its latitude/longitude as the planned home; ArduPilot overwrites seq 0 with its
+own home; and a loader that sends every line (MAVProxy's ``wp load``) to PX4, which treats
+seq 0 as a plain waypoint, gets a harmless waypoint over home at the first survey altitude
+instead of a dive to 0 m AMSL (docs/mavlink.md, "Home and altitude frames").
 """
 from __future__ import annotations
 
@@ -21,8 +28,11 @@ def _fmt(value: float) -> str:
 
 def wpl_text(mission: Mission) -> str:
     lines = [HEADER]
-    home = [0, 1, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_WAYPOINT, 0.0, 0.0, 0.0, 0.0,
-            mission.home_lat_deg, mission.home_lon_deg, mission.home_amsl_m, 1]
+    home = [0, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_CMD_NAV_WAYPOINT, 0.0, 0.0, 0.0,
+            0.0, mission.home_lat_deg, mission.home_lon_deg, 0.0, 1]
+    takeoff = next((it for it in mission.items if it.command == mav.MAV_CMD_NAV_TAKEOFF), None)
+    if takeoff is not None:  # the take-off point: above home, in the mission's frame
+        home[2], home[10] = takeoff.frame, takeoff.z_m
     rows = [home] + [[it.seq + 1, it.current, it.frame, it.command, it.param1, it.param2,
                       it.param3, it.param4, it.lat_deg, it.lon_deg, it.z_m, it.autocontinue]
                      for it in mission.items]

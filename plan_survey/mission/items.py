@@ -65,6 +65,8 @@ def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits
         cruise_speed_m_s=vehicle.cruise_speed_m_s,
         hover_speed_m_s=getattr(vehicle, "v_hor_m_s", vehicle.cruise_speed_m_s),
         alt_frame=alt_frame,
+        # a GeoJSON loaded without --dem leaves the ground at the 0.0 default: unknown
+        home_amsl_known=terrain.elevation is not None or terrain.ground_amsl_m != 0.0,
     )
 
 

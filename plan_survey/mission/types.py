@@ -163,3 +163,6 @@ class Mission:
     cruise_speed_m_s: float
     hover_speed_m_s: float
     alt_frame: str = "relative"
+    #: whether ``home_amsl_m`` is the real ground altitude (from a DEM or the Terrain's
+    #: stated ground level) or the 0 m placeholder of terrain loaded without one
+    home_amsl_known: bool = True
