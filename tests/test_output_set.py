@@ -310,3 +310,17 @@ def test_plot_is_part_of_the_set(tmp_path, capsys):
     assert "plan.png" in _listed(out)
     assert main([TERRAIN, "--fov", "90", "--out", str(out), "--quiet"]) == 0
     assert "plan.png" not in os.listdir(out)  # the new set has no picture: the old one went
+
+
+def test_inspect_into_a_closed_pipe_ends_quietly(tmp_path, plans):
+    """``plan-survey inspect FILE | head -1``: no BrokenPipeError traceback."""
+    plans[3].write(tmp_path / "o")
+    files = [str(p) for p in sorted((tmp_path / "o").glob("uav-*"))] * 60
+    proc = subprocess.Popen([sys.executable, "-m", "plan_survey.cli", "inspect", *files],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.readline()
+    proc.stdout.close()  # the reader goes away after one line, as head does
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert proc.returncode in (0, 141)
