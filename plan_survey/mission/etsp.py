@@ -9,7 +9,6 @@ itself per call, so two runs on the same input gave different tours; it is not u
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.distance import cdist
 
 _MAX_INT_DISTANCE = 65000
 
@@ -87,4 +86,6 @@ def solve_etsp(points_m: np.ndarray, *, start: int = 0, kicks: int | None = None
     n = len(pts)
     if n <= 3:
         return [start] + [i for i in range(n) if i != start]
-    return solve_tsp_matrix(cdist(pts, pts), start=start, kicks=kicks)
+    # numpy, not scipy.spatial: importing that costs ~0.2 s of every CLI start-up
+    dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=-1))
+    return solve_tsp_matrix(dist, start=start, kicks=kicks)
