@@ -53,8 +53,10 @@ def test_cli_bad_terrain_exit_2_and_out_not_created(tmp_path, capsys, content, w
 def test_cli_bad_terrain_leaves_existing_out_untouched(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
+    # an older plan (a directory holding anything else is refused by --out first:
+    # tests/test_output_set.py)
     (out / "uav-1.plan").write_text("previous plan, must survive\n")
-    (out / "notes.txt").write_text("user file\n")
+    (out / "report.json").write_text('{"plan_survey_version": "0.1.0"}\n')
     before = _snapshot(out)
     terrain = write(tmp_path, '{"type": "FeatureCollection", "features": [}')
     assert main([str(terrain), "--out", str(out)]) == 2
