@@ -52,7 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--delta", type=float, default=2.0, help="neighbourhood radius δ, m (2)")
     g.add_argument("--separation", type=float, default=5.0, help="min separation c1, m (5)")
     g.add_argument("--clearance", type=float, default=3.0, help="min clearance c2, m (3)")
-    g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"])
+    g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"],
+                   help="vantage points: lattice (flat, open ground), colouring (obstacles, "
+                        "DEM), auto picks (auto)")
     g = p.add_argument_group("vehicle and tours")
     g.add_argument("--vehicle", default="multirotor", choices=["multirotor", "fixed-wing"])
     g.add_argument("--planner", default="auto",
@@ -66,7 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--a-hor", type=float, help="multirotor horizontal acceleration, m/s² (2)")
     g.add_argument("--v-ver", type=float, help="vertical speed limit, m/s (3)")
     g.add_argument("--a-ver", type=float, help="multirotor vertical acceleration, m/s² (1)")
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--seed", type=int, default=0,
+                   help="seed of the randomised steps; the same input and seed give the same "
+                        "files (0)")
     g = p.add_argument_group("output and vehicles")
     g.add_argument("--out", default="plan-out", help="output directory (./plan-out)")
     g.add_argument("--alt-frame", default="relative", choices=["relative", "amsl", "terrain"],
@@ -79,7 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--simulate", action="store_true",
                    help="fly the plan in the built-in simulator over UDP loopback")
     g.add_argument("--flavour", default="px4", choices=["px4", "ardupilot"],
-                   help="simulated autopilot flavour (px4)")
+                   help="autopilot the missions are for and that --simulate runs: px4 or "
+                        "ardupilot (px4); --alt-frame terrain needs ardupilot")
     g.add_argument("--speedup", type=float, default=50.0, help="simulator clock speed-up (50)")
     g.add_argument("--plot", action="store_true", help="also write plan.png")
     g.add_argument("--json", action="store_true", help="print only the report as JSON")
@@ -142,6 +147,8 @@ def run_plan(args) -> int:
     camera, vehicle, limits = _models(args)
     link_timeout_s = _link_timeout(args.link_timeout)
     upload_urls = _parse_urls(args.upload) if args.upload else None
+    _check_alt_frame(args)
+    signing_key = _check_output_and_key(args)
     terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem)
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
                        fleet=args.fleet, method=args.method, planner=args.planner,
@@ -163,21 +170,21 @@ def run_plan(args) -> int:
                 f"no-fly zone at {worst.get('xyz_m')} (needs ≥ "
                 f"{flown_safety.get('required_min_clearance_m')} m)",
                 flown_safety.get("unsafe_samples", 1))
+    from .io.report import write_plan_files
     from .progress import announce, close_cli_progress
     announce(_progress(args), "writing files")
-    written = plan.write(args.out)
-    if args.plot:
-        announce(_progress(args), "plot")
+    extra = {}
+    if args.plot:  # part of the one output set: written all or nothing with the rest
         from .io.plot import write_plot
-        write_plot(plan, Path(args.out) / "plan.png")
-        written.append(Path(args.out) / "plan.png")
+        extra["plan.png"] = lambda path: write_plot(plan, path)
+    written = write_plan_files(plan, Path(args.out), extra=extra)
     if upload_urls is not None:
         from .io.mavlink_client import upload_missions
-        upload_missions(upload_urls, plan.missions, signing_key_path=args.signing_key,
+        upload_missions(upload_urls, plan.missions, signing_key=signing_key,
                         progress=_progress(args), link_timeout_s=link_timeout_s)
     close_cli_progress(args)
     if args.json:
-        print(json.dumps(plan.report(), indent=2))
+        print((Path(args.out) / "report.json").read_text(encoding="utf-8"), end="")
     elif not args.quiet:
         print(plan_summary(plan, written, uploaded_to=upload_urls))
     return 0
@@ -195,6 +202,31 @@ def _link_timeout(text: Optional[str]) -> Optional[float]:
         raise InputError("--link-timeout", f"must be a finite number of seconds > 0, "
                                            f"got {text}")
     return value
+
+
+def _check_alt_frame(args) -> None:
+    """Altitude frames a real autopilot would misread are refused before planning."""
+    if args.alt_frame == "terrain" and args.flavour == "px4":
+        raise InputError("--alt-frame", "terrain frames are rejected by PX4 missions "
+                                        "(MAV_MISSION_UNSUPPORTED_FRAME); use relative or amsl, "
+                                        "or --flavour ardupilot for an ArduPilot vehicle")
+    if args.alt_frame == "amsl" and not args.dem:
+        raise InputError("--alt-frame", "amsl needs --dem: without an elevation model the "
+                                        "ground altitude is unknown (use relative)")
+
+
+def _check_output_and_key(args) -> Optional[bytes]:
+    """Before any planning: ``--out`` can receive the plan, and the ``--signing-key`` file
+    is a valid key (read and returned; one warning line if group or others can read it)."""
+    from .io.output_dir import check_output_dir
+    check_output_dir(args.out)
+    if args.signing_key is None:
+        return None
+    from .io.signing_key import read_signing_key, shared_key_warning
+    key, shared = read_signing_key(args.signing_key)
+    if shared:
+        sys.stderr.write(shared_key_warning(args.signing_key) + "\n")
+    return key
 
 
 def _parse_urls(text: str) -> list[str]:
@@ -229,6 +261,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("plan-survey: interrupted\n")
         return 130
+    except BrokenPipeError:
+        return _closed_pipe()
+
+
+def _closed_pipe() -> int:
+    """stdout's reader went away (``plan-survey inspect FILE | head``): stop quietly, as
+    Unix tools do; point stdout at /dev/null so the interpreter's final flush is silent."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 141  # 128 + SIGPIPE, what a shell reports for a tool killed by the signal
 
 
 if __name__ == "__main__":
