@@ -11,11 +11,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
 from .errors import InputError, PlanSurveyError
+
+#: parameter limits checked before any planning (docs/terrain-input.md, "Limits")
+MAX_UAVS = 64
+MAX_SEED = 2**32 - 1
+MAX_SPEEDUP = 1000.0
 
 # model field -> CLI flag, so parameter errors name what the user typed
 _FLAG_OF_FIELD = {
@@ -109,6 +115,7 @@ def _models(args):
         msg = err["msg"].removeprefix("Value error, ")
         if err["loc"]:
             flag = _FLAG_OF_FIELD.get(str(err["loc"][0]), str(err["loc"][0]))
+            msg = f"{msg}, got {err['input']!r}"
         else:  # a cross-field rule: its message names the fields; name the first flag
             named = sorted((msg.find(f), f) for f in _FLAG_OF_FIELD if f in msg)
             flag = _FLAG_OF_FIELD[named[0][1]] if named else "parameters"
@@ -120,6 +127,14 @@ def _models(args):
                                        f"--max-alt {args.max_alt}] m")
     if args.uavs < 1:
         raise InputError("--uavs", f"need at least one UAV, got {args.uavs}")
+    if args.uavs > MAX_UAVS:
+        raise InputError("--uavs", f"at most {MAX_UAVS} UAVs per plan, got {args.uavs} "
+                                   "(split the area into several plans)")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise InputError("--seed", f"must be an integer in [0, {MAX_SEED}] (2^32 - 1), "
+                                   f"got {args.seed}")
+    if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
+        raise InputError("--speedup", f"must be in (0, {MAX_SPEEDUP:g}], got {args.speedup}")
     return camera, vehicle, limits
 
 

@@ -11,9 +11,21 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 GRAVITY_M_S2 = 9.80665
 
+# Parameter limits (docs/terrain-input.md, "Limits"): beyond them the numbers are either not
+# physical for a survey UAV or make the planners allocate without bound (a 1e-9 m turn
+# radius asks for ~10^11 path samples).
+MAX_ALT_M = 10_000.0          #: altitudes AGL
+MAX_MARGIN_M = 1_000.0        #: δ, c1, c2
+MIN_SPEED_M_S = 0.1           #: every speed limit
+MAX_SPEED_M_S = 150.0
+MIN_ACCEL_M_S2 = 0.01         #: every acceleration limit
+MAX_ACCEL_M_S2 = 100.0
+MIN_TURN_RADIUS_M = 1.0       #: fixed-wing ρ, given or from speed and bank
+
 
 class _Model(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    # inf and nan are refused by every float field ("Input should be a finite number")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 class Camera(_Model):
@@ -39,10 +51,10 @@ class Multirotor(_Model):
     """A multirotor that can stop and turn on the spot; limits of the point-mass model."""
 
     kind: Literal["multirotor"] = "multirotor"
-    v_hor_m_s: float = Field(10.0, gt=0.0)
-    a_hor_m_s2: float = Field(2.0, gt=0.0)
-    v_ver_m_s: float = Field(3.0, gt=0.0)
-    a_ver_m_s2: float = Field(1.0, gt=0.0)
+    v_hor_m_s: float = Field(10.0, ge=MIN_SPEED_M_S, le=MAX_SPEED_M_S)
+    a_hor_m_s2: float = Field(2.0, ge=MIN_ACCEL_M_S2, le=MAX_ACCEL_M_S2)
+    v_ver_m_s: float = Field(3.0, ge=MIN_SPEED_M_S, le=MAX_SPEED_M_S)
+    a_ver_m_s2: float = Field(1.0, ge=MIN_ACCEL_M_S2, le=MAX_ACCEL_M_S2)
 
     @property
     def cruise_speed_m_s(self) -> float:
@@ -56,15 +68,21 @@ class FixedWing(_Model):
     """
 
     kind: Literal["fixed-wing"] = "fixed-wing"
-    speed_m_s: float = Field(18.0, gt=0.0)
-    turn_radius_m: Optional[float] = Field(None, gt=0.0)
+    speed_m_s: float = Field(18.0, ge=1.0, le=MAX_SPEED_M_S)
+    turn_radius_m: Optional[float] = Field(None, ge=MIN_TURN_RADIUS_M)
     bank_deg: Optional[float] = Field(None, gt=0.0, lt=90.0)
-    v_ver_m_s: float = Field(3.0, gt=0.0)
+    v_ver_m_s: float = Field(3.0, ge=MIN_SPEED_M_S, le=MAX_SPEED_M_S)
 
     @model_validator(mode="after")
     def _one_radius_source(self) -> "FixedWing":
         if self.turn_radius_m is not None and self.bank_deg is not None:
             raise ValueError("give either turn_radius_m or bank_deg, not both")
+        if self.turn_radius_m is None and self.min_turn_radius_m < MIN_TURN_RADIUS_M:
+            raise ValueError(
+                f"speed_m_s {self.speed_m_s} m/s gives a turn radius of "
+                f"{self.min_turn_radius_m:.3g} m, below the {MIN_TURN_RADIUS_M:g} m minimum: "
+                "give a higher speed, a smaller bank_deg or turn_radius_m"
+            )
         return self
 
     @property
@@ -91,12 +109,12 @@ class Limits(_Model):
     (waypoints and UAVs at least c1 apart), ``clearance_m`` is c2 (to terrain/obstacles).
     """
 
-    min_alt_m: float = Field(20.0, gt=0.0)
-    max_alt_m: float = Field(120.0, gt=0.0)
-    altitude_m: Optional[float] = Field(None, gt=0.0)
-    delta_m: float = Field(2.0, gt=0.0)
-    separation_m: float = Field(5.0, gt=0.0)
-    clearance_m: float = Field(3.0, gt=0.0)
+    min_alt_m: float = Field(20.0, gt=0.0, le=MAX_ALT_M)
+    max_alt_m: float = Field(120.0, gt=0.0, le=MAX_ALT_M)
+    altitude_m: Optional[float] = Field(None, gt=0.0, le=MAX_ALT_M)
+    delta_m: float = Field(2.0, gt=0.0, le=MAX_MARGIN_M)
+    separation_m: float = Field(5.0, gt=0.0, le=MAX_MARGIN_M)
+    clearance_m: float = Field(3.0, gt=0.0, le=MAX_MARGIN_M)
 
     @model_validator(mode="after")
     def _consistent(self) -> "Limits":

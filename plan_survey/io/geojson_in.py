@@ -23,6 +23,8 @@ import difflib
 import json
 import math
 import os
+import re
+import reprlib
 from collections.abc import Sequence
 from typing import Any
 
@@ -39,6 +41,10 @@ from ..terrain.model import Obstacle, Terrain
 #: areas above this need ``force=True`` (CLI ``--force``): a typo in the coordinates, or a
 #: job that should be tiled, is far more likely than a genuine single survey this large.
 MAX_AREA_KM2 = 2500.0
+
+#: terrain files above this size are refused before parsing (64 MB of GeoJSON is ~1.5·10^6
+#: vertices, beyond the vertex and feature limits below)
+MAX_FILE_BYTES = 64_000_000
 
 ROLES = ("area", "obstacle", "no-fly", "home")
 _POLYGONAL = ("Polygon", "MultiPolygon")
@@ -84,7 +90,7 @@ def _read_json(source: str) -> Any:
         raise InputError(source, "is a directory, not a GeoJSON file")
     try:
         with open(source, "rb") as fh:
-            raw = fh.read()
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise InputError(source, f"cannot read file: {exc.strerror or exc}") from None
     try:
@@ -93,12 +99,25 @@ def _read_json(source: str) -> Any:
         raise InputError(source, f"not UTF-8 text (byte {exc.start}); GeoJSON is UTF-8") from None
     if not text.strip():
         raise InputError(source, "file is empty")
+    if len(raw) > MAX_FILE_BYTES:
+        raise InputError(source, f"file is {len(raw) / 1e6:,.0f} MB, above the "
+                         f"{MAX_FILE_BYTES / 1e6:,.0f} MB limit for a terrain file")
     try:
-        return json.loads(text)
+        # long integer literals become floats (a 401-digit number is then inf and is
+        # refused as "not a finite number" where a number is needed), so no integer ever
+        # hits Python's 4300-digit conversion limit or an int -> float OverflowError
+        return json.loads(text, parse_int=_parse_int)
     except json.JSONDecodeError as exc:
         raise InputError(
             source, f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
         ) from None
+    except RecursionError:
+        raise InputError(source, "JSON is nested too deeply (GeoJSON needs at most "
+                         "a few levels)") from None
+
+
+def _parse_int(text: str):
+    return int(text) if len(text) <= 18 else float(text)
 
 
 def _load_dem(dem_path, frame: LocalFrame, region):
@@ -221,19 +240,52 @@ def _features(data: Any, source: str) -> list:
     if kind != "FeatureCollection":
         hint = "; wrap it in a FeatureCollection" if kind in ("Feature", *_POLYGONAL) else ""
         raise InputError(
-            source, f"not a GeoJSON FeatureCollection (type is {kind!r}){hint}"
+            source, f"not a GeoJSON FeatureCollection (type is {_short(kind)}){hint}"
         )
-    crs = data.get("crs")
-    if crs is not None:  # pre-RFC 7946 files may name another CRS; we only read lon/lat
-        name = str((crs.get("properties") or {}).get("name", "")) if isinstance(crs, dict) else ""
-        if not any(tag in name.upper() for tag in ("CRS84", "4326")):
-            raise InputError(
-                source, f"coordinates must be WGS84 lon/lat (RFC 7946); file declares crs {name!r}"
-            )
+    _check_crs(data.get("crs"), source)
     features = data.get("features")
     if not isinstance(features, list):
         raise InputError(source, "FeatureCollection has no 'features' list")
     return features
+
+
+#: the legacy ``crs`` names read as WGS84 lon/lat (compared whole, case-insensitive)
+_WGS84_NAMES = re.compile(
+    r"(urn:ogc:def:crs:ogc:(1\.3)?:crs84|ogc:crs84|crs84"
+    r"|https?://www\.opengis\.net/def/crs/ogc/1\.3/crs84"
+    r"|urn:ogc:def:crs:epsg:[0-9.]*:4326|epsg:4326"
+    r"|https?://www\.opengis\.net/def/crs/epsg/0/4326)",
+    re.IGNORECASE,
+)
+
+
+def _check_crs(crs: Any, source: str) -> None:
+    """A pre-RFC 7946 ``crs`` member is accepted only when it names WGS84 lon/lat exactly:
+    OGC CRS84 or EPSG:4326 in their URN, URL or short spellings (``EPSG:43260`` is not)."""
+    if crs is None:
+        return
+    props = crs.get("properties") if isinstance(crs, dict) else None
+    name = props.get("name") if isinstance(props, dict) else None
+    if not isinstance(crs, dict) or crs.get("type") != "name" or not isinstance(name, str):
+        raise InputError(source, "the legacy 'crs' member must be "
+                         '{"type": "name", "properties": {"name": "urn:ogc:def:crs:OGC:1.3:CRS84"}}'
+                         " (or be left out: RFC 7946 GeoJSON is WGS84 lon/lat)")
+    if not _WGS84_NAMES.fullmatch(name.strip()):
+        raise InputError(source, "coordinates must be WGS84 lon/lat (RFC 7946); file declares "
+                         f"crs {_short(name)}")
+
+
+def _short(value: Any, limit: int = 40) -> str:
+    """repr of ``value`` cut to ``limit`` characters, for messages that quote the file."""
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = limit
+    r.maxlist = r.maxdict = 4
+    r.maxlevel = 2
+    try:
+        text = r.repr(value)
+    except (RecursionError, ValueError):
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 2 * limit else text[: 2 * limit] + "..."
 
 
 def _json_kind(value: Any) -> str:
@@ -260,6 +312,8 @@ def _parse_feature(feature: Any, index: int, source: str):
     if not isinstance(geom, dict) or "type" not in geom:
         raise InputError(source, "feature has no geometry", index)
     gtype = geom.get("type")
+    if not (isinstance(gtype, str) and gtype.isidentifier() and len(gtype) <= 40):
+        gtype = _short(gtype)  # quoted in messages: keep them one short line
     role = props.get("role")
     if role is None:
         if gtype in _POLYGONAL:
@@ -271,10 +325,11 @@ def _parse_feature(feature: Any, index: int, source: str):
                 f"roles are {', '.join(ROLES)}", index,
             )
     if role not in ROLES:
-        close = difflib.get_close_matches(str(role).lower().replace("_", "-"), ROLES, n=1)
+        close = (difflib.get_close_matches(role.lower().replace("_", "-"), ROLES, n=1)
+                 if isinstance(role, str) and len(role) <= 40 else [])
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise InputError(
-            source, f"unknown role {role!r}{hint}; expected one of {', '.join(ROLES)}", index
+            source, f"unknown role {_short(role)}{hint}; expected one of {', '.join(ROLES)}", index
         )
     coords = geom.get("coordinates")
     if role == "home":
@@ -332,7 +387,7 @@ def _position(p: Any, source: str, index: int, what: str) -> tuple[float, float]
     lon, lat = p[0], p[1]
     for v in (lon, lat):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise InputError(source, f"{what}: coordinate {v!r} is not a finite number", index)
+            raise InputError(source, f"{what}: coordinate {_short(v)} is not a finite number", index)
     lon, lat = float(lon), float(lat)
     if abs(lat) > 90.0 or abs(lon) > 180.0:
         if abs(lon) <= 90.0 and abs(lat) <= 180.0:
@@ -462,7 +517,7 @@ def _obstacle_height(props: dict, source: str, index: int) -> float:
         )
     h = props["height_m"]
     if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h):
-        raise InputError(source, f"obstacle height_m {h!r} is not a finite number", index)
+        raise InputError(source, f"obstacle height_m {_short(h)} is not a finite number", index)
     if h < 0:
         raise InputError(source, f"obstacle height_m is {h:g}; it must be >= 0", index)
     return float(h)
