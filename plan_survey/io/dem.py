@@ -34,6 +34,65 @@ from ..terrain.frame import LocalFrame
 #: metres per degree of latitude (mean); only used to pick a default resolution
 _M_PER_DEG = 111_320.0
 
+# Size limits, checked from the file's header before any cell is read (docs/terrain-input.md,
+# "Limits"): peak memory of a DEM load stays below ~1 GB.
+#: cells of the source raster read for the area (its window), float64 while read
+MAX_DEM_CELLS = 16_000_000
+#: posts of the resampled grid in the local frame
+MAX_DEM_POSTS = 16_000_000
+#: finest post spacing (m) read from a DEM
+MIN_DEM_RES_M = 0.05
+
+
+def _check_transform(t, source: str) -> None:
+    """Only north-up rasters without rotation: columns east, rows south."""
+    if t.b != 0 or t.d != 0:
+        raise InputError(source, "DEM grid is rotated (geotransform has rotation terms); "
+                         "warp it north-up first (gdalwarp)")
+    if not (math.isfinite(t.a) and math.isfinite(t.e) and math.isfinite(t.c)
+            and math.isfinite(t.f)) or t.a == 0 or t.e == 0:
+        raise InputError(source, "DEM geotransform is degenerate (zero or non-finite cell size)")
+    if t.e > 0:
+        raise InputError(source, "DEM is stored south-up (rows run north); only north-up "
+                         "rasters are read: warp it north-up first (gdalwarp)")
+    if t.a < 0:
+        raise InputError(source, "DEM columns run west (negative cell width); warp it "
+                         "north-up first (gdalwarp)")
+
+
+def _transformable_crs(src_crs, frame: LocalFrame, source: str) -> CRS:
+    """The DEM's CRS as a pyproj CRS, if points can be carried between it and the frame
+    (a planetary or engineering CRS cannot: there is no operation to WGS 84)."""
+    try:
+        crs = CRS.from_wkt(src_crs.to_wkt())
+    except Exception as exc:
+        raise InputError(source, f"DEM coordinate reference system is not understood: "
+                         f"{_one_line(exc)}") from None
+    name = crs.name or "unnamed"
+    try:
+        ok = "engineering" not in crs.type_name.lower()
+        Transformer.from_crs(crs, frame.crs, always_xy=True)
+        Transformer.from_crs(frame.crs, crs, always_xy=True)
+    except Exception:  # pyproj: "not the same celestial body", no operation found
+        ok = False
+    if not ok:
+        raise InputError(source, f"DEM coordinate reference system '{name}' cannot be "
+                         "transformed to WGS 84 (a planetary or engineering CRS?)")
+    return crs
+
+
+def _transform_bounds(src, dst, bounds, source: str):
+    from rasterio.warp import transform_bounds
+
+    try:
+        out = transform_bounds(src, dst, *bounds, densify_pts=21)
+    except Exception as exc:  # GDAL/PROJ errors (CPLE_*) are not RasterioErrors
+        raise InputError(source, f"cannot transform the DEM's extent: {_one_line(exc)}") from None
+    if not all(math.isfinite(v) for v in out) or out[0] >= out[2] or out[1] >= out[3]:
+        raise InputError(source, "cannot transform the DEM's extent into the local frame "
+                         "(the area and the DEM do not overlap in a usable region)")
+    return out
+
 
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
@@ -67,7 +126,7 @@ def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
     """
     import rasterio
     from rasterio.errors import RasterioError
-    from rasterio.warp import Resampling, reproject, transform_bounds
+    from rasterio.warp import Resampling, reproject
 
     source = str(path)
     if not os.path.exists(source):
@@ -82,14 +141,13 @@ def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
                              "(add a .prj file or use a GeoTIFF with a CRS)")
         if src.count < 1 or src.width < 2 or src.height < 2:
             raise InputError(source, "DEM has no elevation band of at least 2×2 cells")
-        datum = _vertical_datum(src)
         src_crs = src.crs
         src_transform = src.transform
         src_bounds = src.bounds
+        _check_transform(src_transform, source)
+        src_pyproj = _transformable_crs(src_crs, frame, source)
+        datum = _vertical_datum(src)
 
-        # extent of the raster in the local frame, and the default resolution
-        lxmin, lymin, lxmax, lymax = transform_bounds(src_crs, frame.crs.to_wkt(),
-                                                      *src_bounds, densify_pts=21)
         if resolution_m is None:
             rx, ry = abs(src_transform.a), abs(src_transform.e)
             if src_crs.is_geographic:
@@ -98,42 +156,79 @@ def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
                 ry = ry * _M_PER_DEG
             resolution_m = float(min(rx, ry))
         res = float(resolution_m)
+        if not (math.isfinite(res) and res >= MIN_DEM_RES_M):
+            raise InputError(source, f"DEM post spacing is {res:.3g} m, below the "
+                             f"{MIN_DEM_RES_M:g} m minimum; resample it coarser "
+                             "(gdalwarp -tr)")
 
+        window = None
         if area is not None:
             # coverage is judged in the source CRS, where the raster is a rectangle
-            to_src = Transformer.from_crs(frame.crs, CRS.from_wkt(src_crs.to_wkt()),
-                                          always_xy=True)
-            area_src = shapely.transform(
-                area, lambda c: np.column_stack(to_src.transform(c[:, 0], c[:, 1])))
+            to_src = Transformer.from_crs(frame.crs, src_pyproj, always_xy=True)
+            try:
+                area_src = shapely.transform(
+                    area, lambda c: np.column_stack(to_src.transform(c[:, 0], c[:, 1])))
+            except Exception as exc:  # pyproj: a point outside the CRS's domain
+                raise InputError(source, f"cannot transform the area into the DEM's CRS: "
+                                 f"{_one_line(exc)}") from None
+            if not np.all(np.isfinite(shapely.get_coordinates(area_src))):
+                raise InputError(source, "the area lies outside the domain of the DEM's CRS")
             raster_box = box(*src_bounds)
             if not raster_box.buffer(1e-9 * max(1.0, abs(src_transform.a))).contains(area_src):
                 outside = area_src.difference(raster_box)
                 frac = outside.area / max(area_src.area, 1e-300)
                 raise InputError(source, f"DEM does not cover the whole area "
                                  f"({100 * frac:.1f}% of the area lies outside the raster)")
-            axmin, aymin, axmax, aymax = area.bounds
-            gxmin = max(lxmin, axmin - margin_m)
-            gymin = max(lymin, aymin - margin_m)
-            gxmax = min(lxmax, axmax + margin_m)
-            gymax = min(lymax, aymax + margin_m)
-        else:
-            gxmin, gymin, gxmax, gymax = lxmin, lymin, lxmax, lymax
-
-        # read only the part of the raster the grid needs (plus two cells for the bilinear
-        # support): national DEM tiles need not fit in memory for a small area
-        window = None
-        if area is not None:
+            # the grid: the area's bounds plus the margin, clipped to the raster. Only this
+            # box is transformed (not the whole raster: a whole-world raster has no extent
+            # in a UTM zone), and only the part of the raster it needs is read (plus two
+            # cells for the bilinear support): national DEM tiles need not fit in memory
             from rasterio.windows import Window, from_bounds
 
-            wb = transform_bounds(frame.crs.to_wkt(), src_crs, gxmin, gymin, gxmax, gymax,
-                                  densify_pts=21)
-            w = from_bounds(*wb, transform=src_transform)
+            axmin, aymin, axmax, aymax = area.bounds
+            wxmin, wymin = axmin - margin_m, aymin - margin_m
+            wxmax, wymax = axmax + margin_m, aymax + margin_m
+            wb = _transform_bounds(frame.crs.to_wkt(), src_crs, (wxmin, wymin, wxmax, wymax),
+                                   source)
+            cb = (max(wb[0], src_bounds.left), max(wb[1], src_bounds.bottom),
+                  min(wb[2], src_bounds.right), min(wb[3], src_bounds.top))
+            lb = _transform_bounds(src_crs, frame.crs.to_wkt(), cb, source)
+            gxmin, gymin = max(wxmin, lb[0]), max(wymin, lb[1])
+            gxmax, gymax = min(wxmax, lb[2]), min(wymax, lb[3])
+            w = from_bounds(*cb, transform=src_transform)
             col0 = max(0, int(math.floor(w.col_off)) - 2)
             row0 = max(0, int(math.floor(w.row_off)) - 2)
             col1 = min(src.width, int(math.ceil(w.col_off + w.width)) + 2)
             row1 = min(src.height, int(math.ceil(w.row_off + w.height)) + 2)
             if col1 - col0 >= 2 and row1 - row0 >= 2:
                 window = Window(col0, row0, col1 - col0, row1 - row0)
+        else:
+            gxmin, gymin, gxmax, gymax = _transform_bounds(src_crs, frame.crs.to_wkt(),
+                                                           tuple(src_bounds), source)
+
+        # sizes from the header, before anything is read or allocated
+        read_w, read_h = (src.width, src.height) if window is None else (
+            int(window.width), int(window.height))
+        if read_w * read_h > MAX_DEM_CELLS:
+            raise InputError(source, f"DEM part needed for the area is {read_w:,}×{read_h:,} "
+                             f"cells, above the {MAX_DEM_CELLS:,}-cell limit; resample it "
+                             "coarser (gdalwarp -tr) or crop it")
+        ox = oy = 0.0
+        same_crs = src_pyproj == frame.crs
+        if (same_crs and abs(abs(src_transform.a) - res) < 1e-9 * res
+                and abs(abs(src_transform.e) - res) < 1e-9 * res
+                and src_transform.b == 0 and src_transform.d == 0):
+            ox = (src_transform.c + res / 2) % res
+            oy = (src_transform.f - res / 2) % res
+        x0 = math.floor((gxmin - ox) / res) * res + ox
+        y0 = math.floor((gymin - oy) / res) * res + oy
+        nx = int(math.ceil((gxmax - x0) / res)) + 1
+        ny = int(math.ceil((gymax - y0) / res)) + 1
+        if nx * ny > MAX_DEM_POSTS:
+            raise InputError(source, f"DEM resampled at {res:.3g} m would need {nx:,}×{ny:,} "
+                             f"posts, above the {MAX_DEM_POSTS:,}-post limit; crop it or "
+                             "resample it coarser (gdalwarp -tr)")
+
         try:
             data = src.read(1, out_dtype="float64", window=window)
         except (RasterioError, OSError, ValueError) as exc:
@@ -147,23 +242,6 @@ def load_dem(path, frame: LocalFrame, *, area=None, margin_m: float = 200.0,
             src_valid &= data != src_nodata
         data = np.where(src_valid, data, np.nan)
 
-        # posts on a stable grid covering the wanted extent: the source's own cell centres
-        # when it is already in the local frame at this spacing (no double interpolation),
-        # else multiples of res
-        ox = oy = 0.0
-        same_crs = CRS.from_wkt(src_crs.to_wkt()) == frame.crs
-        if (same_crs and abs(abs(src_transform.a) - res) < 1e-9 * res
-                and abs(abs(src_transform.e) - res) < 1e-9 * res
-                and src_transform.b == 0 and src_transform.d == 0):
-            ox = (src_transform.c + res / 2) % res
-            oy = (src_transform.f - res / 2) % res
-        x0 = math.floor((gxmin - ox) / res) * res + ox
-        y0 = math.floor((gymin - oy) / res) * res + oy
-        nx = int(math.ceil((gxmax - x0) / res)) + 1
-        ny = int(math.ceil((gymax - y0) / res)) + 1
-        if nx * ny > 60_000_000:
-            raise InputError(source, f"DEM resampled at {res:.1f} m would need {nx}×{ny} "
-                             "posts; crop it or give a coarser resolution")
         # GDAL pixels are areas: pixel (row 0, col 0) centred on the north-west post
         dst_transform = Affine(res, 0.0, x0 - res / 2, 0.0, -res, y0 + (ny - 1) * res + res / 2)
         dst = np.full((ny, nx), np.nan)

@@ -38,6 +38,12 @@ from ..errors import InputError
 from ..terrain.frame import LocalFrame
 from ..terrain.model import Obstacle, Terrain
 
+#: an area (or what obstacles leave of it) smaller than this, in m², is an error: a few
+#: collinear points or a sliver is a mistake, not a survey
+MIN_AREA_M2 = 1.0
+#: an area whose mean width 2·area/perimeter is below this (m) is an error (a sliver)
+MIN_WIDTH_M = 0.1
+
 #: areas above this need ``force=True`` (CLI ``--force``): a typo in the coordinates, or a
 #: job that should be tiled, is far more likely than a genuine single survey this large.
 MAX_AREA_KM2 = 2500.0
@@ -208,6 +214,8 @@ def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = 
             obstacles.append(
                 Obstacle(footprint=footprint, top=top, height_m=height_m, feature_index=index)
             )
+
+    _check_ground_left(obstacles, area_polys, areas, source)
 
     # home -------------------------------------------------------------------------------
     if homes:
@@ -448,6 +456,14 @@ def _local_polygon(rings_deg, frame: LocalFrame, source: str, index: int, what: 
     if not poly.is_valid:
         reason = shapely.is_valid_reason(poly)
         raise InputError(source, f"{what} is not a valid polygon: {_readable(reason)}", index)
+    if what.startswith("area"):
+        if poly.area < MIN_AREA_M2:
+            raise InputError(source, f"{what} is {poly.area:.3g} m², below the "
+                             f"{MIN_AREA_M2:g} m² minimum (nearly collinear vertices?)", index)
+        width_m = 2.0 * poly.area / poly.length
+        if width_m < MIN_WIDTH_M:
+            raise InputError(source, f"{what} is a sliver: its mean width (2·area/perimeter) "
+                             f"is {width_m:.3g} m, below the {MIN_WIDTH_M:g} m minimum", index)
     return orient(poly, sign=1.0)  # exterior counter-clockwise, holes clockwise
 
 
@@ -508,6 +524,29 @@ def _check_no_fly(no_fly, area_polys, areas, source: str) -> None:
                 source, f"no-fly zone covers the whole area (feature {area_index})", single[0]
             )
         raise InputError(source, "no-fly zones together cover the whole area", area_index)
+
+
+def _check_ground_left(obstacles, area_polys, areas, source: str) -> None:
+    """An area whose ground is all under obstacle footprints has nothing left to survey
+    (the survey sees the ground; roofs are not surveyed): refuse it, naming the area."""
+    if not obstacles:
+        return
+    roofs = unary_union([ob.footprint for ob in obstacles])
+    for area in areas:
+        if area.difference(roofs).area >= MIN_AREA_M2:
+            continue
+        area_index = next(
+            (i for i, p in area_polys if p.intersects(area.representative_point())), None
+        )
+        covering = [ob.feature_index for ob in obstacles if ob.footprint.covers(area)]
+        if covering:
+            what, index = f"obstacle covers the whole area (feature {area_index})", covering[0]
+        else:
+            what, index = "obstacles together cover the whole area", area_index
+        raise InputError(
+            source, f"{what}: no ground is left to survey (roofs are not surveyed; less "
+            f"than {MIN_AREA_M2:g} m² of ground remains)", index,
+        )
 
 
 def _obstacle_height(props: dict, source: str, index: int) -> float:

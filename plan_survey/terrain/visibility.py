@@ -371,6 +371,10 @@ def cell_grid(terrain: Terrain, resolution_m: Optional[float] = None, *, region=
     targets); otherwise the lattice starts half a cell inside the region's bounds.
     """
     region = surveyed_region(terrain) if region is None else region
+    if region.is_empty:  # the loader refuses this; a Terrain built by hand may not
+        from ..errors import InputError
+        raise InputError(terrain.source or "terrain", "nothing is left to survey: obstacle "
+                         "footprints cover the whole area")
     res = float(resolution_m or default_resolution_m(terrain, region))
     occ = occ or build_occluders(terrain)
     xmin, ymin, xmax, ymax = region.bounds
