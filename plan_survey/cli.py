@@ -54,9 +54,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--altitude", type=float, help="fixed survey altitude AGL, m")
     g.add_argument("--min-alt", type=float, default=20.0, help="lowest altitude AGL, m (20)")
     g.add_argument("--max-alt", type=float, default=120.0, help="highest altitude AGL, m (120)")
-    g.add_argument("--delta", type=float, default=2.0, help="neighbourhood radius δ, m (2)")
-    g.add_argument("--separation", type=float, default=5.0, help="min separation c1, m (5)")
-    g.add_argument("--clearance", type=float, default=3.0, help="min clearance c2, m (3)")
+    g.add_argument("--delta", type=float, help="neighbourhood radius δ, m (2)")
+    g.add_argument("--separation", type=float,
+                   help="min separation c1, m (5; with --delta: max(5, 2δ+1))")
+    g.add_argument("--clearance", type=float,
+                   help="min clearance c2, m (3; with --delta: max(3, δ+1))")
     g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"])
     g = p.add_argument_group("vehicle and tours")
     g.add_argument("--vehicle", default="multirotor", choices=["multirotor", "fixed-wing"])
@@ -99,11 +101,11 @@ def _models(args):
     def only_given(**kw):
         return {k: v for k, v in kw.items() if v is not None}
 
+    delta_m, separation_m, clearance_m, note = _margins(args)
     try:
         camera = Camera(fov_deg=args.fov)
         limits = Limits(min_alt_m=args.min_alt, max_alt_m=args.max_alt, altitude_m=args.altitude,
-                        delta_m=args.delta, separation_m=args.separation,
-                        clearance_m=args.clearance)
+                        delta_m=delta_m, separation_m=separation_m, clearance_m=clearance_m)
         if args.vehicle == "fixed-wing":
             vehicle = FixedWing(**only_given(speed_m_s=args.speed, turn_radius_m=args.turn_radius,
                                              bank_deg=args.bank_deg, v_ver_m_s=args.v_ver))
@@ -135,7 +137,43 @@ def _models(args):
                                    f"got {args.seed}")
     if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
         raise InputError("--speedup", f"must be in (0, {MAX_SPEEDUP:g}], got {args.speedup}")
+    if note and not args.quiet:
+        sys.stderr.write(f"plan-survey: {note}\n")
     return camera, vehicle, limits
+
+
+def _margins(args) -> tuple[float, float, float, Optional[str]]:
+    """δ, c1, c2 from the flags. Without --delta they are the defaults (2, 5, 3 m) or what was
+    given. With --delta and without --separation/--clearance, the missing ones follow δ so
+    that c1 > 2δ and c2 > δ hold: c1 = max(5, 2δ+1), c2 = max(3, δ+1); a one-line note on
+    stderr says what was derived (the returned note; printed unless --quiet, once every
+    parameter is valid)."""
+    from .models import Limits
+
+    defaults = Limits.model_fields
+    sep0 = float(defaults["separation_m"].default)
+    clr0 = float(defaults["clearance_m"].default)
+    if args.delta is None:
+        return (float(defaults["delta_m"].default),
+                sep0 if args.separation is None else args.separation,
+                clr0 if args.clearance is None else args.clearance, None)
+    delta = args.delta
+    separation, clearance = args.separation, args.clearance
+    derived = []
+    if math.isfinite(delta) and delta > 0:  # else Limits names --delta
+        if separation is None:
+            separation = max(sep0, 2.0 * delta + 1.0)
+            if separation != sep0:
+                derived.append(f"separation set to {separation:g} m")
+        if clearance is None:
+            clearance = max(clr0, delta + 1.0)
+            if clearance != clr0:
+                derived.append(f"clearance to {clearance:g} m" if derived
+                               else f"clearance set to {clearance:g} m")
+    note = (f"delta {delta:g} m: {', '.join(derived)} (c1 > 2δ, c2 > δ; give "
+            "--separation/--clearance to choose)") if derived else None
+    return (delta, sep0 if separation is None else separation,
+            clr0 if clearance is None else clearance, note)
 
 
 def _progress(args):

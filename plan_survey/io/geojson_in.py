@@ -10,8 +10,10 @@ The contract (DESIGN.md): features by ``properties.role``
   default the footprint). An obstacle must meet the outer boundary of some area (one
   standing in a hole is fine: it still occludes).
 - ``no-fly``: Polygon or MultiPolygon where no waypoint or path may lie.
-- ``home``: a Point, the launch/return position; it may lie outside the area. Default: the
-  first area's centroid, or a point surely inside it when the centroid is not.
+- ``home``: a Point, the launch/return position; it may lie outside the area, but not in an
+  obstacle footprint or a no-fly zone, nor more than 50 km from the areas. Default: the
+  first area's centroid if it is in the area and free of obstacles and no-fly zones, else
+  the nearest free point of that area (5 m inside the free part where it is wide enough).
 
 Everything is projected into one :class:`LocalFrame` (UTM zone of the centre of all
 coordinates), metres east/north. Every problem raises :class:`InputError` naming the file,
@@ -30,9 +32,9 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import LinearRing, Polygon
+from shapely.geometry import LinearRing, Point, Polygon
 from shapely.geometry.polygon import orient
-from shapely.ops import unary_union
+from shapely.ops import nearest_points, unary_union
 
 from ..errors import InputError
 from ..terrain.frame import LocalFrame
@@ -43,6 +45,13 @@ from ..terrain.model import Obstacle, Terrain
 MIN_AREA_M2 = 1.0
 #: an area whose mean width 2·area/perimeter is below this (m) is an error (a sliver)
 MIN_WIDTH_M = 0.1
+
+#: a home Point farther than this (m) from every area is refused: the local frame would
+#: distort the survey, and a far home is nearly always a typo in its coordinates
+MAX_HOME_DISTANCE_M = 50_000.0
+#: the default home keeps this far (m) from obstacle footprints and no-fly zones when the
+#: area's centroid is blocked and the free part of the area is wide enough
+HOME_MARGIN_M = 5.0
 
 #: areas above this need ``force=True`` (CLI ``--force``): a typo in the coordinates, or a
 #: job that should be tiled, is far more likely than a genuine single survey this large.
@@ -222,12 +231,9 @@ def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = 
         lon, lat = parsed[homes[0]][2]
         x, y = frame.to_local(lon, lat)
         home_xy = (float(x), float(y))
+        _check_home(Point(home_xy), homes[0], areas, obstacles, no_fly, source)
     else:
-        first = area_polys[0][1]
-        c = first.centroid
-        if not first.contains(c):  # concave or holed: the centroid may lie outside
-            c = first.representative_point()
-        home_xy = (float(c.x), float(c.y))
+        home_xy = _default_home(area_polys[0][1], obstacles, no_fly, source)
 
     return Terrain(
         source=source,
@@ -348,6 +354,10 @@ def _parse_feature(feature: Any, index: int, source: str):
     if gtype not in _POLYGONAL:
         raise InputError(
             source, f"{role} must be a Polygon or MultiPolygon, not a {gtype}", index
+        )
+    if role == "obstacle" and gtype == "MultiPolygon" and props.get("top") is not None:
+        raise InputError(
+            source, "obstacle 'top' needs a Polygon footprint, not a MultiPolygon", index
         )
     if gtype == "Polygon":
         polys = [_rings(coords, source, index, role)]
@@ -524,6 +534,45 @@ def _check_no_fly(no_fly, area_polys, areas, source: str) -> None:
                 source, f"no-fly zone covers the whole area (feature {area_index})", single[0]
             )
         raise InputError(source, "no-fly zones together cover the whole area", area_index)
+
+
+def _check_home(home: Point, index: int, areas, obstacles, no_fly, source: str) -> None:
+    """A given home must not stand in an obstacle footprint or a no-fly zone (take-off would
+    climb through the building or start inside the zone), nor farther than
+    MAX_HOME_DISTANCE_M from the areas (one local frame must serve both)."""
+    for ob in obstacles:
+        if ob.footprint.intersects(home):
+            raise InputError(source, f"home lies inside obstacle (feature {ob.feature_index}); "
+                             "move it outside every obstacle footprint", index)
+    for k, zone in no_fly:
+        if zone.intersects(home):
+            raise InputError(source, f"home lies inside no-fly zone (feature {k})", index)
+    distance_m = unary_union(list(areas)).distance(home)
+    if distance_m > MAX_HOME_DISTANCE_M:
+        raise InputError(source, f"home is {distance_m / 1000:,.1f} km from the area, above the "
+                         f"{MAX_HOME_DISTANCE_M / 1000:g} km limit (a typo in its coordinates?)",
+                         index)
+
+
+def _default_home(first: Polygon, obstacles, no_fly, source: str) -> tuple[float, float]:
+    """The default home: the first area's centroid when it lies in the area and outside
+    every obstacle footprint and no-fly zone; else the point of the *free* part of that area
+    (area minus footprints and no-fly zones, shrunk by HOME_MARGIN_M where that leaves
+    something) nearest to the centroid. Raises InputError when no free point is left."""
+    c = first.centroid
+    blocked = unary_union([ob.footprint for ob in obstacles] + [z for _, z in no_fly])
+    free = first.difference(blocked) if not blocked.is_empty else first
+    if free.contains(c):
+        return float(c.x), float(c.y)
+    if free.is_empty:
+        raise InputError(source, "no free point for the default home: the first area is "
+                         "covered by obstacles and no-fly zones; add a home Point")
+    inner = free.buffer(-HOME_MARGIN_M)
+    target = inner if not inner.is_empty else free
+    p = nearest_points(target, c)[0]
+    if not free.contains(p):  # on the boundary of an unshrunk sliver: a point surely inside
+        p = free.representative_point()
+    return float(p.x), float(p.y)
 
 
 def _check_ground_left(obstacles, area_polys, areas, source: str) -> None:
