@@ -18,6 +18,11 @@ from typing import Optional, Sequence
 
 from .errors import InputError, PlanSurveyError
 
+#: parameter limits checked before any planning (docs/terrain-input.md, "Limits")
+MAX_UAVS = 64
+MAX_SEED = 2**32 - 1
+MAX_SPEEDUP = 1000.0
+
 # model field -> CLI flag, so parameter errors name what the user typed
 _FLAG_OF_FIELD = {
     "fov_deg": "--fov", "min_alt_m": "--min-alt", "max_alt_m": "--max-alt",
@@ -49,9 +54,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--altitude", type=float, help="fixed survey altitude AGL, m")
     g.add_argument("--min-alt", type=float, default=20.0, help="lowest altitude AGL, m (20)")
     g.add_argument("--max-alt", type=float, default=120.0, help="highest altitude AGL, m (120)")
-    g.add_argument("--delta", type=float, default=2.0, help="neighbourhood radius δ, m (2)")
-    g.add_argument("--separation", type=float, default=5.0, help="min separation c1, m (5)")
-    g.add_argument("--clearance", type=float, default=3.0, help="min clearance c2, m (3)")
+    g.add_argument("--delta", type=float, help="neighbourhood radius δ, m (2)")
+    g.add_argument("--separation", type=float,
+                   help="min separation c1, m (5; with --delta: max(5, 2δ+1))")
+    g.add_argument("--clearance", type=float,
+                   help="min clearance c2, m (3; with --delta: max(3, δ+1))")
     g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"],
                    help="vantage points: lattice (flat, open ground), colouring (obstacles, "
                         "DEM), auto picks (auto)")
@@ -102,11 +109,11 @@ def _models(args):
     def only_given(**kw):
         return {k: v for k, v in kw.items() if v is not None}
 
+    delta_m, separation_m, clearance_m, note = _margins(args)
     try:
         camera = Camera(fov_deg=args.fov)
         limits = Limits(min_alt_m=args.min_alt, max_alt_m=args.max_alt, altitude_m=args.altitude,
-                        delta_m=args.delta, separation_m=args.separation,
-                        clearance_m=args.clearance)
+                        delta_m=delta_m, separation_m=separation_m, clearance_m=clearance_m)
         if args.vehicle == "fixed-wing":
             vehicle = FixedWing(**only_given(speed_m_s=args.speed, turn_radius_m=args.turn_radius,
                                              bank_deg=args.bank_deg, v_ver_m_s=args.v_ver))
@@ -118,6 +125,7 @@ def _models(args):
         msg = err["msg"].removeprefix("Value error, ")
         if err["loc"]:
             flag = _FLAG_OF_FIELD.get(str(err["loc"][0]), str(err["loc"][0]))
+            msg = f"{msg}, got {err['input']!r}"
         else:  # a cross-field rule: its message names the fields; name the first flag
             named = sorted((msg.find(f), f) for f in _FLAG_OF_FIELD if f in msg)
             flag = _FLAG_OF_FIELD[named[0][1]] if named else "parameters"
@@ -129,7 +137,51 @@ def _models(args):
                                        f"--max-alt {args.max_alt}] m")
     if args.uavs < 1:
         raise InputError("--uavs", f"need at least one UAV, got {args.uavs}")
+    if args.uavs > MAX_UAVS:
+        raise InputError("--uavs", f"at most {MAX_UAVS} UAVs per plan, got {args.uavs} "
+                                   "(split the area into several plans)")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise InputError("--seed", f"must be an integer in [0, {MAX_SEED}] (2^32 - 1), "
+                                   f"got {args.seed}")
+    if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
+        raise InputError("--speedup", f"must be in (0, {MAX_SPEEDUP:g}], got {args.speedup}")
+    if note and not args.quiet:
+        sys.stderr.write(f"plan-survey: {note}\n")
     return camera, vehicle, limits
+
+
+def _margins(args) -> tuple[float, float, float, Optional[str]]:
+    """δ, c1, c2 from the flags. Without --delta they are the defaults (2, 5, 3 m) or what was
+    given. With --delta and without --separation/--clearance, the missing ones follow δ so
+    that c1 > 2δ and c2 > δ hold: c1 = max(5, 2δ+1), c2 = max(3, δ+1); a one-line note on
+    stderr says what was derived (the returned note; printed unless --quiet, once every
+    parameter is valid)."""
+    from .models import Limits
+
+    defaults = Limits.model_fields
+    sep0 = float(defaults["separation_m"].default)
+    clr0 = float(defaults["clearance_m"].default)
+    if args.delta is None:
+        return (float(defaults["delta_m"].default),
+                sep0 if args.separation is None else args.separation,
+                clr0 if args.clearance is None else args.clearance, None)
+    delta = args.delta
+    separation, clearance = args.separation, args.clearance
+    derived = []
+    if math.isfinite(delta) and delta > 0:  # else Limits names --delta
+        if separation is None:
+            separation = max(sep0, 2.0 * delta + 1.0)
+            if separation != sep0:
+                derived.append(f"separation set to {separation:g} m")
+        if clearance is None:
+            clearance = max(clr0, delta + 1.0)
+            if clearance != clr0:
+                derived.append(f"clearance to {clearance:g} m" if derived
+                               else f"clearance set to {clearance:g} m")
+    note = (f"delta {delta:g} m: {', '.join(derived)} (c1 > 2δ, c2 > δ; give "
+            "--separation/--clearance to choose)") if derived else None
+    return (delta, sep0 if separation is None else separation,
+            clr0 if clearance is None else clearance, note)
 
 
 def _progress(args):

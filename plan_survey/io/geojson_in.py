@@ -10,8 +10,10 @@ The contract (DESIGN.md): features by ``properties.role``
   default the footprint). An obstacle must meet the outer boundary of some area (one
   standing in a hole is fine: it still occludes).
 - ``no-fly``: Polygon or MultiPolygon where no waypoint or path may lie.
-- ``home``: a Point, the launch/return position; it may lie outside the area. Default: the
-  first area's centroid, or a point surely inside it when the centroid is not.
+- ``home``: a Point, the launch/return position; it may lie outside the area, but not in an
+  obstacle footprint or a no-fly zone, nor more than 50 km from the areas. Default: the
+  first area's centroid if it is in the area and free of obstacles and no-fly zones, else
+  the nearest free point of that area (5 m inside the free part where it is wide enough).
 
 Everything is projected into one :class:`LocalFrame` (UTM zone of the centre of all
 coordinates), metres east/north. Every problem raises :class:`InputError` naming the file,
@@ -23,22 +25,41 @@ import difflib
 import json
 import math
 import os
+import re
+import reprlib
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import LinearRing, Polygon
+from shapely.geometry import LinearRing, Point, Polygon
 from shapely.geometry.polygon import orient
-from shapely.ops import unary_union
+from shapely.ops import nearest_points, unary_union
 
 from ..errors import InputError
 from ..terrain.frame import LocalFrame
 from ..terrain.model import Obstacle, Terrain
 
+#: an area (or what obstacles leave of it) smaller than this, in m², is an error: a few
+#: collinear points or a sliver is a mistake, not a survey
+MIN_AREA_M2 = 1.0
+#: an area whose mean width 2·area/perimeter is below this (m) is an error (a sliver)
+MIN_WIDTH_M = 0.1
+
+#: a home Point farther than this (m) from every area is refused: the local frame would
+#: distort the survey, and a far home is nearly always a typo in its coordinates
+MAX_HOME_DISTANCE_M = 50_000.0
+#: the default home keeps this far (m) from obstacle footprints and no-fly zones when the
+#: area's centroid is blocked and the free part of the area is wide enough
+HOME_MARGIN_M = 5.0
+
 #: areas above this need ``force=True`` (CLI ``--force``): a typo in the coordinates, or a
 #: job that should be tiled, is far more likely than a genuine single survey this large.
 MAX_AREA_KM2 = 2500.0
+
+#: terrain files above this size are refused before parsing (64 MB of GeoJSON is ~1.5·10^6
+#: vertices, beyond the vertex and feature limits below)
+MAX_FILE_BYTES = 64_000_000
 
 ROLES = ("area", "obstacle", "no-fly", "home")
 _POLYGONAL = ("Polygon", "MultiPolygon")
@@ -84,7 +105,7 @@ def _read_json(source: str) -> Any:
         raise InputError(source, "is a directory, not a GeoJSON file")
     try:
         with open(source, "rb") as fh:
-            raw = fh.read()
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise InputError(source, f"cannot read file: {exc.strerror or exc}") from None
     try:
@@ -93,12 +114,25 @@ def _read_json(source: str) -> Any:
         raise InputError(source, f"not UTF-8 text (byte {exc.start}); GeoJSON is UTF-8") from None
     if not text.strip():
         raise InputError(source, "file is empty")
+    if len(raw) > MAX_FILE_BYTES:
+        raise InputError(source, f"file is {len(raw) / 1e6:,.0f} MB, above the "
+                         f"{MAX_FILE_BYTES / 1e6:,.0f} MB limit for a terrain file")
     try:
-        return json.loads(text)
+        # long integer literals become floats (a 401-digit number is then inf and is
+        # refused as "not a finite number" where a number is needed), so no integer ever
+        # hits Python's 4300-digit conversion limit or an int -> float OverflowError
+        return json.loads(text, parse_int=_parse_int)
     except json.JSONDecodeError as exc:
         raise InputError(
             source, f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
         ) from None
+    except RecursionError:
+        raise InputError(source, "JSON is nested too deeply (GeoJSON needs at most "
+                         "a few levels)") from None
+
+
+def _parse_int(text: str):
+    return int(text) if len(text) <= 18 else float(text)
 
 
 def _load_dem(dem_path, frame: LocalFrame, region):
@@ -190,17 +224,16 @@ def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = 
                 Obstacle(footprint=footprint, top=top, height_m=height_m, feature_index=index)
             )
 
+    _check_ground_left(obstacles, area_polys, areas, source)
+
     # home -------------------------------------------------------------------------------
     if homes:
         lon, lat = parsed[homes[0]][2]
         x, y = frame.to_local(lon, lat)
         home_xy = (float(x), float(y))
+        _check_home(Point(home_xy), homes[0], areas, obstacles, no_fly, source)
     else:
-        first = area_polys[0][1]
-        c = first.centroid
-        if not first.contains(c):  # concave or holed: the centroid may lie outside
-            c = first.representative_point()
-        home_xy = (float(c.x), float(c.y))
+        home_xy = _default_home(area_polys[0][1], obstacles, no_fly, source)
 
     return Terrain(
         source=source,
@@ -221,19 +254,52 @@ def _features(data: Any, source: str) -> list:
     if kind != "FeatureCollection":
         hint = "; wrap it in a FeatureCollection" if kind in ("Feature", *_POLYGONAL) else ""
         raise InputError(
-            source, f"not a GeoJSON FeatureCollection (type is {kind!r}){hint}"
+            source, f"not a GeoJSON FeatureCollection (type is {_short(kind)}){hint}"
         )
-    crs = data.get("crs")
-    if crs is not None:  # pre-RFC 7946 files may name another CRS; we only read lon/lat
-        name = str((crs.get("properties") or {}).get("name", "")) if isinstance(crs, dict) else ""
-        if not any(tag in name.upper() for tag in ("CRS84", "4326")):
-            raise InputError(
-                source, f"coordinates must be WGS84 lon/lat (RFC 7946); file declares crs {name!r}"
-            )
+    _check_crs(data.get("crs"), source)
     features = data.get("features")
     if not isinstance(features, list):
         raise InputError(source, "FeatureCollection has no 'features' list")
     return features
+
+
+#: the legacy ``crs`` names read as WGS84 lon/lat (compared whole, case-insensitive)
+_WGS84_NAMES = re.compile(
+    r"(urn:ogc:def:crs:ogc:(1\.3)?:crs84|ogc:crs84|crs84"
+    r"|https?://www\.opengis\.net/def/crs/ogc/1\.3/crs84"
+    r"|urn:ogc:def:crs:epsg:[0-9.]*:4326|epsg:4326"
+    r"|https?://www\.opengis\.net/def/crs/epsg/0/4326)",
+    re.IGNORECASE,
+)
+
+
+def _check_crs(crs: Any, source: str) -> None:
+    """A pre-RFC 7946 ``crs`` member is accepted only when it names WGS84 lon/lat exactly:
+    OGC CRS84 or EPSG:4326 in their URN, URL or short spellings (``EPSG:43260`` is not)."""
+    if crs is None:
+        return
+    props = crs.get("properties") if isinstance(crs, dict) else None
+    name = props.get("name") if isinstance(props, dict) else None
+    if not isinstance(crs, dict) or crs.get("type") != "name" or not isinstance(name, str):
+        raise InputError(source, "the legacy 'crs' member must be "
+                         '{"type": "name", "properties": {"name": "urn:ogc:def:crs:OGC:1.3:CRS84"}}'
+                         " (or be left out: RFC 7946 GeoJSON is WGS84 lon/lat)")
+    if not _WGS84_NAMES.fullmatch(name.strip()):
+        raise InputError(source, "coordinates must be WGS84 lon/lat (RFC 7946); file declares "
+                         f"crs {_short(name)}")
+
+
+def _short(value: Any, limit: int = 40) -> str:
+    """repr of ``value`` cut to ``limit`` characters, for messages that quote the file."""
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = limit
+    r.maxlist = r.maxdict = 4
+    r.maxlevel = 2
+    try:
+        text = r.repr(value)
+    except (RecursionError, ValueError):
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 2 * limit else text[: 2 * limit] + "..."
 
 
 def _json_kind(value: Any) -> str:
@@ -260,6 +326,8 @@ def _parse_feature(feature: Any, index: int, source: str):
     if not isinstance(geom, dict) or "type" not in geom:
         raise InputError(source, "feature has no geometry", index)
     gtype = geom.get("type")
+    if not (isinstance(gtype, str) and gtype.isidentifier() and len(gtype) <= 40):
+        gtype = _short(gtype)  # quoted in messages: keep them one short line
     role = props.get("role")
     if role is None:
         if gtype in _POLYGONAL:
@@ -271,10 +339,11 @@ def _parse_feature(feature: Any, index: int, source: str):
                 f"roles are {', '.join(ROLES)}", index,
             )
     if role not in ROLES:
-        close = difflib.get_close_matches(str(role).lower().replace("_", "-"), ROLES, n=1)
+        close = (difflib.get_close_matches(role.lower().replace("_", "-"), ROLES, n=1)
+                 if isinstance(role, str) and len(role) <= 40 else [])
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise InputError(
-            source, f"unknown role {role!r}{hint}; expected one of {', '.join(ROLES)}", index
+            source, f"unknown role {_short(role)}{hint}; expected one of {', '.join(ROLES)}", index
         )
     coords = geom.get("coordinates")
     if role == "home":
@@ -285,6 +354,10 @@ def _parse_feature(feature: Any, index: int, source: str):
     if gtype not in _POLYGONAL:
         raise InputError(
             source, f"{role} must be a Polygon or MultiPolygon, not a {gtype}", index
+        )
+    if role == "obstacle" and gtype == "MultiPolygon" and props.get("top") is not None:
+        raise InputError(
+            source, "obstacle 'top' needs a Polygon footprint, not a MultiPolygon", index
         )
     if gtype == "Polygon":
         polys = [_rings(coords, source, index, role)]
@@ -332,7 +405,7 @@ def _position(p: Any, source: str, index: int, what: str) -> tuple[float, float]
     lon, lat = p[0], p[1]
     for v in (lon, lat):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise InputError(source, f"{what}: coordinate {v!r} is not a finite number", index)
+            raise InputError(source, f"{what}: coordinate {_short(v)} is not a finite number", index)
     lon, lat = float(lon), float(lat)
     if abs(lat) > 90.0 or abs(lon) > 180.0:
         if abs(lon) <= 90.0 and abs(lat) <= 180.0:
@@ -393,6 +466,14 @@ def _local_polygon(rings_deg, frame: LocalFrame, source: str, index: int, what: 
     if not poly.is_valid:
         reason = shapely.is_valid_reason(poly)
         raise InputError(source, f"{what} is not a valid polygon: {_readable(reason)}", index)
+    if what.startswith("area"):
+        if poly.area < MIN_AREA_M2:
+            raise InputError(source, f"{what} is {poly.area:.3g} m², below the "
+                             f"{MIN_AREA_M2:g} m² minimum (nearly collinear vertices?)", index)
+        width_m = 2.0 * poly.area / poly.length
+        if width_m < MIN_WIDTH_M:
+            raise InputError(source, f"{what} is a sliver: its mean width (2·area/perimeter) "
+                             f"is {width_m:.3g} m, below the {MIN_WIDTH_M:g} m minimum", index)
     return orient(poly, sign=1.0)  # exterior counter-clockwise, holes clockwise
 
 
@@ -455,6 +536,68 @@ def _check_no_fly(no_fly, area_polys, areas, source: str) -> None:
         raise InputError(source, "no-fly zones together cover the whole area", area_index)
 
 
+def _check_home(home: Point, index: int, areas, obstacles, no_fly, source: str) -> None:
+    """A given home must not stand in an obstacle footprint or a no-fly zone (take-off would
+    climb through the building or start inside the zone), nor farther than
+    MAX_HOME_DISTANCE_M from the areas (one local frame must serve both)."""
+    for ob in obstacles:
+        if ob.footprint.intersects(home):
+            raise InputError(source, f"home lies inside obstacle (feature {ob.feature_index}); "
+                             "move it outside every obstacle footprint", index)
+    for k, zone in no_fly:
+        if zone.intersects(home):
+            raise InputError(source, f"home lies inside no-fly zone (feature {k})", index)
+    distance_m = unary_union(list(areas)).distance(home)
+    if distance_m > MAX_HOME_DISTANCE_M:
+        raise InputError(source, f"home is {distance_m / 1000:,.1f} km from the area, above the "
+                         f"{MAX_HOME_DISTANCE_M / 1000:g} km limit (a typo in its coordinates?)",
+                         index)
+
+
+def _default_home(first: Polygon, obstacles, no_fly, source: str) -> tuple[float, float]:
+    """The default home: the first area's centroid when it lies in the area and outside
+    every obstacle footprint and no-fly zone; else the point of the *free* part of that area
+    (area minus footprints and no-fly zones, shrunk by HOME_MARGIN_M where that leaves
+    something) nearest to the centroid. Raises InputError when no free point is left."""
+    c = first.centroid
+    blocked = unary_union([ob.footprint for ob in obstacles] + [z for _, z in no_fly])
+    free = first.difference(blocked) if not blocked.is_empty else first
+    if free.contains(c):
+        return float(c.x), float(c.y)
+    if free.is_empty:
+        raise InputError(source, "no free point for the default home: the first area is "
+                         "covered by obstacles and no-fly zones; add a home Point")
+    inner = free.buffer(-HOME_MARGIN_M)
+    target = inner if not inner.is_empty else free
+    p = nearest_points(target, c)[0]
+    if not free.contains(p):  # on the boundary of an unshrunk sliver: a point surely inside
+        p = free.representative_point()
+    return float(p.x), float(p.y)
+
+
+def _check_ground_left(obstacles, area_polys, areas, source: str) -> None:
+    """An area whose ground is all under obstacle footprints has nothing left to survey
+    (the survey sees the ground; roofs are not surveyed): refuse it, naming the area."""
+    if not obstacles:
+        return
+    roofs = unary_union([ob.footprint for ob in obstacles])
+    for area in areas:
+        if area.difference(roofs).area >= MIN_AREA_M2:
+            continue
+        area_index = next(
+            (i for i, p in area_polys if p.intersects(area.representative_point())), None
+        )
+        covering = [ob.feature_index for ob in obstacles if ob.footprint.covers(area)]
+        if covering:
+            what, index = f"obstacle covers the whole area (feature {area_index})", covering[0]
+        else:
+            what, index = "obstacles together cover the whole area", area_index
+        raise InputError(
+            source, f"{what}: no ground is left to survey (roofs are not surveyed; less "
+            f"than {MIN_AREA_M2:g} m² of ground remains)", index,
+        )
+
+
 def _obstacle_height(props: dict, source: str, index: int) -> float:
     if "height_m" not in props or props["height_m"] is None:
         raise InputError(
@@ -462,7 +605,7 @@ def _obstacle_height(props: dict, source: str, index: int) -> float:
         )
     h = props["height_m"]
     if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h):
-        raise InputError(source, f"obstacle height_m {h!r} is not a finite number", index)
+        raise InputError(source, f"obstacle height_m {_short(h)} is not a finite number", index)
     if h < 0:
         raise InputError(source, f"obstacle height_m is {h:g}; it must be >= 0", index)
     return float(h)
