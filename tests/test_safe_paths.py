@@ -132,19 +132,22 @@ def test_enclosed_home_is_exit_3_and_nothing_written(tmp_path):
 
 
 def _geojson(t, path: Path, *, home_xy):
-    def ring(poly):
-        x, y = poly.exterior.coords.xy
+    def ring(r):
+        x, y = r.coords.xy
         lon, lat = t.frame.to_wgs84(np.asarray(x), np.asarray(y))
         return [list(map(float, p)) for p in zip(lon, lat)]
+
+    def rings(poly):
+        return [ring(poly.exterior)] + [ring(h) for h in poly.interiors]
     feats = [{"type": "Feature", "properties": {"role": "area"},
-              "geometry": {"type": "Polygon", "coordinates": [ring(a)]}} for a in t.areas]
+              "geometry": {"type": "Polygon", "coordinates": rings(a)}} for a in t.areas]
     for z in t.no_fly:
         feats.append({"type": "Feature", "properties": {"role": "no-fly"},
-                      "geometry": {"type": "Polygon", "coordinates": [ring(z)]}})
+                      "geometry": {"type": "Polygon", "coordinates": rings(z)}})
     for ob in t.obstacles:
         feats.append({"type": "Feature", "properties": {"role": "obstacle",
                                                          "height_m": ob.height_m},
-                      "geometry": {"type": "Polygon", "coordinates": [ring(ob.footprint)]}})
+                      "geometry": {"type": "Polygon", "coordinates": rings(ob.footprint)}})
     hlon, hlat = t.frame.to_wgs84(*home_xy)
     feats.append({"type": "Feature", "properties": {"role": "home"},
                   "geometry": {"type": "Point", "coordinates": [float(hlon), float(hlat)]}})

@@ -500,10 +500,17 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
                          + float(ko.ground_amsl(hx, hy))])
     # RTL flies straight home at the altitude it has (it only climbs, never descends)
     home_end = np.array([hx, hy, pts[-1][2]])
+    # ending lower than the ground at home (a tour that ends in a valley): the return goes
+    # to a waypoint over home at the take-off altitude instead, and RTL descends from there
+    over_home = bool(check_leg(home_end, home_end, ko).blocked)
+    if over_home:
+        home_end = np.array([hx, hy, max(pts[-1][2], take_off[2])])
     chain = [take_off, *pts, home_end]
     climbs = detours = 0
-    added = 0.0
+    added = estimate = 0.0
     inserted: dict[int, list] = {}
+    if over_home:
+        inserted[len(chain) - 2] = [home_end]
     for k in range(len(chain) - 1):
         a, b = chain[k], chain[k + 1]
         block = check_leg(a, b, ko)
@@ -517,17 +524,23 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
         if k == len(chain) - 2 and mid:
             mid = [*mid, b]   # end over home: the RTL from there is vertical
         inserted[k] = mid
+        estimate += _chain_time_s(repl, vehicle, ko.limits.delta_m) - _leg_time_s(a, b, vehicle)
         climbs += kind.startswith("climb")
         detours += kind.endswith("around")
     if not inserted and not unrepaired and not moved and not dropped:
         return tour, RepairReport(legs_checked=len(wps) + 1)
+    if over_home and inserted.get(len(chain) - 2) == [home_end]:
+        climbs += 1
     path = _splice_path(tour.path_m, [wps[k] for k, _ in kept], inserted, ko)
     if inserted:
         # the detours' cost under the velocity model, on the same footing as the tour's
         # own time: the spliced path against the planner's path, both from rest to rest
         from .velocity import speed_profile
-        added = (speed_profile(path, vehicle).time_s
-                 - speed_profile(np.asarray(tour.path_m, float), vehicle).time_s)
+        # (never below the detours' own estimate: rounding the junctions of a planner's
+        # polyline path can make the spliced profile quicker than the original)
+        added = max(speed_profile(path, vehicle).time_s
+                    - speed_profile(np.asarray(tour.path_m, float), vehicle).time_s,
+                    estimate, 0.0)
     report = RepairReport(legs_checked=len(wps) + 1, climbs=climbs, detours=detours,
                           moved_waypoints=moved, dropped_waypoints=dropped,
                           added_time_s=added, unrepaired=tuple(unrepaired))
