@@ -19,8 +19,6 @@ from typing import Optional, Sequence
 from .errors import InputError, PlanSurveyError
 
 #: parameter limits checked before any planning (docs/terrain-input.md, "Limits")
-MAX_UAVS = 64
-MAX_SEED = 2**32 - 1
 MAX_SPEEDUP = 1000.0
 
 # model field -> CLI flag, so parameter errors name what the user typed
@@ -96,7 +94,7 @@ def _models(args):
     """Camera, vehicle and limits from the arguments; pydantic errors become InputError."""
     from pydantic import ValidationError
 
-    from .models import Camera, FixedWing, Limits, Multirotor
+    from .models import MAX_SEED, MAX_UAVS, Camera, FixedWing, Limits, Multirotor
 
     def only_given(**kw):
         return {k: v for k, v in kw.items() if v is not None}

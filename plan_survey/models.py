@@ -21,6 +21,8 @@ MAX_SPEED_M_S = 150.0
 MIN_ACCEL_M_S2 = 0.01         #: every acceleration limit
 MAX_ACCEL_M_S2 = 100.0
 MIN_TURN_RADIUS_M = 1.0       #: fixed-wing ρ, given or from speed and bank
+MAX_UAVS = 64                 #: UAVs in one plan
+MAX_SEED = 2**32 - 1          #: seeds are unsigned 32-bit
 
 
 class _Model(BaseModel):

@@ -52,7 +52,9 @@ def generate_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
         from .mission.vantage_colouring import colouring_vantage_set
         return colouring_vantage_set(terrain, camera, limits, seed=seed)
     from .mission.vantage_lattice import lattice_vantage_set
-    return lattice_vantage_set(terrain, camera, limits, seed=seed)
+    from .terrain.simplify import generator_terrain  # a simplified superset of the areas
+    return lattice_vantage_set(generator_terrain(terrain, camera, limits), camera, limits,
+                               seed=seed)
 
 
 def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
@@ -234,6 +236,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if alt_frame not in ALT_FRAMES:
         raise InputError("--alt-frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")
+    from .terrain.checks import check_problem_size
+    check_problem_size(terrain, camera, limits, uavs)
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say("vantage points")

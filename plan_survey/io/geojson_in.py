@@ -46,6 +46,13 @@ MIN_AREA_M2 = 1.0
 #: an area whose mean width 2·area/perimeter is below this (m) is an error (a sliver)
 MIN_WIDTH_M = 0.1
 
+#: size limits of one terrain file (docs/terrain-input.md, "Limits"): beyond them the
+#: planners' time grows past what one run should take; refused with the limit named
+MAX_FEATURES = 10_000
+MAX_VERTICES = 200_000
+MAX_AREA_POLYGONS = 200
+MAX_OBSTACLES = 1_000
+
 #: a home Point farther than this (m) from every area is refused: the local frame would
 #: distort the survey, and a far home is nearly always a typo in its coordinates
 MAX_HOME_DISTANCE_M = 50_000.0
@@ -156,7 +163,11 @@ def _load_dem(dem_path, frame: LocalFrame, region):
 def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = False) -> Terrain:
     """Build a flat-ground Terrain from an already parsed GeoJSON object (see module doc)."""
     features = _features(data, source)
+    if len(features) > MAX_FEATURES:
+        raise InputError(source, f"{len(features):,} features, above the {MAX_FEATURES:,} "
+                         "limit; split the survey into several files")
     parsed = [_parse_feature(f, i, source) for i, f in enumerate(features)]
+    _check_counts(parsed, source)
 
     areas_raw = [(i, polys) for i, role, polys, _ in parsed if role == "area"]
     if not areas_raw:
@@ -300,6 +311,27 @@ def _short(value: Any, limit: int = 40) -> str:
     except (RecursionError, ValueError):
         text = f"<{type(value).__name__}>"
     return text if len(text) <= 2 * limit else text[: 2 * limit] + "..."
+
+
+def _check_counts(parsed, source: str) -> None:
+    """The size limits (docs/terrain-input.md, "Limits"), counted before any geometry is
+    built: positions in the file, area polygons, obstacles."""
+    vertices = 0
+    areas = obstacles = 0
+    for _, role, payload, _ in parsed:
+        if role == "home":
+            continue
+        vertices += sum(len(ring) for rings in payload for ring in rings)
+        if role == "area":
+            areas += len(payload)
+        elif role == "obstacle":
+            obstacles += len(payload)
+    for count, limit, what in ((vertices, MAX_VERTICES, "positions (vertices)"),
+                               (areas, MAX_AREA_POLYGONS, "area polygons"),
+                               (obstacles, MAX_OBSTACLES, "obstacle polygons")):
+        if count > limit:
+            raise InputError(source, f"{count:,} {what}, above the limit of {limit:,}; "
+                             "simplify the shapes or split the survey into several files")
 
 
 def _json_kind(value: Any) -> str:

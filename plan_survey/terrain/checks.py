@@ -114,3 +114,39 @@ def clamp_alt(alt_agl_m: float, lo: float, limits: Limits) -> Optional[float]:
     """max(alt, lo) if that is under the ceiling, else None (no safe altitude here)."""
     a = max(alt_agl_m, lo)
     return a if ceiling_ok(a, limits) else None
+
+
+#: most vantage points a plan may need, estimated before planning (the lattice at the
+#: highest allowed altitude); planning time grows about quadratically with the count
+MAX_VANTAGE_ESTIMATE = 5_000
+
+
+def estimated_vantage_count(terrain: Terrain, camera, limits: Limits) -> int:
+    """A lower estimate of the vantage points: the area over the hexagon a footprint of
+    radius R (at ``altitude_m`` or ``max_alt_m``) covers in a lattice, (3√3/2)·R², and at
+    least one per area."""
+    alt = limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m
+    r = camera.footprint_radius_m(alt)
+    cell_m2 = 1.5 * math.sqrt(3.0) * r * r
+    return max(len(terrain.areas), int(math.ceil(terrain.area_m2 / cell_m2)))
+
+
+def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int) -> None:
+    """Refuse, before any planning, a problem beyond the stated limits (docs/terrain-input.md,
+    "Limits"): more than MAX_UAVS UAVs, or an area needing more than MAX_VANTAGE_ESTIMATE
+    vantage points (this holds with --force too: it bounds memory and time)."""
+    from ..models import MAX_UAVS
+
+    if uavs > MAX_UAVS:
+        raise InputError("--uavs", f"at most {MAX_UAVS} UAVs per plan, got {uavs} "
+                                   "(split the area into several plans)")
+    from .simplify import check_vertex_limit
+
+    check_vertex_limit(terrain, camera, limits)
+    n = estimated_vantage_count(terrain, camera, limits)
+    if n > MAX_VANTAGE_ESTIMATE:
+        alt = limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m
+        raise InputError(terrain.source, f"the area ({terrain.area_m2 / 1e6:,.1f} km²) needs "
+                         f"about {n:,} vantage points at {alt:g} m, above the limit of "
+                         f"{MAX_VANTAGE_ESTIMATE:,}; raise --max-alt or --fov, or split the area")
+
