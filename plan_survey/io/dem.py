@@ -37,9 +37,9 @@ _M_PER_DEG = 111_320.0
 # Size limits, checked from the file's header before any cell is read (docs/terrain-input.md,
 # "Limits"): peak memory of a DEM load stays below ~1 GB.
 #: cells of the source raster read for the area (its window), float64 while read
-MAX_DEM_CELLS = 16_000_000
+MAX_DEM_CELLS = 8_000_000
 #: posts of the resampled grid in the local frame
-MAX_DEM_POSTS = 16_000_000
+MAX_DEM_POSTS = 8_000_000
 #: finest post spacing (m) read from a DEM
 MIN_DEM_RES_M = 0.05
 
