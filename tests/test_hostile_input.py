@@ -368,3 +368,92 @@ def test_delta_note_not_printed_when_another_flag_is_bad(tmp_path, capsys):
     assert code == 2 and not out.exists()
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "--delta" in lines[0] and "c1 > 2δ" in lines[0]
+
+
+# ------------------------------------------------------ fuzz: mutated valid GeoJSON, CLI
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from test_bad_input import _json  # noqa: E402
+
+_BASE = collection(
+    SMALL,
+    feature(polygon(box_m(30, 30, 40, 40)), role="obstacle", height_m=6,
+            top=polygon(box_m(32, 32, 38, 38))["coordinates"]),
+    feature(polygon(box_m(70, 50, 90, 70)), role="no-fly"),
+    feature(point(-20, -10), role="home"),
+)
+
+
+def _paths(node, prefix=()):
+    yield prefix
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _paths(v, prefix + (i,))
+
+
+_NUMBERS = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30),
+                     st.floats(-1e-6, 1e-6))
+
+
+def _mutate(data, doc):
+    """One mutation at a random place: replace by any JSON value, by a number, delete,
+    duplicate, wrap in a list, nudge a number, or stringify."""
+    paths = list(_paths(doc))
+    path = data.draw(st.sampled_from(paths))
+    op = data.draw(st.sampled_from(["json", "number", "delete", "duplicate", "wrap", "nudge",
+                                    "string"]))
+    if not path:
+        return data.draw(_json) if op == "json" else doc
+    parent = doc
+    for key in path[:-1]:
+        parent = parent[key]
+    key = path[-1]
+    value = parent[key]
+    if op == "json":
+        parent[key] = data.draw(_json)
+    elif op == "number":
+        parent[key] = data.draw(_NUMBERS)
+    elif op == "delete":
+        del parent[key]
+    elif op == "duplicate" and isinstance(parent, list):
+        parent.insert(key, json.loads(json.dumps(value)))
+    elif op == "wrap":
+        parent[key] = [value]
+    elif op == "nudge" and isinstance(value, float):
+        parent[key] = value + data.draw(st.floats(-1e-3, 1e-3))
+    elif op == "string":
+        parent[key] = str(value)
+    return doc
+
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzz_mutated_geojson_through_the_cli(tmp_path_factory, data):
+    """exit ∈ {0, 2, 3}; no traceback; stderr one line unless 0; files only on exit 0."""
+    doc = json.loads(json.dumps(_BASE))
+    for _ in range(data.draw(st.integers(1, 3))):
+        doc = _mutate(data, doc)
+    tmp = tmp_path_factory.mktemp("fuzz")
+    path = tmp / "terrain.geojson"
+    path.write_text(json.dumps(doc))  # NaN/inf become NaN/Infinity literals, as in the wild
+    out = tmp / "out"
+    import contextlib
+    import io
+
+    err, std = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std):
+        code = main([str(path), "--out", str(out), "--quiet", *FAST])
+    stderr = err.getvalue()
+    assert code in (0, 2, 3), (code, stderr)
+    assert "Traceback" not in stderr
+    if code == 0:
+        assert (out / "uav-1.plan").exists()
+    else:
+        assert len(stderr.strip().splitlines()) == 1, stderr
+        assert str(path) in stderr or stderr.startswith("plan-survey: --")
+        assert not out.exists()
