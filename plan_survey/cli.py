@@ -209,7 +209,8 @@ def run_plan(args) -> int:
     if args.simulate:
         from .sim.fleet_runner import simulate_and_certify
         plan.flown = simulate_and_certify(plan, flavour=args.flavour, speedup=args.speedup,
-                                          progress=_progress(args))
+                                          progress=_progress(args),
+                                          link_timeout_s=link_timeout_s)
         flown_safety = plan.flown.get("path_safety") or {}
         if not flown_safety.get("certified", True):
             from .errors import PathNotCertified

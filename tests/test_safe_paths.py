@@ -250,3 +250,18 @@ def test_simulated_flight_keeps_clear_of_buildings_and_the_strip(tmp_path):
     lim = Limits(**report["limits"])
     assert flown["certified"] and flown["samples_checked"] > 1000
     assert flown["min_clearance_m"] >= lim.clearance_m - lim.delta_m
+
+
+def test_link_timeout_reaches_the_simulator(tmp_path, capsys):
+    """--link-timeout bounds the simulator's uploads too: a deadline no upload can meet ends
+    the run with exit 4 naming the vehicle, and nothing is written."""
+    t = block_with_strip()
+    src = tmp_path / "block.geojson"
+    _geojson(t, src, home_xy=t.home_xy_m)
+    out = tmp_path / "out"
+    code = main([str(src), "--fov", "90", "--max-alt", "60", "--simulate",
+                 "--link-timeout", "0.001", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 4, err
+    assert "uav-1" in err and "deadline" in err and "Traceback" not in err
+    assert not out.exists() or not any(out.iterdir())

@@ -207,13 +207,15 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
                   speedup: float = 50.0, start_offsets_s: Optional[Sequence[float]] = None,
                   progress=None, fleet=None, dt_s: float = 0.05,
                   max_sim_time_s: Optional[float] = None, signing_key: Optional[bytes] = None,
-                  wall_timeout_s: Optional[float] = None) -> FlownResult:
+                  wall_timeout_s: Optional[float] = None,
+                  link_timeout_s: Optional[float] = None) -> FlownResult:
     """Fly ``missions`` (types.Mission, one per UAV) in the simulator; see module docstring.
 
     ``vehicle`` is the models.Multirotor/FixedWing flown by every UAV; ``terrain`` gives the
     local frame (tracks come out in ``terrain.frame``) and the ground. Raises LinkError if a
     vehicle cannot be reached, rejects its mission, or does not finish within
     ``max_sim_time_s`` simulated seconds (default: generous, from the mission length).
+    ``link_timeout_s`` overrides the deadline of each mission transfer (``--link-timeout``).
     """
     m = len(missions)
     if m == 0:
@@ -252,10 +254,11 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
     try:
         urls = [world.url(k) for k in range(m)]
         uploads = upload_missions(urls, list(missions), progress=progress,
-                                  signing_key=signing_key)
+                                  signing_key=signing_key, link_timeout_s=link_timeout_s)
         for k in range(m):
             links.append(connect(urls[k], signing_key=signing_key,
-                                 name=f"uav-{missions[k].uav_id} ({urls[k]})"))
+                                 name=f"uav-{missions[k].uav_id} ({urls[k]})",
+                                 link_timeout_s=link_timeout_s))
         sync_t = None
         started = [False] * m
         t_deploy = world.sim_t
@@ -439,7 +442,7 @@ def tracks_for_certificate(result: FlownResult) -> list[np.ndarray]:
 
 
 def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
-                         progress=None) -> dict:
+                         progress=None, link_timeout_s: Optional[float] = None) -> dict:
     """Fly a pipeline.SurveyPlan in the simulator; the report's ``flown`` section.
 
     The flown coverage is the plan's own certifier applied to camera positions sampled
@@ -452,7 +455,8 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     from ..pipeline import choose_certifier
 
     result = simulate_plan(plan.missions, plan.terrain, plan.vehicle, flavour=flavour,
-                           speedup=speedup, progress=progress, fleet=plan.fleet)
+                           speedup=speedup, progress=progress, fleet=plan.fleet,
+                           link_timeout_s=link_timeout_s)
     limits = plan.limits
     alts = np.asarray(plan.vantage.alt_m, float)
     radii = np.asarray(plan.vantage.footprint_radius_m, float)
