@@ -234,3 +234,30 @@ def test_fixed_wing_takeoff_climbs_straight_ahead_into_a_building():
     # the multirotor climbs vertically over home and clears it
     mr = certify_paths([m], t, Multirotor(), Limits())
     assert all(v.kind != "takeoff" for v in mr.violations)
+
+
+def test_turn_deviation_closed_forms():
+    from plan_survey.mission.path_certificate import turn_deviation_m
+    rho = 50.0
+    assert turn_deviation_m(math.radians(30), rho) == 0.0          # the arc waypoint rule
+    # 90°: overshoot ρ(1 − cos 90°) = ρ, corner cut ρ(√2 − 1)
+    assert turn_deviation_m(math.pi / 2, rho) == pytest.approx(rho * math.sqrt(2))
+    assert turn_deviation_m(math.pi, rho) == pytest.approx(2 * rho)
+    assert turn_deviation_m(math.radians(170), rho) == pytest.approx(2 * rho)   # capped
+
+
+def test_fixed_wing_sharp_turn_near_a_zone_is_widened():
+    """A 90° corner 20 m from a no-fly zone: safe for the polyline (and a multirotor), not for
+    a plane of ρ = 30 m, which swings up to 42 m off it."""
+    t = terrain(box(0, 0, 400, 400), no_fly=(box(170, 200, 200, 230),), home=(20.0, 20.0))
+    pts = [(150, 20, 40), (150, 180, 40), (20, 180, 40)]
+    m = _mission(t, pts)
+    fw = FixedWing(speed_m_s=18.0, turn_radius_m=30.0, v_ver_m_s=6.0)
+    mr = certify_paths([m], t, Multirotor(), Limits())
+    assert all("no-fly" not in v.hazard for v in mr.violations)
+    legs = mission_legs(m, t, fw)
+    corner = [leg for leg in legs if leg.kind == "leg" and np.allclose(leg.b_m[:2], (150, 180),
+                                                                        atol=0.01)]
+    assert corner and corner[0].extra_w_m == pytest.approx(30 * math.sqrt(2), rel=1e-3)
+    cert = certify_paths([m], t, fw, Limits())
+    assert any(v.hazard == "no-fly zone 0" for v in cert.violations)

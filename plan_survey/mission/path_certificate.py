@@ -18,8 +18,10 @@ path as PX4 and ArduPilot fly it:
   certificate).
 
 The **corridor** of a leg is the leg widened horizontally by the tracking tolerance w
-(:func:`corridor_half_width_m`: δ, plus the chord error of arcs for a fixed wing). A leg is
-safe when
+(:func:`corridor_half_width_m`: δ, plus the chord error of arcs for a fixed wing; a fixed
+wing's leg that ends in a turn sharper than 35° is widened further by
+:func:`turn_deviation_m`, how far a plane of turn radius ρ swings off the polyline there).
+A leg is safe when
 
 * no corridor point is inside a no-fly polygon (at any altitude): distance(leg, zone) ≥ w;
 * every corridor point is at least c2 from every obstacle, horizontally (distance to the
@@ -43,7 +45,7 @@ verdict itself is the exact test above.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -102,6 +104,7 @@ class Leg:
     index: int
     item_seq: Optional[int]
     terrain_frame: bool = False
+    extra_w_m: float = 0.0     # corridor widening (m) for a fixed wing's sharp turn at an end
 
     @property
     def length_2d_m(self) -> float:
@@ -463,7 +466,44 @@ def mission_legs(mission: Mission, terrain: Terrain, vehicle: Vehicle) -> list[L
                 add(over_home, np.array([home_xy[0], home_xy[1], home_ground]), "landing", None)
             pos = None
             break
+    if fixed_wing:
+        legs = _widen_at_sharp_turns(legs, vehicle.min_turn_radius_m)
     return legs
+
+
+#: turns (rad) between consecutive legs up to which a fixed wing follows the polyline within
+#: the chord error of the corridor (its waypoints on arcs are ≤ 30° apart)
+SHARP_TURN_RAD = math.radians(35.0)
+
+
+def turn_deviation_m(turn_rad: float, rho_m: float) -> float:
+    """How far (m) a fixed wing of turn radius ρ can leave the polyline at a waypoint where
+    it turns by θ: overshooting it, ρ(1 − cos θ); cutting it, ρ(sec(θ/2) − 1); both counted,
+    at most 2ρ (a reversal)."""
+    if turn_rad <= SHARP_TURN_RAD:
+        return 0.0
+    if turn_rad >= math.pi - 1e-9:
+        return 2.0 * rho_m
+    e = rho_m * (1.0 - math.cos(turn_rad)) + rho_m * (1.0 / math.cos(turn_rad / 2.0) - 1.0)
+    return min(2.0 * rho_m, e)
+
+
+def _widen_at_sharp_turns(legs: list[Leg], rho_m: float) -> list[Leg]:
+    """Each fixed-wing leg widened by the deviation of the sharper turn at its two ends."""
+    def heading(leg):
+        d = leg.b_m[:2] - leg.a_m[:2]
+        return None if float(np.hypot(*d)) < 1e-6 else math.atan2(d[1], d[0])
+
+    turns = [0.0] * (len(legs) + 1)      # turns[k]: at the start of leg k
+    for k in range(1, len(legs)):
+        h0, h1 = heading(legs[k - 1]), heading(legs[k])
+        if h0 is not None and h1 is not None:
+            turns[k] = abs((h1 - h0 + math.pi) % (2 * math.pi) - math.pi)
+    out = []
+    for k, leg in enumerate(legs):
+        e = max(turn_deviation_m(turns[k], rho_m), turn_deviation_m(turns[k + 1], rho_m))
+        out.append(replace(leg, extra_w_m=e) if e > 0 else leg)
+    return out
 
 
 # --------------------------------------------------------------------------- the certificate
@@ -480,13 +520,20 @@ def certify_paths(missions: Sequence[Mission], terrain: Terrain, vehicle: Vehicl
     worst = None
     n_legs = 0
     legs_of = {}
+    wider: dict[float, Hazards] = {}
     for m in missions:
         uav_min = math.inf
         legs_of[m.uav_id] = mission_legs(m, terrain, vehicle)
         for leg in legs_of[m.uav_id]:
             n_legs += 1
-            bad = leg_violations(leg, hz)
-            c = leg_clearance_m(leg, hz)
+            hz_leg = hz
+            if leg.extra_w_m > 0:   # a fixed wing's sharp turn: a wider corridor
+                key = round(leg.extra_w_m, 3)
+                if key not in wider:
+                    wider[key] = Hazards.build(terrain, w + key, float(limits.clearance_m))
+                hz_leg = wider[key]
+            bad = leg_violations(leg, hz_leg)
+            c = leg_clearance_m(leg, hz_leg)
             for hazard, clearance in bad:
                 violations.append(Violation(m.uav_id, leg.index, leg.item_seq, leg.kind,
                                             hazard, clearance))
