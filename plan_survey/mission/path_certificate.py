@@ -565,7 +565,7 @@ def certify_paths(missions: Sequence[Mission], terrain: Terrain, vehicle: Vehicl
 # --------------------------------------------------------------------------- flown tracks
 
 def certify_flown_tracks(tracks_xyz_amsl: Sequence[np.ndarray], terrain: Terrain,
-                         limits: Limits) -> dict:
+                         limits: Limits, *, cruise_above_m: Optional[float] = None) -> dict:
     """The simulator's proof: every sample of every flown track (x, y, z AMSL in the local
     frame) checked against the same hazards as the planned path.
 
@@ -574,7 +574,7 @@ def certify_flown_tracks(tracks_xyz_amsl: Sequence[np.ndarray], terrain: Terrain
     beneath (bilinear DEM) is below c2 − δ: the plan keeps c2 from the edge of a corridor
     δ wide, so an aircraft tracking within δ of it keeps at least c2 − δ. The ground is not
     judged while climbing out over the launch point before the first time the track is
-    c2 above the ground, nor after the last time (the landing).
+    ``cruise_above_m`` (default c2) above the ground, nor after the last time (the landing).
     """
     c2, delta = float(limits.clearance_m), float(limits.delta_m)
     floor = c2 - delta
@@ -598,7 +598,7 @@ def certify_flown_tracks(tracks_xyz_amsl: Sequence[np.ndarray], terrain: Terrain
             c = np.maximum(d, p[:, 2] - hz.obstacle_tops_amsl_m[k])
             clear = np.minimum(clear, c)
         height = p[:, 2] - terrain.ground_amsl(p[:, 0], p[:, 1])
-        up = np.flatnonzero(height >= c2)
+        up = np.flatnonzero(height >= max(c2, cruise_above_m or 0.0))
         if len(up):
             judged = np.zeros(len(p), bool)
             judged[up[0]:up[-1] + 1] = True

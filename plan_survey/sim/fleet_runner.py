@@ -469,8 +469,10 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     from ..mission.path_certificate import certify_flown_tracks
 
     out = result.to_report()
+    # the ground is judged from the first time a track reaches the survey band (minus δ)
+    # to the last: the climb-out and the landing start and end on it
     out["path_safety"] = certify_flown_tracks([tr.xyz_m for tr in result.tracks],
-                                              plan.terrain, limits)
+                                              plan.terrain, limits, cruise_above_m=min_alt)
     out.update({
         "coverage_fraction": float(cert.fraction_seen),
         "coverage_certified": bool(cert.certified),
