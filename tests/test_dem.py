@@ -194,3 +194,18 @@ def test_mission_altitudes_in_three_frames():
     with pytest.raises(InputError):
         mission_altitude_m(3.0, 3.0, 20.0, flat, "agl")
     assert math.isfinite(mission_altitude_m(3.0, 3.0, 20.0, flat, "terrain")[0])
+
+
+def test_max_within_many_equals_the_scalar_query():
+    """The vectorised window maximum is the scalar one, point by point (edges included)."""
+    import numpy as np
+    from plan_survey.terrain.dem import Dem
+
+    rng = np.random.default_rng(3)
+    dem = Dem(z_m=rng.uniform(0, 100, size=(17, 23)), x0_m=-5.0, y0_m=3.0, res_m=7.5)
+    x = rng.uniform(-30, 200, 400)
+    y = rng.uniform(-20, 150, 400)
+    for r in (0.0, 2.25, 7.5, 19.0):
+        many = dem.max_within_many_m(x, y, r)
+        one = np.array([dem.max_within_m(a, b, r) for a, b in zip(x, y)])
+        np.testing.assert_array_equal(many, one)

@@ -135,9 +135,7 @@ class KeepOut:
             r = self.w_m + SAMPLE_STEP_M
             offs = [(0, 0), (r, 0), (-r, 0), (0, r), (0, -r)]
             return np.max([self.ground_amsl(x + a, y + b) for a, b in offs], axis=0)
-        r = terrain_reach_m(self.w_m, self.dem.res_m)
-        return np.array([self.dem.max_within_m(float(a), float(b), r)
-                         for a, b in zip(x.ravel(), y.ravel())]).reshape(x.shape)
+        return self.dem.max_within_many_m(x, y, terrain_reach_m(self.w_m, self.dem.res_m))
 
 
 def terrain_reach_m(w_m: float, res_m: float) -> float:

@@ -123,6 +123,25 @@ class Dem:
         j1 = int(np.clip(np.ceil((y_m + r - self.y0_m) / self.res_m), 0, ny - 1))
         return float(self.z_m[j0:j1 + 1, i0:i1 + 1].max())
 
+    def max_within_many_m(self, x_m, y_m, radius_m: float) -> np.ndarray:
+        """:meth:`max_within_m` for arrays of points (same result, vectorised)."""
+        x = np.asarray(x_m, float).ravel()
+        y = np.asarray(y_m, float).ravel()
+        r = float(radius_m)
+        ny, nx = self.shape
+        i0 = np.clip(np.floor((x - r - self.x0_m) / self.res_m), 0, nx - 1).astype(np.intp)
+        i1 = np.clip(np.ceil((x + r - self.x0_m) / self.res_m), 0, nx - 1).astype(np.intp)
+        j0 = np.clip(np.floor((y - r - self.y0_m) / self.res_m), 0, ny - 1).astype(np.intp)
+        j1 = np.clip(np.ceil((y + r - self.y0_m) / self.res_m), 0, ny - 1).astype(np.intp)
+        kx = int((i1 - i0).max(initial=0))
+        ky = int((j1 - j0).max(initial=0))
+        out = np.full(x.shape, -np.inf)
+        for dj in range(ky + 1):
+            jj = np.minimum(j0 + dj, j1)
+            for di in range(kx + 1):
+                out = np.maximum(out, self.z_m[jj, np.minimum(i0 + di, i1)])
+        return out.reshape(np.shape(x_m))
+
     @classmethod
     def from_function(cls, fn, bounds_m, res_m: float, *, source: str = "function",
                       vertical_datum: str = "AMSL") -> "Dem":
