@@ -79,12 +79,12 @@ def min_safe_alt_agl_m(x_m: float, y_m: float, terrain: Terrain, occ: Occluders,
 
 def allowed_positions(terrain: Terrain, limits: Optional[Limits] = None):
     """Where vantage points may be (2-D): over the areas (roofs included), and with
-    ``limits`` at least δ + 3·:data:`PATH_MARGIN_M` from every no-fly zone: the aircraft
-    passes within δ of the point, no part of its corridor may enter the zone, and a detour
-    around the zone (planned with a berth of δ + 2 margins) must be able to start there."""
+    ``limits`` at least δ + :data:`PATH_MARGIN_M` from every no-fly zone (the aircraft passes
+    within δ of the point, and no part of its corridor may enter the zone; a detour that
+    starts there steps out of its own berth first, see path_repair)."""
     allowed = terrain.region
     if terrain.no_fly:
-        keep_off = 0.0 if limits is None else limits.delta_m + 3 * PATH_MARGIN_M
+        keep_off = 0.0 if limits is None else limits.delta_m + PATH_MARGIN_M
         zones = terrain.no_fly_union
         allowed = allowed.difference(zones.buffer(keep_off) if keep_off > 0 else zones)
     return allowed
