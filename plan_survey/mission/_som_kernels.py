@@ -10,6 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ._tsp_kernels import move_segment
 from .bezier import sample_curve_nb
 from .velocity import profile_passes, segment_times, speed_caps
 
@@ -649,26 +650,8 @@ def _local_search(P, t, pos, nbr, wz, queue, inq, qlen):
                             bc = c
                             brev = True
                 if bc >= 0:
-                    seg = np.empty(L, np.int64)
-                    for k in range(L):
-                        seg[k] = t[(ps + k) % n]
-                    if brev:
-                        seg = seg[::-1].copy()
-                    rest = np.empty(n - L, np.int64)
-                    for k in range(n - L):
-                        rest[k] = t[(ps + L + k) % n]
-                    newt = np.empty(n, np.int64)
-                    m = 0
-                    for k in range(n - L):
-                        newt[m] = rest[k]
-                        m += 1
-                        if rest[k] == bc:
-                            for z in range(L):
-                                newt[m] = seg[z]
-                                m += 1
-                    for k in range(n):
-                        t[k] = newt[k]
-                        pos[newt[k]] = k
+                    # the segment, reversed if brev, goes just after city bc
+                    move_segment(t, pos, ps, L, pos[bc], brev)
                     for x in (p, nx, s1, s2, bc):
                         if not inq[x]:
                             inq[x] = True

@@ -32,7 +32,7 @@ def _reverse(t, pos, i, j):
 
 
 @njit(cache=True)
-def _move_segment(t, pos, i, L, j, rev):
+def move_segment(t, pos, i, L, j, rev):
     """Move the L cities at positions i..i+L-1 to just after position j (j outside the
     segment), reversed if ``rev``. Rebuilds the order from the segment's end onwards."""
     n = len(t)
@@ -142,7 +142,7 @@ def _local_search(D, t, pos, nbr, active, eps):
                         add = D[u, first] + D[last, v] - D[u, v]
                         if add - remove_gain < -eps:
                             rev = first != a
-                            _move_segment(t, pos, pa, L, pu, rev)
+                            move_segment(t, pos, pa, L, pu, rev)
                             for x in (a, e, p, q, u, v):
                                 if not active[x]:
                                     active[x] = True
