@@ -1,18 +1,26 @@
 """The few MAVLink enum values the mission builder writes (from common.xml).
 
-Kept as plain ints so planners and writers need not import pymavlink.
+Kept as plain ints so planners, the path certificate and writers need not import pymavlink
+(its common dialect costs ~35 ms of every CLI run); tests/test_mavlink_enums.py checks each
+value against pymavlink.
 """
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
 MAV_FRAME_GLOBAL_INT = 5
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
 MAV_FRAME_GLOBAL_TERRAIN_ALT_INT = 11
 
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_CMD_NAV_LOITER_TURNS = 18
+MAV_CMD_NAV_LOITER_TIME = 19
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_NAV_LOITER_TO_ALT = 31
+MAV_CMD_NAV_SPLINE_WAYPOINT = 82
 MAV_CMD_DO_CHANGE_SPEED = 178
 
 MAV_TYPE_FIXED_WING = 1

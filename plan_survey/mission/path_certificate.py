@@ -48,11 +48,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 import shapely
-from pymavlink.dialects.v20 import common as mavlink
 
 from ..models import FixedWing, Limits, Vehicle
 from ..terrain.dem import Dem
 from ..terrain.model import Terrain
+from . import mavlink_enums as mavlink  # plain ints: pymavlink is a start-up cost
 from .types import Mission
 
 #: loiter radius (m) a fixed wing circles home on at the end of RTL (ArduPilot WP_LOITER_RAD
