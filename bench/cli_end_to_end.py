@@ -1,6 +1,12 @@
 """End-to-end CLI time and peak memory for issue 2's cases (a) and (b).
 
-    python bench/cli_end_to_end.py [--repeat 3]
+    python bench/cli_end_to_end.py [--repeat 3] [--only-a]
+
+``--only-a`` runs case (a) with the default planner only (``--repeat 5`` for issue 12's
+median of 5) and shows the import share: the imports of one such run under ``-X importtime``
+(top-level modules, cumulative, including the ones numba loads on its first kernel call)
+against that run's wall time, and the time of ``import plan_survey.cli`` alone (what
+``--help`` and argument errors pay).
 
 (a) examples/katoomba-700x900.geojson at z = 109 m, α = 90°; (b) a 5 km × 5 km square
 (drawn here in the local UTM frame near Katoomba) at z = 100 m, α = 90° (R = 100 m).
@@ -38,8 +44,7 @@ def square_geojson(path: Path, side_m: float = 5000.0) -> None:
 def run_once(args: list[str]) -> tuple[float, float, dict]:
     """Wall seconds, child max RSS (MiB) and report of one CLI run in a fresh process."""
     out = Path(tempfile.mkdtemp(prefix="bench-cli-"))
-    cmd = [sys.executable, "-c", "import sys; from plan_survey.cli import main; "
-           "sys.exit(main(sys.argv[1:]))", *args, "--out", str(out), "--quiet"]
+    cmd = _cmd(args, out)
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=REPO)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -50,9 +55,49 @@ def run_once(args: list[str]) -> tuple[float, float, dict]:
     return wall, usage.ru_maxrss / 1024.0, report
 
 
+def _cmd(args: list[str], out: Path) -> list[str]:
+    return [sys.executable, "-c", "import sys; from plan_survey.cli import main; "
+            "sys.exit(main(sys.argv[1:]))", *args, "--out", str(out), "--quiet"]
+
+
+def import_share(args: list[str]) -> tuple[float, float, list[tuple[float, str]]]:
+    """(seconds in top-level imports, wall seconds, the biggest top-level imports) of one run
+    under ``python -X importtime``."""
+    out = Path(tempfile.mkdtemp(prefix="bench-cli-"))
+    cmd = _cmd(args, out)
+    cmd.insert(1, "-Ximporttime")
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"run failed: {' '.join(cmd)}")
+    top = []
+    for line in proc.stderr.splitlines():
+        if not line.startswith("import time:") or "|" not in line:
+            continue
+        _, cum, name = line.split("|")
+        if name.startswith("  ") or not cum.strip().isdigit():
+            continue  # nested under a top-level import, or the header
+        top.append((int(cum) / 1e6, name.strip()))
+    top.sort(reverse=True)
+    return sum(t for t, _ in top), wall, top[:6]
+
+
+def cli_import_s(repeat: int) -> float:
+    """Median wall seconds of ``python -c "import plan_survey.cli"`` (interpreter included)."""
+    walls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import plan_survey.cli"], cwd=REPO, check=True)
+        walls.append(time.perf_counter() - t0)
+    return sorted(walls)[len(walls) // 2]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only-a", action="store_true",
+                    help="case (a), default planner, with the import share")
     ns = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench-cli-in-"))
     square = tmp / "square-5km.geojson"
@@ -64,9 +109,14 @@ def main() -> None:
         "(b) 5 km square, z 100, fov 90": ([str(square), "--fov", "90", "--altitude", "100"],
                                            20.0, 1024.0),
     }
-    print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, repeat {ns.repeat} (median)")
+    print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, repeat {ns.repeat} (median), "
+          f"load average {os.getloadavg()[0]:.2f}")
+    if ns.only_a:
+        cases = dict(list(cases.items())[:1])
     for name, (args, target_s, target_mib) in cases.items():
-        for label, extra in (("default (som)", []), ("baseline etsp", ["--planner", "etsp"])):
+        planners = (("default (som)", []),) if ns.only_a else (
+            ("default (som)", []), ("baseline etsp", ["--planner", "etsp"]))
+        for label, extra in planners:
             runs = sorted((run_once(args + extra) for _ in range(ns.repeat)), key=lambda r: r[0])
             wall, rss, rep = runs[len(runs) // 2]
             line = (f"{name:38s} {label:14s} wall {wall:6.2f} s (target {target_s:g} s: "
@@ -76,6 +126,15 @@ def main() -> None:
             line += (f"  points {rep['vantage_point_count']}  planning {rep['planning_time_s']:.2f} s"
                      f"  tour {rep['uavs'][0]['mission_time_s']:.0f} s")
             print(line, flush=True)
+            if ns.only_a:
+                walls = ", ".join(f"{r[0]:.2f}" for r in runs)
+                print(f"  runs (sorted): {walls} s", flush=True)
+                imp_s, imp_wall, top = import_share(args + extra)
+                print(f"  imports under -X importtime: {imp_s:.2f} s of a {imp_wall:.2f} s run "
+                      f"({100 * imp_s / imp_wall:.0f} %); biggest: "
+                      + ", ".join(f"{n} {t:.2f}" for t, n in top), flush=True)
+                print(f"  python -c 'import plan_survey.cli' (what --help pays): "
+                      f"{cli_import_s(ns.repeat):.2f} s median", flush=True)
 
 
 if __name__ == "__main__":
