@@ -23,8 +23,8 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
-from plan_survey.io.mavlink_client import connect  # noqa: E402
-from plan_survey.io.mavlink_defs import wire_items_from_mission  # noqa: E402
+from plan_survey.mavlink.link import connect  # noqa: E402
+from plan_survey.mavlink.defs import wire_items_from_mission  # noqa: E402
 from plan_survey.sim.fleet_runner import simulate_plan  # noqa: E402
 from plan_survey.sim.proxy import LossyProxy  # noqa: E402
 from simhelpers import make_mission, make_terrain  # noqa: E402

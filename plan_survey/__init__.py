@@ -2,16 +2,24 @@
 
 Python API (every stage is also callable alone, see ``plan_survey.pipeline``)::
 
-    from plan_survey import load_terrain, plan_survey, Camera, Multirotor, Limits
+    from plan_survey import load_terrain, plan_survey, write_plan, Camera, Multirotor, Limits
     terrain = load_terrain("examples/katoomba-700x900.geojson")
     plan = plan_survey(terrain, camera=Camera(fov_deg=90), vehicle=Multirotor(), uavs=2)
     plan.certificate.fraction_seen   # 1.0
-    plan.write("plan-out")
+    write_plan(plan, "plan-out")   # uav-<k>.plan/.waypoints, plan.geojson, plan.html, report.json
 """
-__version__ = "0.1.0"
+from .version import __version__  # noqa: E402,F401
 
 from .errors import CoverageNotCertified, InputError, LinkError, PlanSurveyError  # noqa: E402
 from .models import Camera, FixedWing, Limits, Multirotor  # noqa: E402
+
+
+def __getattr__(name):
+    # SurveyPlan on demand: importing the package stays light (no numpy/shapely until used)
+    if name == "SurveyPlan":
+        from .plan import SurveyPlan
+        return SurveyPlan
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def load_terrain(path, *, force: bool = False, dem_path=None):
@@ -26,5 +34,19 @@ def plan_survey(terrain, **kwargs):
     return _plan(terrain, **kwargs)
 
 
-__all__ = ["load_terrain", "plan_survey", "Camera", "Multirotor", "FixedWing", "Limits",
-           "PlanSurveyError", "InputError", "CoverageNotCertified", "LinkError"]
+def write_plan(plan, directory, **kwargs):
+    """Write a plan's files into ``directory``, all or nothing; see
+    :func:`plan_survey.io.report.write_plan`."""
+    from .io.report import write_plan as _write
+    return _write(plan, directory, **kwargs)
+
+
+def build_report(plan, files=None):
+    """The report.json document of a plan; see :func:`plan_survey.io.report.build_report`."""
+    from .io.report import build_report as _build
+    return _build(plan, files)
+
+
+__all__ = ["load_terrain", "plan_survey", "write_plan", "build_report", "SurveyPlan", "Camera",
+           "Multirotor", "FixedWing", "Limits", "PlanSurveyError", "InputError",
+           "CoverageNotCertified", "LinkError"]

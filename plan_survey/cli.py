@@ -221,16 +221,16 @@ def run_plan(args) -> int:
                 f"no-fly zone at {worst.get('xyz_m')} (needs ≥ "
                 f"{flown_safety.get('required_min_clearance_m')} m)",
                 flown_safety.get("unsafe_samples", 1))
-    from .io.report import write_plan_files
+    from .io.report import write_plan
     from .progress import announce, close_cli_progress
     announce(_progress(args), "writing files")
     extra = {}
     if args.plot:  # part of the one output set: written all or nothing with the rest
         from .io.plot import write_plot
         extra["plan.png"] = lambda path: write_plot(plan, path)
-    written = write_plan_files(plan, Path(args.out), extra=extra)
+    written = write_plan(plan, Path(args.out), extra=extra)
     if upload_urls is not None:
-        from .io.mavlink_client import upload_missions
+        from .mavlink.link import upload_missions
         upload_missions(upload_urls, plan.missions, signing_key=signing_key,
                         progress=_progress(args), link_timeout_s=link_timeout_s)
     close_cli_progress(args)

@@ -1,4 +1,4 @@
-"""The whole planning pipeline as one pure function, and the plan it returns.
+"""The whole planning pipeline as one pure function returning a :class:`~.plan.SurveyPlan`.
 
 load (io) ─▶ Terrain ─vantage─▶ VantageSet ─certify/repair─▶ CoverageCertificate
 ─tours─▶ Tour(s) ─fleet─▶ FleetPlan ─items─▶ Missions ─write─▶ files
@@ -6,8 +6,7 @@ load (io) ─▶ Terrain ─vantage─▶ VantageSet ─certify/repair─▶ Cov
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import replace
 from typing import Callable, Optional
 
 import numpy as np
@@ -16,10 +15,11 @@ from .errors import CoverageNotCertified, InputError, PathNotCertified
 from .models import Camera, FixedWing, Limits, Multirotor, Vehicle
 from .mission import fleet as fleet_stage
 from .mission.items import ALT_FRAMES, build_missions
-from .mission.path_certificate import PathSafetyCertificate, certify_paths
+from .mission.path_certificate import certify_paths
 from .mission.path_repair import repair_fleet
 from .mission.tours import resolve_planner
-from .mission.types import CoverageCertificate, FleetPlan, Mission, VantageSet
+from .mission.types import CoverageCertificate, FleetPlan, VantageSet, home_pose_m
+from .plan import SurveyPlan  # the pipeline's result (a plain record; written by io)
 from .terrain.model import Terrain
 
 Progress = Optional[Callable[[str], None]]
@@ -137,13 +137,6 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     return replace(vantage, alt_m=alt, notes=notes), certificate
 
 
-def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
-    """The point above the launch point that the take-off climbs to (x, y, alt AGL):
-    the lowest vantage altitude, so the first leg never descends below the survey band."""
-    alt = float(np.min(vantage.alt_m)) if len(vantage) else 0.0
-    return np.array([terrain.home_xy_m[0], terrain.home_xy_m[1], alt])
-
-
 def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
                planner: str = "auto", uavs: int = 1, fleet: str = "shared-loop",
                seed: int = 0, repair_paths: bool = True) -> FleetPlan:
@@ -198,38 +191,6 @@ def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrai
                                           "mission_time_lower_bound_s": bound.time_s,
                                           "lower_bound_exact_cycle": bound.exact_cycle}))
     return replace(fleet_plan, tours=tours)
-
-
-@dataclass
-class SurveyPlan:
-    """Everything planned for a terrain: vantage set with its certificate, tours, missions."""
-
-    terrain: Terrain
-    camera: Camera
-    vehicle: Vehicle
-    limits: Limits
-    vantage: VantageSet
-    certificate: CoverageCertificate
-    fleet: FleetPlan
-    missions: list[Mission]
-    planning_time_s: float
-    seed: int = 0
-    flown: Optional[dict] = None
-    notes: dict = field(default_factory=dict)
-    path_safety: Optional[PathSafetyCertificate] = None
-
-    @property
-    def tours(self):
-        return list(self.fleet.tours)
-
-    def report(self, files: Optional[dict[int, list[str]]] = None) -> dict:
-        from .io.report import build_report
-        return build_report(self, files or {})
-
-    def write(self, directory: str | Path) -> list[Path]:
-        """Write uav-<k>.plan, uav-<k>.waypoints, plan.geojson and report.json, all or nothing."""
-        from .io.report import write_plan_files
-        return write_plan_files(self, Path(directory))
 
 
 def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle = Multirotor(),

@@ -8,7 +8,7 @@ from contextlib import contextmanager
 
 from shapely.geometry import box
 
-from plan_survey.io.mavlink_defs import M
+from plan_survey.mavlink.defs import M
 from plan_survey.mission.types import Mission, MissionItem
 from plan_survey.models import FixedWing, Multirotor
 from plan_survey.sim.vehicle import SimVehicle

@@ -167,14 +167,12 @@ def test_the_walker_sees_lazy_and_type_checking_imports(tmp_path):
     assert find_cycles(modules, {"a": [("b", None, 1)]}) == []
 
 
-@pytest.mark.xfail(strict=True, reason="known cases of issue 13, fixed in the next commit")
 def test_no_import_circle():
     modules, edges = import_graph()
     cycles = find_cycles(modules, edges)
     assert not cycles, "import circles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
 
 
-@pytest.mark.xfail(strict=True, reason="known cases of issue 13, fixed in the next commit")
 def test_imports_flow_from_lower_rooms_only():
     modules, edges = import_graph()
     bad = []
@@ -209,7 +207,7 @@ def test_no_private_names_imported_across_modules():
     assert not bad, "private names imported across modules:\n" + "\n".join(sorted(bad))
 
 
-@pytest.mark.parametrize("room", sorted(set(RANK) - {"plan", "mavlink"}))
+@pytest.mark.parametrize("room", sorted(RANK))
 def test_every_room_is_known(room):
     """Every room named in RANK has at least one module, so the table matches the tree."""
     assert any(room_of(m) == room for m in module_files())

@@ -10,10 +10,10 @@ import pytest
 from pymavlink import mavwp
 from simhelpers import RawGCS, sim_world
 
-from plan_survey import Camera, load_terrain, plan_survey
+from plan_survey import Camera, load_terrain, plan_survey, write_plan
 from plan_survey.cli import main
-from plan_survey.io.mavlink_defs import M
-from plan_survey.mission import mavlink_enums as mav
+from plan_survey.mavlink.defs import M
+from plan_survey.mavlink import enums as mav
 
 REPO = Path(__file__).resolve().parents[1]
 TERRAIN = REPO / "examples" / "holed-area.geojson"
@@ -24,7 +24,7 @@ RELATIVE = (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT
 def written(tmp_path_factory):
     out = tmp_path_factory.mktemp("plan")
     plan = plan_survey(load_terrain(TERRAIN), camera=Camera(fov_deg=90))
-    plan.write(out)
+    write_plan(plan, out)
     return plan, out
 
 

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plan_survey import Camera, load_terrain, plan_survey
+from plan_survey import Camera, load_terrain, plan_survey, write_plan
 from plan_survey.cli import main
 from plan_survey.io.inspect import mission_stats, read_mission_file, run_inspect
-from plan_survey.mission import mavlink_enums as mav
+from plan_survey.mavlink import enums as mav
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -22,7 +22,7 @@ def written(tmp_path_factory):
     out = tmp_path_factory.mktemp("plan")
     terrain = load_terrain(REPO / "examples" / "holed-area.geojson")
     plan = plan_survey(terrain, camera=Camera(fov_deg=90), uavs=2, fleet="partition")
-    plan.write(out)
+    write_plan(plan, out)
     return plan, out
 
 

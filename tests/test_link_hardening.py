@@ -19,9 +19,9 @@ import time
 import pytest
 
 from plan_survey.errors import LinkError
-from plan_survey.io.mavlink_client import (MAX_RETRIES, MAX_USELESS_REPLIES, connect,
+from plan_survey.mavlink.link import (MAX_RETRIES, MAX_USELESS_REPLIES, connect,
                                            link_deadline_s, upload_missions)
-from plan_survey.io.mavlink_defs import M, wire_items_from_mission
+from plan_survey.mavlink.defs import M, wire_items_from_mission
 from simhelpers import make_mission, make_terrain
 
 TERRAIN = make_terrain()
@@ -431,7 +431,7 @@ def _decodes(mav, data: bytes) -> bool:
 def test_jam_attack_on_a_decoder(codec):
     """The attack is real on pymavlink's own check (so the socket tests below mean
     something) and harmless on ours; a wrong key and a replay stay refused on ours."""
-    from plan_survey.io.mavlink_defs import MAVLink
+    from plan_survey.mavlink.defs import MAVLink
     key = bytes(range(100, 132))
     victim = (M.MAVLink if codec == "pymavlink" else MAVLink)(None, srcSystem=1,
                                                               srcComponent=1)
@@ -616,7 +616,7 @@ def _raw_upload(gcs, items):
 
 def _wp(seq, *, command=M.MAV_CMD_NAV_WAYPOINT, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
         p=(0.0, 2.0, 0.0, NAN), x=-337100000, y=1503100000, z=30.0):
-    from plan_survey.io.mavlink_defs import WireItem
+    from plan_survey.mavlink.defs import WireItem
     return WireItem(seq, frame, command, 0, 1, *p, x, y, z)
 
 

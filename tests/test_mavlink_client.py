@@ -15,9 +15,9 @@ import time
 import pytest
 
 from plan_survey.errors import InputError, LinkError
-from plan_survey.io.mavlink_client import (MavlinkLink, connect, load_signing_key, parse_url,
+from plan_survey.mavlink.link import (MavlinkLink, connect, load_signing_key, parse_url,
                                            upload_missions)
-from plan_survey.io.mavlink_defs import M, mission_result_name
+from plan_survey.mavlink.defs import M, mission_result_name
 from plan_survey.sim.mission_server import Fault
 from plan_survey.sim.proxy import LossyProxy
 from simhelpers import (HOME_AMSL, LAT0, LON0, RawGCS, make_mission, make_terrain, sim_world,
@@ -327,7 +327,7 @@ def test_hundred_seeded_lossy_uploads():
 def test_silent_vehicle_upload_fails_after_the_retries(monkeypatch):
     """A vehicle that heartbeats but never answers the mission protocol: LinkError after
     MAX_RETRIES resends of MISSION_COUNT (timeouts shortened to keep the test fast)."""
-    import plan_survey.io.mavlink_client as mc
+    import plan_survey.mavlink.link as mc
 
     monkeypatch.setattr(mc, "DEFAULT_TIMEOUT_S", 0.1)
     vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -20,8 +20,8 @@ from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from mavsdk.plugins.mission_raw_server import MissionRawServer  # noqa: E402
 
-from plan_survey.io.mavlink_client import connect  # noqa: E402
-from plan_survey.io.mavlink_defs import (WireItem, items_match,  # noqa: E402
+from plan_survey.mavlink.link import connect  # noqa: E402
+from plan_survey.mavlink.defs import (WireItem, items_match,  # noqa: E402
                                          wire_items_from_mission)
 from simhelpers import make_mission, make_terrain, sim_world, stored_matches  # noqa: E402
 

@@ -12,7 +12,7 @@ from shapely.geometry import box
 
 from plan_survey.io.qgc_plan import items_from_plan_document, plan_document
 from plan_survey.io.wpl import parse_wpl, wpl_text
-from plan_survey.mission import mavlink_enums as mav
+from plan_survey.mavlink import enums as mav
 from plan_survey.mission.items import build_mission
 from plan_survey.mission.tours import plan_etsp_waypoints, rest_to_rest_time_s
 from plan_survey.models import FixedWing, Limits, Multirotor

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from plan_survey import Camera, load_terrain, plan_survey
+from plan_survey import Camera, load_terrain, plan_survey, write_plan
 from plan_survey.cli import main
 from plan_survey.errors import InputError
 from plan_survey.io import output_dir
@@ -227,9 +227,9 @@ def _listed(out: Path) -> list[str]:
 
 def test_one_uav_plan_over_three_leaves_nothing_of_the_old(tmp_path, plans):
     out = tmp_path / "o"
-    plans[3].write(out)
+    write_plan(plans[3], out)
     assert {"uav-2.plan", "uav-3.waypoints"} <= set(os.listdir(out))
-    plans[1].write(out)
+    write_plan(plans[1], out)
     names = sorted(os.listdir(out))
     assert names == sorted(_listed(out))
     report = json.loads((out / "report.json").read_text())
@@ -241,7 +241,7 @@ def test_one_uav_plan_over_three_leaves_nothing_of_the_old(tmp_path, plans):
 def test_new_directory_gets_ordinary_permissions(tmp_path, plans):
     old = os.umask(0o022)
     try:
-        plans[1].write(tmp_path / "o")
+        write_plan(plans[1], tmp_path / "o")
     finally:
         os.umask(old)
     assert stat.S_IMODE(os.stat(tmp_path / "o").st_mode) == 0o755
@@ -253,7 +253,7 @@ def test_writer_failing_midway_leaves_the_old_set_intact(tmp_path, plans, monkey
     import plan_survey.io.report as rep
 
     out = tmp_path / "o"
-    plans[1].write(out)
+    write_plan(plans[1], out)
     before = _tree(tmp_path)
     real_wpl, real_json = rep.write_wpl, json.dumps
 
@@ -269,13 +269,13 @@ def test_writer_failing_midway_leaves_the_old_set_intact(tmp_path, plans, monkey
     monkeypatch.setattr(rep, "write_wpl", wpl)
     monkeypatch.setattr(rep.json, "dumps", dumps)
     with pytest.raises(RuntimeError, match="disk on fire"):
-        plans[3].write(out)
+        write_plan(plans[3], out)
     assert _tree(tmp_path) == before  # old set byte for byte, no staging directory left
 
 
 def test_swap_failing_puts_the_old_set_back(tmp_path, plans, monkeypatch):
     out = tmp_path / "o"
-    plans[3].write(out)
+    write_plan(plans[3], out)
     before = _tree(tmp_path)
     real_rename = os.rename
 
@@ -285,7 +285,7 @@ def test_swap_failing_puts_the_old_set_back(tmp_path, plans, monkeypatch):
         return real_rename(src, dst)
     monkeypatch.setattr(output_dir.os, "rename", rename)
     with pytest.raises(OSError):
-        plans[1].write(out)
+        write_plan(plans[1], out)
     assert _tree(tmp_path) == before
 
 
@@ -294,13 +294,13 @@ def test_write_refuses_a_directory_that_is_not_a_plan(tmp_path, plans):
     out.mkdir()
     (out / "notes.txt").write_text("mine\n")
     with pytest.raises(InputError, match="notes.txt"):
-        plans[1].write(out)
+        write_plan(plans[1], out)
     assert os.listdir(out) == ["notes.txt"]
     # a plan directory with a file added by hand is not replaced either
-    plans[1].write(tmp_path / "p")
+    write_plan(plans[1], tmp_path / "p")
     (tmp_path / "p" / "uav-1.plan.bak").write_text("x")
     with pytest.raises(InputError, match="uav-1.plan.bak"):
-        plans[3].write(tmp_path / "p")
+        write_plan(plans[3], tmp_path / "p")
     assert "uav-3.plan" not in os.listdir(tmp_path / "p")
 
 
@@ -314,7 +314,7 @@ def test_plot_is_part_of_the_set(tmp_path, capsys):
 
 def test_inspect_into_a_closed_pipe_ends_quietly(tmp_path, plans):
     """``plan-survey inspect FILE | head -1``: no BrokenPipeError traceback."""
-    plans[3].write(tmp_path / "o")
+    write_plan(plans[3], tmp_path / "o")
     files = [str(p) for p in sorted((tmp_path / "o").glob("uav-*"))] * 60
     proc = subprocess.Popen([sys.executable, "-m", "plan_survey.cli", "inspect", *files],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)

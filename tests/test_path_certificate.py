@@ -19,7 +19,7 @@ from plan_survey.mission.path_certificate import (Hazards, Leg, certify_paths,
 from plan_survey.mission.types import Mission, MissionItem
 from plan_survey.models import FixedWing, Limits, Multirotor
 from plan_survey.terrain.dem import Dem
-from plan_survey.mission import mavlink_enums as mav
+from plan_survey.mavlink import enums as mav
 
 from occlusion_cases import terrain
 

@@ -17,6 +17,7 @@ import pytest
 import shapely
 from shapely.geometry import Polygon, box
 
+from plan_survey import write_plan
 from plan_survey.cli import main
 from plan_survey.errors import PathNotCertified
 from plan_survey.models import Camera, Limits, Multirotor
@@ -98,7 +99,7 @@ def test_no_fly_strip_forces_detours_and_certifies(uavs, fleet, tmp_path):
     assert not raw.path_safety.certified
     repairs = [tour.notes.get("path_repair") for tour in plan.tours]
     assert any(r and (r["detours"] or r["climbs"]) for r in repairs)
-    plan.write(tmp_path)
+    write_plan(plan, tmp_path)
     page = (tmp_path / "plan.html").read_text()
     assert 'id="path-safety">certified safe' in page and "worst-leg" in page
     report = json.loads((tmp_path / "report.json").read_text())
@@ -116,7 +117,7 @@ def test_dense_oracle_sees_what_the_planner_cut(tmp_path):
     """The oracle itself can fail: on the unrepaired plan it finds the unsafe legs."""
     t = block_with_strip()
     raw = plan_survey(t, repair_paths=False, require_safe_path=False, **FAST)
-    raw.write(tmp_path)
+    write_plan(raw, tmp_path)
     legs = flown_legs(read_wpl(tmp_path / "uav-1.waypoints"), t)
     assert dense_unsafe(legs, t, raw.limits) != []
 

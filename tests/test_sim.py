@@ -16,8 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plan_survey.io.mavlink_client import connect
-from plan_survey.io.mavlink_defs import M, PX4_AUTO_MISSION
+from plan_survey.mavlink.link import connect
+from plan_survey.mavlink.defs import M, PX4_AUTO_MISSION
 from plan_survey.mission.types import FleetPlan, Tour
 from plan_survey.models import Limits, Multirotor
 from plan_survey.sim.cli import run_sim

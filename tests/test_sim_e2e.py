@@ -12,7 +12,7 @@ import pytest
 
 from plan_survey import load_terrain, plan_survey
 from plan_survey.cli import main
-from plan_survey.io.mavlink_defs import M
+from plan_survey.mavlink.defs import M
 from plan_survey.models import Camera, FixedWing, Limits, Multirotor
 from plan_survey.sim.fleet_runner import simulate_plan
 from simhelpers import sim_world

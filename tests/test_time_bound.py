@@ -67,8 +67,10 @@ def test_report_gives_each_multirotor_tour_its_lower_bound():
     from the tour's own vantage points; a shared loop (rotated, with transits) carries none."""
     from shapely.geometry import box
 
+    from plan_survey import build_report
+    from plan_survey.mission.types import home_pose_m
     from plan_survey.models import Camera
-    from plan_survey.pipeline import home_pose_m, plan_survey
+    from plan_survey.pipeline import plan_survey
     from plan_survey.terrain.frame import LocalFrame
     from plan_survey.terrain.model import Terrain
 
@@ -79,7 +81,7 @@ def test_report_gives_each_multirotor_tour_its_lower_bound():
     for uavs, fleet in ((1, "shared-loop"), (2, "partition"), (2, "shared-loop")):
         plan = plan_survey(terrain, camera=Camera(fov_deg=90), vehicle=VEH, limits=lim,
                            uavs=uavs, fleet=fleet)
-        rows = plan.report()["uavs"]
+        rows = build_report(plan)["uavs"]
         if uavs == 2 and fleet == "shared-loop":
             assert all(r["mission_time_lower_bound_s"] is None for r in rows)
             continue

@@ -34,7 +34,7 @@ from shapely.geometry import LineString
 from .palette import AREA_EDGE, AREA_FILL, NO_FLY_COLOUR, UNCOVERED_COLOUR, uav_colour
 
 if TYPE_CHECKING:
-    from ..pipeline import SurveyPlan
+    from ..plan import SurveyPlan
 
 #: tour paths are simplified to this tolerance (m) before export: a view, not the mission
 PATH_TOLERANCE_M = 0.25

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from ..errors import InputError, PlanSurveyError
-from ..mission import mavlink_enums as mav
+from ..mavlink import enums as mav
 from ..mission.types import MissionItem
 
 #: ComplexItem kinds whose generated SimpleItems are saved in the file

@@ -19,7 +19,7 @@ import numpy as np
 from .palette import AREA_EDGE, AREA_FILL, NO_FLY_COLOUR, UNCOVERED_COLOUR, uav_colour
 
 if TYPE_CHECKING:
-    from ..pipeline import SurveyPlan
+    from ..plan import SurveyPlan
 
 #: most footprint circles drawn; beyond this they are thinned (the points are all drawn)
 MAX_FOOTPRINTS = 4000

@@ -10,7 +10,7 @@ import math
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..mission import mavlink_enums as mav
+from ..mavlink import enums as mav
 from ..mission.types import Mission, MissionItem
 
 _ALTITUDE_MODE = {"relative": 1, "amsl": 2, "terrain": 3}

@@ -7,23 +7,25 @@ from typing import TYPE_CHECKING, Callable, Mapping, Optional
 
 import numpy as np
 
-from .. import __version__
+from ..version import __version__
 from .geojson_out import write_plan_geojson
 from .html_map import write_html_map
 from .output_dir import write_all
-from .qgc_plan import write_plan
+from .qgc_plan import write_plan as write_qgc_plan
 from .wpl import write_wpl
 
 if TYPE_CHECKING:
-    from ..pipeline import SurveyPlan
+    from ..plan import SurveyPlan
 
 
 def uav_file_names(uav_id: int) -> list[str]:
     return [f"uav-{uav_id}.plan", f"uav-{uav_id}.waypoints"]
 
 
-def build_report(plan: "SurveyPlan", files: dict[int, list[str]]) -> dict:
-    """The report.json document (keys per DESIGN.md, plus what a reviewer needs)."""
+def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = None) -> dict:
+    """The report.json document (keys per DESIGN.md, plus what a reviewer needs); ``files``
+    names each UAV's written files (default: the standard names)."""
+    files = files or {}
     v, c = plan.vantage, plan.certificate
     uavs = []
     for tour, mission in zip(plan.fleet.tours, plan.missions):
@@ -89,7 +91,7 @@ def write_plan_files(plan: "SurveyPlan", directory: Path,
     files: dict[int, list[str]] = {}
     for m in plan.missions:
         plan_name, wpl_name = uav_file_names(m.uav_id)
-        writers[plan_name] = lambda p, m=m: write_plan(m, p, fence_polygons=fence)
+        writers[plan_name] = lambda p, m=m: write_qgc_plan(m, p, fence_polygons=fence)
         writers[wpl_name] = lambda p, m=m: write_wpl(m, p)
         files[m.uav_id] = [plan_name, wpl_name]
     writers["plan.geojson"] = lambda p: write_plan_geojson(p, t, plan.vantage, plan.fleet.tours)
@@ -100,3 +102,11 @@ def write_plan_files(plan: "SurveyPlan", directory: Path,
     report["output_files"] = sorted([*writers, "report.json"])
     writers["report.json"] = lambda p: Path(p).write_text(json.dumps(report, indent=2) + "\n")
     return write_all(directory, writers)
+
+
+def write_plan(plan: "SurveyPlan", directory: str | Path,
+               extra: Optional[Mapping[str, Callable[[Path], None]]] = None) -> list[Path]:
+    """Write uav-<k>.plan, uav-<k>.waypoints, plan.geojson, plan.html and report.json into
+    ``directory``, all or nothing (:func:`write_plan_files`); the public entry
+    ``plan_survey.write_plan``."""
+    return write_plan_files(plan, Path(directory), extra=extra)

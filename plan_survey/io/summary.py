@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Optional, Sequence
 import numpy as np
 
 if TYPE_CHECKING:
-    from ..pipeline import SurveyPlan
+    from ..plan import SurveyPlan
 
 
 def table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str = "  ",

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..mission import mavlink_enums as mav
+from ..mavlink import enums as mav
 from ..mission.types import Mission, MissionItem
 
 HEADER = "QGC WPL 110"

@@ -245,3 +245,32 @@ def fast_lengths(q0, q1, rho_m: float) -> np.ndarray:
     out = lengths_flat(np.ascontiguousarray(a.reshape(-1, 3)),
                        np.ascontiguousarray(b.reshape(-1, 3)), float(rho_m))
     return out.reshape(shape)
+
+
+#: largest turn between two consecutive waypoints on an arc (rad)
+ARC_WAYPOINT_STEP_RAD = math.radians(30.0)
+
+
+def path_waypoints(q0, q1, rho_m: float, *, arc_step_rad: float = ARC_WAYPOINT_STEP_RAD):
+    """Shaping waypoints (x, y) along the shortest Dubins path q0 → q1, excluding q1 itself:
+    at every junction between segments and along every arc every ≤ ``arc_step_rad`` of turn.
+    Returns (points (k, 2), arc length from q0 of each (k,))."""
+    p = shortest_path(q0, q1, rho_m)
+    turns = segment_turns(WORDS.index(p.word))
+    x, y, h = (float(v) for v in q0)
+    pts, s_at = [], []
+    s0 = 0.0
+    total = p.length_m
+    for turn, seg in zip(turns, p.segments_m):
+        if seg <= 1e-9:
+            continue
+        sub = 1 if turn == 0 else max(1, int(math.ceil(seg / rho_m / arc_step_rad - 1e-9)))
+        for j in range(1, sub + 1):
+            s = seg * j / sub
+            xx, yy, _ = _advance(x, y, h, turn, s, rho_m)
+            if s0 + s < total - 1e-6 * max(1.0, rho_m):
+                pts.append((xx, yy))
+                s_at.append(s0 + s)
+        x, y, h = _advance(x, y, h, turn, seg, rho_m)
+        s0 += seg
+    return np.array(pts).reshape(-1, 2), np.array(s_at)

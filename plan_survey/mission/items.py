@@ -18,7 +18,7 @@ import numpy as np
 from ..models import FixedWing, Limits, Vehicle
 from ..terrain.altitude import FRAMES, mission_altitude_m
 from ..terrain.model import Terrain
-from . import mavlink_enums as mav
+from ..mavlink import enums as mav
 from .types import Mission, MissionItem, Tour
 
 #: NAV_TAKEOFF param1 for fixed wings: minimum pitch (deg) during the climb

@@ -1,33 +1,3 @@
-"""The few MAVLink enum values the mission builder writes (from common.xml).
-
-Kept as plain ints so planners and writers need not import pymavlink.
-"""
-MAV_FRAME_GLOBAL = 0
-MAV_FRAME_MISSION = 2
-MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
-MAV_FRAME_GLOBAL_INT = 5
-MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
-MAV_FRAME_GLOBAL_TERRAIN_ALT_INT = 11
-
-MAV_CMD_NAV_WAYPOINT = 16
-MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
-MAV_CMD_NAV_LAND = 21
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_DO_CHANGE_SPEED = 178
-
-MAV_TYPE_FIXED_WING = 1
-MAV_TYPE_QUADROTOR = 2
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_AUTOPILOT_PX4 = 12
-
-#: DO_CHANGE_SPEED param1: speed type
-SPEED_TYPE_AIRSPEED = 0
-SPEED_TYPE_GROUNDSPEED = 1
-
-COMMAND_NAMES = {
-    MAV_CMD_NAV_WAYPOINT: "NAV_WAYPOINT",
-    MAV_CMD_NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH",
-    MAV_CMD_NAV_LAND: "NAV_LAND",
-    MAV_CMD_NAV_TAKEOFF: "NAV_TAKEOFF",
-    MAV_CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED",
-}
+"""Moved to :mod:`plan_survey.mavlink.enums` (issue 13); this name stays for old imports."""
+from ..mavlink.enums import *  # noqa: F401,F403
+from ..mavlink.enums import COMMAND_NAMES  # noqa: F401

@@ -658,7 +658,7 @@ def _dubins_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int
     waypoints only) until they are outside the buffered polygons. Returns (new i0, new i1,
     the waypoints (x, y, z AMSL) between them), or None."""
     from . import dubins
-    from .tours_fixedwing import path_waypoints
+    from .dubins import path_waypoints
 
     rho = vehicle.min_turn_radius_m
     for k in (0.5, 0.25, 1.0, 0.0):

@@ -45,10 +45,9 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..models import FixedWing, Limits
 from . import dtsp, dubins
-from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint
+from .dubins import ARC_WAYPOINT_STEP_RAD, path_waypoints  # noqa: F401 (re-export)
+from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint, home_pose_m
 
-#: largest turn between two consecutive waypoints on an arc (rad)
-ARC_WAYPOINT_STEP_RAD = math.radians(30.0)
 #: margin (m) by which a loop may leave the area's bounding box while turning
 DEFAULT_TURN_MARGIN_M = 100.0
 
@@ -193,31 +192,6 @@ def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int 
 
 
 # --------------------------------------------------------------------------- path and tour
-
-def path_waypoints(q0, q1, rho_m: float, *, arc_step_rad: float = ARC_WAYPOINT_STEP_RAD):
-    """Shaping waypoints (x, y) along the shortest Dubins path q0 → q1, excluding q1 itself:
-    at every junction between segments and along every arc every ≤ ``arc_step_rad`` of turn.
-    Returns (points (k, 2), arc length from q0 of each (k,))."""
-    p = dubins.shortest_path(q0, q1, rho_m)
-    turns = dubins.segment_turns(dubins.WORDS.index(p.word))
-    x, y, h = (float(v) for v in q0)
-    pts, s_at = [], []
-    s0 = 0.0
-    total = p.length_m
-    for turn, seg in zip(turns, p.segments_m):
-        if seg <= 1e-9:
-            continue
-        sub = 1 if turn == 0 else max(1, int(math.ceil(seg / rho_m / arc_step_rad - 1e-9)))
-        for j in range(1, sub + 1):
-            s = seg * j / sub
-            xx, yy, _ = dubins._advance(x, y, h, turn, s, rho_m)
-            if s0 + s < total - 1e-6 * max(1.0, rho_m):
-                pts.append((xx, yy))
-                s_at.append(s0 + s)
-        x, y, h = dubins._advance(x, y, h, turn, seg, rho_m)
-        s0 += seg
-    return np.array(pts).reshape(-1, 2), np.array(s_at)
-
 
 def sharp_turns(path_m: np.ndarray, rho_m: float, *, window_factor: float = 2.0,
                 threshold_rad: float = math.pi / 2) -> int:
@@ -518,7 +492,6 @@ def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, 
     Otherwise, several disjoint areas and ``uavs`` ≥ their number: one UAV per area
     (``per-area``); else one loop over everything, flown by one UAV (``single``) or shared
     by all evenly spaced (``fleet.shared_loop``)."""
-    from ..pipeline import home_pose_m
     from . import fleet as fleet_stage
 
     check_fixed_wing_feasible(terrain, vehicle, limits)

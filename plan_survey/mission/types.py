@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..terrain.model import Terrain
 
 
 class PlannerStatus(enum.Enum):
@@ -166,3 +169,10 @@ class Mission:
     #: whether ``home_amsl_m`` is the real ground altitude (from a DEM or the Terrain's
     #: stated ground level) or the 0 m placeholder of terrain loaded without one
     home_amsl_known: bool = True
+
+
+def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
+    """The point above the launch point that the take-off climbs to (x, y, alt AGL):
+    the lowest vantage altitude, so the first leg never descends below the survey band."""
+    alt = float(np.min(vantage.alt_m)) if len(vantage) else 0.0
+    return np.array([terrain.home_xy_m[0], terrain.home_xy_m[1], alt])

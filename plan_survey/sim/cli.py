@@ -22,7 +22,7 @@ import time
 from typing import Optional, Sequence
 
 from ..errors import InputError, LinkError, PlanSurveyError
-from ..io.mavlink_defs import FLAVOURS
+from ..mavlink.defs import FLAVOURS
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
@@ -70,7 +70,7 @@ def _parse_home(text: str) -> tuple[float, float]:
 
 def build_world(args):
     """The SimWorld for parsed arguments (vehicles bound, not started)."""
-    from ..io.mavlink_client import load_signing_key
+    from ..mavlink.link import load_signing_key
     from ..models import FixedWing, Multirotor
     from .frames import TangentPlaneFrame
     from .vehicle import SimVehicle

@@ -2,7 +2,7 @@
 
 :func:`simulate_plan` starts one :class:`SimVehicle` per mission (system ids 1..m, each on a
 free UDP port), uploads every mission concurrently with
-:func:`plan_survey.io.mavlink_client.upload_missions` (ACK + verified download), starts
+:func:`plan_survey.mavlink.link.upload_missions` (ACK + verified download), starts
 them over MAVLink, flies until every vehicle has landed and disarmed, and returns the flown
 tracks in the terrain's local frame.
 
@@ -41,8 +41,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..errors import LinkError
-from ..io.mavlink_client import MavlinkLink, connect, upload_missions
-from ..io.mavlink_defs import AMSL_FRAMES, ARDUPILOT, M, PX4
+from ..mavlink.link import MavlinkLink, connect, upload_missions
+from ..mavlink.defs import AMSL_FRAMES, ARDUPILOT, M, PX4
 from ..progress import track
 from .frames import ScalarFrame
 from .vehicle import SimVehicle
@@ -443,7 +443,7 @@ def tracks_for_certificate(result: FlownResult) -> list[np.ndarray]:
 
 def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
                          progress=None, link_timeout_s: Optional[float] = None) -> dict:
-    """Fly a pipeline.SurveyPlan in the simulator; the report's ``flown`` section.
+    """Fly a plan.SurveyPlan in the simulator; the report's ``flown`` section.
 
     The flown coverage is the plan's own certifier applied to camera positions sampled
     along the flown tracks (mission/flown.py), counting samples at or above the lowest

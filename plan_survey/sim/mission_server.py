@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
-from ..io.mavlink_defs import (ARDUPILOT, GLOBAL_FRAMES, LOCATION_ALT_MAX_M, M, PX4,
+from ..mavlink.defs import (ARDUPILOT, GLOBAL_FRAMES, LOCATION_ALT_MAX_M, M, PX4,
                                SIM_NAV_COMMANDS, TERRAIN_FRAMES, WireItem, is_nav_command)
 
 _INVALID_PARAM = (M.MAV_MISSION_INVALID_PARAM1, M.MAV_MISSION_INVALID_PARAM2,

@@ -31,7 +31,7 @@ import math
 import time
 from typing import Callable, Optional
 
-from ..io.mavlink_defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M, MAVLink,
+from ..mavlink.defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M, MAVLink,
                                PX4, PX4_AUTO_LAND, PX4_AUTO_LOITER,
                                PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_TAKEOFF, PX4_POSCTL,
                                LOCATION_ALT_MAX_M, RELATIVE_FRAMES, TERRAIN_FRAMES, WireItem,

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..mission import mavlink_enums as mav
+from ..mavlink import enums as mav
 from .model import Terrain
 
 FRAMES = {
