@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common
 
-from plan_survey.mission import mavlink_enums as mav
+from plan_survey.mavlink import enums as mav
 
 
 def test_every_value_matches_pymavlink():
