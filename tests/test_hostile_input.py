@@ -20,7 +20,7 @@ import pytest
 import rasterio
 from rasterio.transform import Affine, from_origin
 from shapely.geometry import Point
-from terrain_files import box_m, collection, feature, lonlat, point, polygon, ring, write
+from terrain_files import box_m, collection, feature, lonlat, point, polygon, write
 
 from plan_survey.cli import main
 from plan_survey.io.geojson_in import HOME_MARGIN_M, load_terrain

@@ -81,7 +81,7 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         where = (f", closest on uav-{worst['uav']} leg {worst['index']} ({worst['kind']})"
                  if worst else "")
         lines.append(
-            f"  flight path   " + ("certified safe" if ps.certified else "NOT certified safe")
+            "  flight path   " + ("certified safe" if ps.certified else "NOT certified safe")
             + f": {ps.legs_checked} legs checked, min clearance {ps.min_clearance_m:.1f} m"
             + f" (c2 {ps.clearance_m:g} m, corridor ±{ps.corridor_half_width_m:.1f} m){where}")
         repaired = [t.notes["path_repair"] for t in plan.fleet.tours if "path_repair" in t.notes]
@@ -111,7 +111,7 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
                      f"{(f.get('mission_time_s') or 0) / 60.0:.1f} min")
         fps = f.get("path_safety")
         if fps:
-            lines.append(f"  flown path    " + ("safe" if fps.get("certified") else "NOT safe")
+            lines.append("  flown path    " + ("safe" if fps.get("certified") else "NOT safe")
                          + f": min clearance {fps.get('min_clearance_m')} m"
                          + (f", {fps.get('unsafe_samples')} unsafe samples"
                             if fps.get("unsafe_samples") else ""))
