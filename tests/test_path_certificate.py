@@ -153,7 +153,6 @@ def test_leg_over_roof_with_clearance_is_safe_and_below_is_not():
 
 def test_dem_ridge_between_waypoints_is_caught():
     """A ridge 3 posts wide between two waypoints high above the valley floor."""
-    xs = np.arange(0, 201, 10.0)
     ridge = lambda x, y: 100.0 + 60.0 * np.exp(-((x - 100.0) / 12.0) ** 2)  # noqa: E731
     dem = Dem.from_function(ridge, (0, 0, 200, 200), 10.0)
     t = terrain(AREA, dem=dem)
@@ -164,7 +163,6 @@ def test_dem_ridge_between_waypoints_is_caught():
     assert "terrain" in brute_force_hazards(leg, t)
     high = Leg(np.array([20.0, 100, 165.0]), np.array([180.0, 100, 165.0]), "leg", 0, 1)
     assert hazards_of(high, hz) == set() and brute_force_hazards(high, t) == set()
-    assert xs.size  # grid used
 
 
 @settings(max_examples=60, deadline=None)

@@ -425,10 +425,7 @@ def safe_chain(a: np.ndarray, b: np.ndarray, ko: KeepOut, vehicle: Vehicle,
         if t < best_t:
             best, best_t, kind = chain, t, name
     if best is None:
-        what = ([f"no-fly zone {k}" for k in block.no_fly]
-                + [f"obstacle {k}" for k in block.obstacles]
-                + (["terrain"] if block.terrain else []))
-        return None, "no safe detour around " + ", ".join(what)
+        return None, "no safe detour around " + _what(block)
     return best, kind
 
 
