@@ -5,13 +5,13 @@ headings given by the alternating rule (every other leg straight), fitness = Dub
 GA: permutation encoding, tournament selection (3), order crossover (OX), swap + inversion
 mutation, 2 elites. GWO: random-key encoding (order = argsort of a wolf's position in
 [0, 1]^n), the α/β/δ update with a decreasing linearly from 2 to 0. Both seeded.
-They return plan_survey.mission.dtsp.DTSPNResult like the cycle planners.
+They return plan_survey.mission.tours.fixedwing.dtsp.DTSPNResult like the cycle planners.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from plan_survey.mission.tours_fixedwing import alternating_cycle
+from plan_survey.mission.tours.fixedwing.planners import alternating_cycle
 
 
 def _fitness(order, c, rho, anchor_pose):

@@ -32,8 +32,8 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 from dtspn_baselines import ga_cycle, gwo_cycle
 
-from plan_survey.mission import dubins
-from plan_survey.mission import tours_fixedwing as T
+from plan_survey.mission.tours.fixedwing import dubins
+from plan_survey.mission.tours.fixedwing import planners as T
 
 CYCLE = {
     "alternating": T.alternating_cycle,
@@ -144,7 +144,7 @@ def _tour_planners():
 
 def run_example(args):
     from plan_survey.io.geojson_in import load_terrain
-    from plan_survey.mission.vantage_lattice import lattice_vantage_set
+    from plan_survey.mission.vantage.lattice import lattice_vantage_set
     from plan_survey.models import Camera, FixedWing, Limits
 
     path = os.path.join(os.path.dirname(HERE), "examples", "katoomba-700x900.geojson")

@@ -14,7 +14,7 @@ import time
 import fast_tsp
 import numpy as np
 
-from plan_survey.mission.etsp import default_kicks, solve_etsp, tour_length_m
+from plan_survey.mission.tours.etsp import default_kicks, solve_etsp, tour_length_m
 
 
 def main() -> None:

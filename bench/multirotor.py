@@ -17,7 +17,7 @@ acceptance radius.
 Without ``--instance``: the built-in comparison (thesis 20 m × 20 m occlusion scenario and
 urban block, vantage sets from the pipeline with Table 5.4 parameters; the shipped random
 instances; a 200-point random set; 1 and 2 UAVs; each row also gives a lower bound on any
-tour's time, ``bound_s``, from ``plan_survey.mission.time_bound``), then planning time against n with the
+tour's time, ``bound_s``, from ``plan_survey.mission.tours.multirotor.time_bound``), then planning time against n with the
 growth exponent and the peak memory of a 1,000-point run (in a child process).
 """
 from __future__ import annotations
@@ -38,9 +38,10 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
 from plan_survey.mission import fleet  # noqa: E402
-from plan_survey.mission.som import plan_som, plan_tos  # noqa: E402
-from plan_survey.mission.time_bound import tour_time_lower_bound  # noqa: E402
+from plan_survey.mission.tours.multirotor.som import plan_som, plan_tos  # noqa: E402
+from plan_survey.mission.tours.multirotor.time_bound import tour_time_lower_bound  # noqa: E402
 from plan_survey.models import Limits, Multirotor  # noqa: E402
+from plan_survey.mission.types import home_pose_m  # noqa: E402
 
 TABLE_5_4 = dict(v_hor_m_s=1.2, a_hor_m_s2=1.2, v_ver_m_s=0.5, a_ver_m_s2=0.5)
 INSTANCES = HERE / "instances"
@@ -117,7 +118,7 @@ def scenario_points(name: str):
     ter = load_terrain(HERE.parent / "examples" / name)
     vs = pipeline.generate_vantage_set(ter, cam, lim)
     vs, cert = pipeline.certify_and_repair(vs, ter, cam, lim)
-    return vs.points_m, pipeline.home_pose_m(ter, vs), lim
+    return vs.points_m, home_pose_m(ter, vs), lim
 
 
 def _timed(fn, *a, **k):
@@ -137,7 +138,7 @@ def compare(name, pts, home, lim, veh, out, ea_budget_s):
                                                  time_budget_s=ea_budget_s),
     }
     row = {"scenario": name, "n": int(len(pts))}
-    # no trajectory of any planner can be faster than this (plan_survey.mission.time_bound)
+    # no trajectory of any planner can be faster than this (plan_survey.mission.tours.multirotor.time_bound)
     bound = tour_time_lower_bound(pts, home, veh, lim.delta_m)
     row["bound_s"] = round(bound.time_s, 2)
     row["bound_exact_cycle"] = bound.exact_cycle

@@ -1,7 +1,7 @@
 """Baselines the thesis compares the SOM-Bézier planner with (Tables 5.2–5.3), for bench/.
 
 * TOS — time-optimal strategy: Euclidean TSP order, straight legs, stop at every point
-  (``plan_survey.mission.som.plan_tos``).
+  (``plan_survey.mission.tours.multirotor.som.plan_tos``).
 * 3DAA — 3-D alternating algorithm (after Savla–Frazzoli–Bullo, in the Bézier setting):
   Euclidean TSP order through the vantage points themselves, every other edge flown
   straight (both end headings along the edge), the remaining edges joined by cubic
@@ -20,12 +20,12 @@ import time
 
 import numpy as np
 
-from plan_survey.mission import _som_kernels as K
-from plan_survey.mission.bezier import control_points, headings_from_angles
-from plan_survey.mission.som import (DEFAULT_BALL_FRACTION, _initial_chain, build_tour,
+from plan_survey.mission.tours.multirotor import _som_kernels as K
+from plan_survey.mission.tours.multirotor.bezier import control_points, headings_from_angles
+from plan_survey.mission.tours.multirotor.som import (DEFAULT_BALL_FRACTION, _initial_chain, build_tour,
                                      etsp_order)
 from plan_survey.mission.types import PlannerStatus
-from plan_survey.mission.velocity import kinematic_limits
+from plan_survey.mission.tours.multirotor.velocity import kinematic_limits
 
 
 def _unit(v):

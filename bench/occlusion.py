@@ -34,9 +34,9 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 from shapely.geometry import Polygon, box  # noqa: E402
 
 from plan_survey.io.geojson_in import load_terrain  # noqa: E402
-from plan_survey.mission.coverage_los import _altitude_levels, _lattice, certify_los  # noqa
+from plan_survey.mission.coverage.los import _altitude_levels, _lattice, certify_los  # noqa
 from plan_survey.mission.types import VantageSet  # noqa: E402
-from plan_survey.mission.vantage_colouring import (algorithm3_points,  # noqa: E402
+from plan_survey.mission.vantage.colouring import (algorithm3_points,  # noqa: E402
                                                    colouring_vantage_set)
 from plan_survey.models import Camera, Limits  # noqa: E402
 from plan_survey.terrain.checks import allowed_positions, min_safe_alt_agl_m  # noqa: E402

@@ -7,7 +7,7 @@ z = 109 m, α = 90° (R = 109 m), plus the full 700 × 900 rectangle for referen
 (b) a 5 km × 5 km square at R = 100 m; (c) ten seeded random polygons (some with holes).
 
 For each case, all measured in this run:
-* ours      — plan_survey.mission.vantage_lattice.lattice_vantage_set, certified by
+* ours      — plan_survey.mission.vantage.lattice.lattice_vantage_set, certified by
               certify_flat (repaired by repair_and_prune if it were short of 1.0);
 * Kershner  — the area bound 0.3849·A/R² (thinnest covering of the plane);
 * lattice   — §5.2.2.1 exactly as written: vertices of Δ(λ, x0, y0) whose hexagonal cell
@@ -44,10 +44,10 @@ from shapely.geometry import Polygon, box
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from plan_survey.mission.coverage import certify_flat, planning_radius_m, repair_and_prune  # noqa: E402
-from plan_survey.mission.disk_cover import cell_radii_m, clipped_cells, project_inside  # noqa: E402
+from plan_survey.mission.coverage.flat import certify_flat, planning_radius_m, repair_and_prune  # noqa: E402
+from plan_survey.mission.vantage.disk_cover import cell_radii_m, clipped_cells, project_inside  # noqa: E402
 from plan_survey.mission.types import VantageSet  # noqa: E402
-from plan_survey.mission.vantage_lattice import lattice_only_search, lattice_vantage_set  # noqa: E402
+from plan_survey.mission.vantage.lattice import lattice_only_search, lattice_vantage_set  # noqa: E402
 from plan_survey.models import Camera, Limits  # noqa: E402
 from plan_survey.terrain.frame import LocalFrame  # noqa: E402
 from plan_survey.terrain.model import Terrain  # noqa: E402

@@ -15,9 +15,9 @@ from .errors import CoverageNotCertified, InputError, PathNotCertified
 from .models import Camera, FixedWing, Limits, Multirotor, Vehicle
 from .mission import fleet as fleet_stage
 from .mission.items import ALT_FRAMES, build_missions
-from .mission.path_certificate import certify_paths
-from .mission.path_repair import repair_fleet
-from .mission.tours import resolve_planner
+from .mission.safety.certificate import certify_paths
+from .mission.safety.repair import repair_fleet
+from .mission.tours.registry import resolve_planner
 from .mission.types import CoverageCertificate, FleetPlan, VantageSet, home_pose_m
 from .plan import SurveyPlan  # the pipeline's result (a plain record; written by io)
 from .terrain.model import Terrain
@@ -35,9 +35,9 @@ def _needs_line_of_sight(terrain: Terrain) -> bool:
 def choose_certifier(terrain: Terrain):
     """Exact disk-union geometry on flat open ground; raster line of sight otherwise."""
     if _needs_line_of_sight(terrain):
-        from .mission.coverage_los import certify_los
+        from .mission.coverage.los import certify_los
         return certify_los
-    from .mission.coverage import certify_flat
+    from .mission.coverage.flat import certify_flat
     return certify_flat
 
 
@@ -51,9 +51,9 @@ def generate_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     if method == "auto":
         method = "colouring" if _needs_line_of_sight(terrain) else "lattice"
     if method == "colouring":
-        from .mission.vantage_colouring import colouring_vantage_set
+        from .mission.vantage.colouring import colouring_vantage_set
         return colouring_vantage_set(terrain, camera, limits, seed=seed)
-    from .mission.vantage_lattice import lattice_vantage_set
+    from .mission.vantage.lattice import lattice_vantage_set
     from .terrain.simplify import generator_terrain  # a simplified superset of the areas
     return lattice_vantage_set(generator_terrain(terrain, camera, limits), camera, limits,
                                seed=seed)
@@ -62,7 +62,7 @@ def generate_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
 def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
                        limits: Limits) -> tuple[VantageSet, CoverageCertificate]:
     """Certify independently; if short of 1.0, repair and prune, then certify again."""
-    from .mission.coverage import repair_and_prune
+    from .mission.coverage.flat import repair_and_prune
 
     certify = choose_certifier(terrain)
     certificate = certify(vantage, terrain, camera)
@@ -76,7 +76,7 @@ def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
     if not certificate.certified or unsafe:
         if _needs_line_of_sight(terrain):
             # cell-set greedy cover over positions *and* altitudes, with the c2/Z_max envelope
-            from .mission.coverage_los import repair_los
+            from .mission.coverage.los import repair_los
             vantage, _ = repair_los(vantage, terrain, camera, limits)
         else:
             vantage = repair_and_prune(vantage, terrain, camera, limits, certify=certify)
@@ -149,7 +149,7 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     points = vantage.points_m
     home = home_pose_m(terrain, vantage)
     if isinstance(vehicle, FixedWing):
-        from .mission import tours_fixedwing
+        from .mission.tours.fixedwing import planners as tours_fixedwing
         fw_fleet = getattr(fleet_stage, "plan_fixed_wing_fleet",
                            tours_fixedwing.plan_fixed_wing_fleet)
         return fw_fleet(vantage, terrain, vehicle, limits, plan_one=plan_one, uavs=uavs,
@@ -162,7 +162,7 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     # the loop itself is made safe before it is shared, so that its timing (and so the
     # spacing of the UAVs along it) includes its detours; transits are repaired afterwards
     if repair_paths:
-        from .mission.path_repair import KeepOut, repair_tour
+        from .mission.safety.repair import KeepOut, repair_tour
         tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
                               vehicle, points)
     # straight transits to and from the loop: quicker (3 UAVs on a 260 m x 180 m box: 421 s
@@ -180,7 +180,7 @@ def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrai
     planner can at most be. Shared-loop tours (rotated, with transits) get none."""
     if not isinstance(vehicle, Multirotor) or fleet_plan.mode not in ("single", "partition"):
         return fleet_plan
-    from .mission.time_bound import tour_time_lower_bound
+    from .mission.tours.multirotor.time_bound import tour_time_lower_bound
     home = home_pose_m(terrain, vantage)
     pts = vantage.points_m
     tours = []

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from .models import Camera, Limits, Vehicle
-from .mission.path_certificate import PathSafetyCertificate
+from .mission.safety.certificate import PathSafetyCertificate
 from .mission.types import CoverageCertificate, FleetPlan, Mission, VantageSet
 from .terrain.model import Terrain
 

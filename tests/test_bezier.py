@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from plan_survey.mission.bezier import (angles_from_headings, control_points, curvature,
+from plan_survey.mission.tours.multirotor.bezier import (angles_from_headings, control_points, curvature,
                                         evaluate, headings_from_angles, lengths_m,
                                         sample_chain)
 
@@ -33,7 +33,7 @@ def test_g1_at_every_joint(seed, n):
 
 
 def test_g1_on_a_planned_tour():
-    from plan_survey.mission.som import plan_som
+    from plan_survey.mission.tours.multirotor.som import plan_som
     from plan_survey.models import Limits, Multirotor
     rng = np.random.default_rng(5)
     pts = np.column_stack([rng.uniform(0, 20, (9, 2)), rng.uniform(4, 8, 9)])

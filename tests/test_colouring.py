@@ -11,9 +11,9 @@ from shapely.geometry import Polygon, box
 
 from geometries import COMB, CONCAVE_L, HOLED, SQUARE
 from occlusion_cases import terrain
-from plan_survey.mission.coverage_los import certify_los
+from plan_survey.mission.coverage.los import certify_los
 from plan_survey.mission.types import VantageSet
-from plan_survey.mission.vantage_colouring import (algorithm3_points,
+from plan_survey.mission.vantage.colouring import (algorithm3_points,
                                                    triangulate_and_colour)
 from plan_survey.models import Camera, Limits
 from plan_survey.terrain.visibility import surveyed_region

@@ -15,14 +15,14 @@ from coverage_oracle import terrain_of, uncovered_samples
 from geometries import AREAS
 from shapely.geometry import box
 
-from plan_survey.mission.coverage import (
+from plan_survey.mission.coverage.flat import (
     CERT_QUAD_SEGS,
     certify_flat,
     planning_radius_m,
     repair_and_prune,
 )
 from plan_survey.mission.types import PlannerStatus, VantageSet
-from plan_survey.mission.vantage_lattice import lattice_vantage_set
+from plan_survey.mission.vantage.lattice import lattice_vantage_set
 from plan_survey.models import Camera, Limits
 
 CAM90 = Camera(fov_deg=90.0)  # R = altitude

@@ -13,10 +13,10 @@ from shapely.geometry import Point, box
 from occlusion_cases import EXAMPLES, jacksboro_dem, terrain
 from plan_survey.errors import InputError
 from plan_survey.io.geojson_in import load_terrain
-from plan_survey.mission.coverage import certify_flat
-from plan_survey.mission.coverage_los import certify_los, repair_los
+from plan_survey.mission.coverage.flat import certify_flat
+from plan_survey.mission.coverage.los import certify_los, repair_los
 from plan_survey.mission.types import PlannerStatus, VantageSet
-from plan_survey.mission.vantage_colouring import colouring_vantage_set
+from plan_survey.mission.vantage.colouring import colouring_vantage_set
 from plan_survey.models import Camera, Limits
 from plan_survey.terrain.visibility import (build_occluders, cell_grid, in_cone,
                                             vantage_amsl_m, visible)
@@ -285,7 +285,7 @@ def test_touching_obstacles_fall_back_to_repair_and_still_certify():
 
 
 def test_fixed_altitude_lattice_inside_a_building_is_made_safe_by_the_pipeline():
-    from plan_survey.mission.vantage_lattice import lattice_vantage_set
+    from plan_survey.mission.vantage.lattice import lattice_vantage_set
     from plan_survey.pipeline import certify_and_repair
 
     t = terrain(box(0, 0, 80, 60), [(box(30, 20, 50, 40), None, 12.0)])

@@ -35,7 +35,7 @@ CASES = {
 
 
 def _forget_memos():
-    from plan_survey.mission import dtsp
+    from plan_survey.mission.tours.fixedwing import dtsp
     dtsp._ETSP_MEMO.clear()
 
 

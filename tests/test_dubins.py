@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plan_survey.mission import dubins as D
+from plan_survey.mission.tours.fixedwing import dubins as D
 
 
 def _wrap(a: float) -> float:

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from plan_survey.mission import fleet
-from plan_survey.mission.som import plan_som
+from plan_survey.mission.tours.multirotor.som import plan_som
 from plan_survey.mission.types import PlannerStatus
 from plan_survey.models import FixedWing, Limits, Multirotor
 
@@ -97,7 +97,7 @@ def test_partition_balanced_multirotor(seed, m, corner):
 
 
 def test_partition_works_with_a_fixed_wing_planner():
-    from plan_survey.mission.tours import plan_etsp_waypoints
+    from plan_survey.mission.tours.registry import plan_etsp_waypoints
     pts, _ = _instance(5, 30, side=600)
     home = np.array([300.0, 300.0, 60.0])
     pts[:, 2] = 60.0

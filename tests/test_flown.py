@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from shapely.geometry import box
 
-from plan_survey.mission.coverage import certify_flat
-from plan_survey.mission.flown import (flown_certificate, flown_vantage_set,
+from plan_survey.mission.coverage.flat import certify_flat
+from plan_survey.mission.coverage.flown import (flown_certificate, flown_vantage_set,
                                        min_pairwise_separation_m, resample_track)
 from plan_survey.models import Camera
 from plan_survey.terrain.frame import LocalFrame

@@ -224,7 +224,7 @@ def test_dem_hillshade_layer_is_on_and_spans_the_dem_range():
 
 def test_a_failing_coverage_view_still_writes_the_page(plan3, monkeypatch):
     """The missions are what is flown: a failing view detail must not stop the files."""
-    import plan_survey.mission.coverage_map as cm
+    import plan_survey.mission.coverage.cell_map as cm
 
     def broken(*a, **k):
         raise RuntimeError("boom")

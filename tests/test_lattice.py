@@ -20,9 +20,9 @@ from scipy.spatial.distance import pdist
 from shapely.geometry import Polygon, box
 from shapely.ops import unary_union
 
-from plan_survey.mission.coverage import certify_flat
+from plan_survey.mission.coverage.flat import certify_flat
 from plan_survey.mission.types import PlannerStatus
-from plan_survey.mission.vantage_lattice import (
+from plan_survey.mission.vantage.lattice import (
     hexagon_cells,
     lattice_only_search,
     lattice_vantage_set,

@@ -14,7 +14,7 @@ from plan_survey.io.qgc_plan import items_from_plan_document, plan_document
 from plan_survey.io.wpl import parse_wpl, wpl_text
 from plan_survey.mavlink import enums as mav
 from plan_survey.mission.items import build_mission
-from plan_survey.mission.tours import plan_etsp_waypoints, rest_to_rest_time_s
+from plan_survey.mission.tours.registry import plan_etsp_waypoints, rest_to_rest_time_s
 from plan_survey.models import FixedWing, Limits, Multirotor
 from plan_survey.terrain.frame import LocalFrame
 from plan_survey.terrain.model import Terrain

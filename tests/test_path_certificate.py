@@ -14,7 +14,7 @@ import shapely
 from hypothesis import given, settings, strategies as st
 from shapely.geometry import Polygon, box
 
-from plan_survey.mission.path_certificate import (Hazards, Leg, certify_paths,
+from plan_survey.mission.safety.certificate import (Hazards, Leg, certify_paths,
                                                   leg_violations, mission_legs)
 from plan_survey.mission.types import Mission, MissionItem
 from plan_survey.models import FixedWing, Limits, Multirotor
@@ -235,7 +235,7 @@ def test_fixed_wing_takeoff_climbs_straight_ahead_into_a_building():
 
 
 def test_turn_deviation_closed_forms():
-    from plan_survey.mission.path_certificate import turn_deviation_m
+    from plan_survey.mission.safety.certificate import turn_deviation_m
     rho = 50.0
     assert turn_deviation_m(math.radians(30), rho) == 0.0          # the arc waypoint rule
     # 90°: overshoot ρ(1 − cos 90°) = ρ, corner cut ρ(√2 − 1)

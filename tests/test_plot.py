@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from plan_survey.io.palette import UNCOVERED_COLOUR, uav_colour
 from plan_survey.io.plot import write_plot
-from plan_survey.mission.coverage_map import (_line_of_sight_counts, coverage_map, disk_counts,
+from plan_survey.mission.coverage.cell_map import (_line_of_sight_counts, coverage_map, disk_counts,
                                               grid_for)
 from plan_survey.mission.types import FleetPlan
 from view_plans import make_plan, make_terrain

@@ -190,7 +190,7 @@ def test_dem_ridge_between_vantage_points_forces_a_raised_leg():
     """Two areas either side of a ridge that rises above the survey band: the leg across it
     is climbed over, and the certificate (DEM cell maxima) agrees."""
     from plan_survey.terrain.dem import Dem
-    from plan_survey.mission.path_repair import KeepOut, check_leg, repair_tour
+    from plan_survey.mission.safety.repair import KeepOut, check_leg, repair_tour
     from plan_survey.mission.types import Tour, TourWaypoint
 
     ridge = lambda x, y: 100.0 + 50.0 * np.exp(-((x - 100.0) / 10.0) ** 2)  # noqa: E731
@@ -210,7 +210,7 @@ def test_dem_ridge_between_vantage_points_forces_a_raised_leg():
     assert rep.climbs >= 1 and not rep.unrepaired
     assert fixed.time_s > tour.time_s
     from plan_survey.mission.items import build_missions
-    from plan_survey.mission.path_certificate import certify_paths
+    from plan_survey.mission.safety.certificate import certify_paths
     before = certify_paths(build_missions([tour], t, Multirotor(), lim), t, Multirotor(), lim)
     after = certify_paths(build_missions([fixed], t, Multirotor(), lim), t, Multirotor(), lim)
     assert not before.certified and any(v.hazard == "terrain" for v in before.violations)
@@ -220,7 +220,7 @@ def test_dem_ridge_between_vantage_points_forces_a_raised_leg():
 def test_flown_track_check_against_a_building_and_a_zone():
     """The simulator's sample-wise check: a track through a roof or a no-fly zone fails it,
     one that keeps c2 - δ passes; the numbers are plain distances."""
-    from plan_survey.mission.path_certificate import certify_flown_tracks
+    from plan_survey.mission.safety.certificate import certify_flown_tracks
 
     t = block_with_strip()
     lim = Limits()

@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from plan_survey.errors import InputError
-from plan_survey.mission.som import plan_som, plan_tos, speed_quantum_m_s
+from plan_survey.mission.tours.multirotor.som import plan_som, plan_tos, speed_quantum_m_s
 from plan_survey.mission.types import PlannerStatus
-from plan_survey.mission.velocity import speed_profile
+from plan_survey.mission.tours.multirotor.velocity import speed_profile
 from plan_survey.models import FixedWing, Limits, Multirotor
 
 VEH = Multirotor(v_hor_m_s=1.2, a_hor_m_s2=1.2, v_ver_m_s=0.5, a_ver_m_s2=0.5)

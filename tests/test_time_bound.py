@@ -6,8 +6,8 @@ import math
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from plan_survey.mission.som import plan_som, plan_tos
-from plan_survey.mission.time_bound import (_held_karp, _one_tree, leg_bounds_s,
+from plan_survey.mission.tours.multirotor.som import plan_som, plan_tos
+from plan_survey.mission.tours.multirotor.time_bound import (_held_karp, _one_tree, leg_bounds_s,
                                             tour_time_lower_bound)
 from plan_survey.models import Limits, Multirotor
 

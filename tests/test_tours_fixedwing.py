@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon, box
 
 from plan_survey.errors import InputError
-from plan_survey.mission import dtsp
-from plan_survey.mission import tours_fixedwing as T
+from plan_survey.mission.tours.fixedwing import dtsp
+from plan_survey.mission.tours.fixedwing import planners as T
 from plan_survey.mission.types import PlannerStatus
 from plan_survey.models import FixedWing, Limits
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from plan_survey.mission.bezier import control_points, headings_from_angles, sample_chain
-from plan_survey.mission.velocity import (finite_difference_geometry, rest_to_rest_time_s,
+from plan_survey.mission.tours.multirotor.bezier import control_points, headings_from_angles, sample_chain
+from plan_survey.mission.tours.multirotor.velocity import (finite_difference_geometry, rest_to_rest_time_s,
                                           speed_profile, straight_leg_time_s)
 from plan_survey.models import Multirotor
 

@@ -13,10 +13,11 @@ import shapely
 from shapely.geometry import Polygon, box
 
 from plan_survey.mission.items import build_missions
-from plan_survey.mission.tours import plan_etsp_waypoints
+from plan_survey.mission.tours.registry import plan_etsp_waypoints
 from plan_survey.mission.types import CoverageCertificate, FleetPlan, VantageSet
 from plan_survey.models import Camera, Limits, Multirotor
-from plan_survey.pipeline import SurveyPlan, home_pose_m
+from plan_survey.mission.types import home_pose_m
+from plan_survey.plan import SurveyPlan
 from plan_survey.terrain.frame import LocalFrame
 from plan_survey.terrain.model import Obstacle, Terrain
 

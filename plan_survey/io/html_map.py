@@ -216,7 +216,7 @@ def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
     t, v, c = plan.terrain, plan.vantage, plan.certificate
     notes = []
     if coverage is None and len(v):
-        from ..mission.coverage_map import coverage_map, view_resolution_m
+        from ..mission.coverage.cell_map import coverage_map, view_resolution_m
         try:
             coverage = coverage_map(t, v, plan.camera,
                                     resolution_m=view_resolution_m(t, c, 250, finest_cells=300))

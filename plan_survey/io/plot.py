@@ -175,7 +175,7 @@ def _draw_uncovered(ax, plan):
 def _draw_coverage_panel(fig, ax, plan, cmap_max: int = 8):
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
-    from ..mission.coverage_map import coverage_map, view_resolution_m
+    from ..mission.coverage.cell_map import coverage_map, view_resolution_m
 
     cov = coverage_map(plan.terrain, plan.vantage, plan.camera,
                        resolution_m=view_resolution_m(plan.terrain, plan.certificate))

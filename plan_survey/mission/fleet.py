@@ -74,11 +74,11 @@ def _loop_samples(tour: Tour) -> np.ndarray:
 def periodic_times_s(loop_m: np.ndarray, vehicle) -> np.ndarray:
     """Time stamps (s) of a closed loop (last sample = first) flown periodically.
 
-    Multirotor: steady-state velocity profile (mission/velocity.py, no stop anywhere);
+    Multirotor: steady-state velocity profile (mission/tours/multirotor/velocity.py, no stop anywhere);
     fixed wing: constant cruise speed.
     """
     if isinstance(vehicle, Multirotor):
-        from .velocity import speed_profile
+        from .tours.multirotor.velocity import speed_profile
         return speed_profile(loop_m, vehicle, periodic=True).t_s
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(loop_m, axis=0), axis=1))])
     return s / vehicle.cruise_speed_m_s
@@ -87,7 +87,7 @@ def periodic_times_s(loop_m: np.ndarray, vehicle) -> np.ndarray:
 def leg_time_s(p_m, q_m, vehicle) -> float:
     """Straight transit p→q: rest to rest for a multirotor, at cruise speed otherwise (s)."""
     if isinstance(vehicle, Multirotor):
-        from .velocity import straight_leg_time_s
+        from .tours.multirotor.velocity import straight_leg_time_s
         return straight_leg_time_s(p_m, q_m, vehicle)
     return float(np.linalg.norm(np.asarray(q_m, float) - np.asarray(p_m, float))
                  / vehicle.cruise_speed_m_s)
@@ -136,7 +136,7 @@ def _speed_commands(wps, w_t, w_s, vehicle, t0=0.0, s0=0.0):
     down, only where it changes."""
     if not isinstance(vehicle, Multirotor):
         return list(wps)
-    from .som import speed_quantum_m_s
+    from .tours.multirotor.som import speed_quantum_m_s
     q = speed_quantum_m_s(vehicle)
     out, last = [], None
     for i, w in enumerate(wps):
@@ -262,7 +262,7 @@ def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
         all_wps = _speed_commands([x[1] for x in seq], r, np.interp(r, t_ext, s_ext), vehicle,
                                   t0, float(np.interp(t0, t_ext, s_ext)))
         # times: transit in and out, and the lap flown from hover at q
-        from .velocity import speed_profile
+        from .tours.multirotor.velocity import speed_profile
 
         def rest_time(path):
             if len(path) < 2 or np.linalg.norm(path[-1] - path[0]) + \

@@ -436,7 +436,7 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
 
 
 def tracks_for_certificate(result: FlownResult) -> list[np.ndarray]:
-    """Tracks as (k, 4) arrays t_s, x_m, y_m, alt_agl_m (mission/flown.py's layout)."""
+    """Tracks as (k, 4) arrays t_s, x_m, y_m, alt_agl_m (mission/coverage/flown.py's layout)."""
     return [np.column_stack([tr.t_s, tr.xyz_m[:, 0], tr.xyz_m[:, 1], tr.alt_agl_m])
             for tr in result.tracks]
 
@@ -446,12 +446,12 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     """Fly a plan.SurveyPlan in the simulator; the report's ``flown`` section.
 
     The flown coverage is the plan's own certifier applied to camera positions sampled
-    along the flown tracks (mission/flown.py), counting samples at or above the lowest
+    along the flown tracks (mission/coverage/flown.py), counting samples at or above the lowest
     planned vantage altitude minus δ (take-off and landing below it do not count), spaced
     max(0.5 m, min(2δ, R_min/10)) apart (R_min the smallest planned footprint radius: the
     samples must be dense enough that one lies near every vantage point the UAV passed).
     """
-    from ..mission.flown import flown_certificate
+    from ..mission.coverage.flown import flown_certificate
     from ..pipeline import choose_certifier
 
     result = simulate_plan(plan.missions, plan.terrain, plan.vehicle, flavour=flavour,
@@ -466,7 +466,7 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     cert = flown_certificate(tracks_for_certificate(result), plan.terrain, plan.camera,
                              choose_certifier(plan.terrain), min_alt_m=min_alt,
                              spacing_m=spacing)
-    from ..mission.path_certificate import certify_flown_tracks
+    from ..mission.safety.certificate import certify_flown_tracks
 
     out = result.to_report()
     # the ground is judged from the first time a track reaches the survey band (minus δ)

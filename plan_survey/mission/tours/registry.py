@@ -10,11 +10,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import InputError
-from ..models import FixedWing, Limits, Multirotor, Vehicle
+from ...errors import InputError
+from ...models import FixedWing, Limits, Multirotor, Vehicle
 from .etsp import solve_etsp, tour_length_m
-from .velocity import rest_to_rest_time_s, straight_leg_time_s  # noqa: F401 (re-export)
-from .types import PlannerStatus, Tour, TourWaypoint
+from .multirotor.velocity import rest_to_rest_time_s, straight_leg_time_s  # noqa: F401 (re-export)
+from ..types import PlannerStatus, Tour, TourWaypoint
 
 Planner = Callable[..., Tour]
 
@@ -56,7 +56,7 @@ MULTIROTOR_PLANNERS: dict[str, Planner] = {"etsp": plan_etsp_waypoints}
 
 def _fixed_wing_planners() -> dict[str, Planner]:
     try:
-        from . import tours_fixedwing
+        from .fixedwing import planners as tours_fixedwing
     except ImportError:
         return {}
     planners = dict(getattr(tours_fixedwing, "FIXED_WING_PLANNERS", {}))
@@ -68,7 +68,7 @@ def _fixed_wing_planners() -> dict[str, Planner]:
 def _multirotor_planners() -> dict[str, Planner]:
     planners = dict(MULTIROTOR_PLANNERS)
     try:
-        from . import som
+        from .multirotor import som
     except ImportError:
         return planners
     if hasattr(som, "plan_som"):

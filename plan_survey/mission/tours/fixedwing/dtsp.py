@@ -27,7 +27,7 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from . import dubins
 from ._dubins_kernels import lengths_matrix
-from .etsp import solve_etsp
+from ..etsp import solve_etsp
 
 _L = dubins.fast_lengths
 

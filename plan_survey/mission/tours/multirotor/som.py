@@ -13,7 +13,7 @@ surveillance planner):
 3. non-winners are removed: the winners' ring order is the visiting order;
 4. Local Iterative Optimisation (LIO) of the headings (θ_i, ψ_i) and tangent lengths
    (l_a^i, l_b^i) of the G1 Bézier chain through the waypoints, minimising the travel
-   time of the velocity profile (mission/velocity.py).
+   time of the velocity profile (mission/tours/multirotor/velocity.py).
 
 Engineering additions (documented, switchable): the SOM order is polished by 2-opt/Or-opt
 on the targets (``polish``), the waypoints are seated at the alternate locations of the
@@ -37,13 +37,12 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import InputError
-from ..models import Limits, Multirotor
+from ....errors import InputError
+from ....models import Limits, Multirotor
 from . import _som_kernels as K
 from .bezier import angles_from_headings, control_points, headings_from_angles, sample_chain
-from .types import PlannerStatus, Tour, TourWaypoint
-from .velocity import (kinematic_limits, speed_profile, straight_leg_clock_s,
-                       straight_leg_time_s)
+from ...types import PlannerStatus, Tour, TourWaypoint
+from .velocity import kinematic_limits, speed_profile, straight_leg_clock_s, straight_leg_time_s
 
 #: waypoints within this fraction of δ of their vantage points: the acceptance radius left,
 #: (1 − f)·δ, is the autopilot's tracking margin. 0.9 left 0.2 m at δ = 2 m, and the
@@ -127,7 +126,7 @@ def _lk_order(targets, wz):
     """Short tour over the targets (row 0 first) in the cruise-time metric (wz > 0,
     vertical stretched by wz) or the Euclidean one (deterministic:
     :func:`.etsp.solve_tsp_matrix`)."""
-    from .etsp import solve_tsp_matrix
+    from ..etsp import solve_tsp_matrix
 
     n = len(targets)
     if n <= 3:
@@ -426,7 +425,7 @@ def etsp_order(points_m: np.ndarray) -> np.ndarray:
     if n <= 3:
         return np.arange(n)
     try:
-        from .etsp import solve_etsp
+        from ..etsp import solve_etsp
         order = np.asarray(solve_etsp(pts, start=0), np.int64)
     except ImportError:
         left = set(range(1, n))

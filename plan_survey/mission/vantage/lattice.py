@@ -47,18 +47,12 @@ import shapely
 from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
-from ..models import Camera, Limits
-from ..terrain.checks import allowed_positions
-from ..terrain.model import Terrain
-from .coverage import planning_radius_m
-from .disk_cover import (
-    clipped_cells,
-    covering_radius_m,
-    minimax_polish,
-    project_inside,
-    slp_polish,
-)
-from .types import PlannerStatus, VantageSet
+from ...models import Camera, Limits
+from ...terrain.checks import allowed_positions
+from ...terrain.model import Terrain
+from ..coverage.flat import planning_radius_m
+from .disk_cover import clipped_cells, covering_radius_m, minimax_polish, project_inside, slp_polish
+from ..types import PlannerStatus, VantageSet
 
 SQRT3 = math.sqrt(3.0)
 _TOL_REL = 1e-7  # covering radius tolerance, below the planning margin (1e-6)

@@ -1,8 +1,8 @@
 """Exact disk-cover primitives on clipped Voronoi cells (flat ground, local metric frame).
 
 All coordinates are metres in one planar frame; radii are metres. These are the building
-blocks of the fixed-altitude generator (:mod:`plan_survey.mission.vantage_lattice`); the
-coverage *certificate* (:mod:`plan_survey.mission.coverage`) deliberately uses a different
+blocks of the fixed-altitude generator (:mod:`plan_survey.mission.vantage.lattice`); the
+coverage *certificate* (:mod:`plan_survey.mission.coverage.flat`) deliberately uses a different
 code path (a union of footprint polygons), so the two check each other.
 
 Why Voronoi cells: the disks of radius r around sites P cover a region G exactly when every

@@ -1,7 +1,7 @@
 """A lower bound on the mission time of *any* multirotor tour through a vantage set.
 
 The tour starts at home at rest, passes within δ of every vantage point in some order and
-ends at home at rest, under the point-mass model of :mod:`plan_survey.mission.velocity`
+ends at home at rest, under the point-mass model of :mod:`plan_survey.mission.tours.multirotor.velocity`
 (horizontal speed ≤ v_hor and acceleration ≤ a_hor, vertical speed ≤ v_ver and
 acceleration ≤ a_ver, limited separately). Between passing two δ-balls i and j the vehicle
 covers at least h⁻ = max(0, h_ij − r_i − r_j) horizontally and z⁻ = max(0, |Δz_ij| − r_i −

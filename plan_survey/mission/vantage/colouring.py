@@ -45,12 +45,12 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
-from ..models import Camera, Limits
-from ..terrain.checks import check_obstacles, min_safe_alt_agl_m
-from ..terrain.model import Terrain
-from ..terrain.visibility import build_occluders, surveyed_region
-from .coverage_los import repair_los
-from .types import CoverageCertificate, PlannerStatus, VantageSet
+from ...models import Camera, Limits
+from ...terrain.checks import check_obstacles, min_safe_alt_agl_m
+from ...terrain.model import Terrain
+from ...terrain.visibility import build_occluders, surveyed_region
+from ..coverage.los import repair_los
+from ..types import CoverageCertificate, PlannerStatus, VantageSet
 
 
 @dataclass(frozen=True, eq=False)
@@ -296,7 +296,7 @@ def colouring_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     # The optimised flat-ground lattice at Z_max (§5.2.2.1) helps on open stretches. It is
     # tried two ways — as extra candidates of the greedy cover, and as seeds next to the
     # colouring's — and the certified set with fewer points is kept (ties: the first).
-    from .vantage_lattice import lattice_vantage_set
+    from .lattice import lattice_vantage_set
 
     lat = lattice_vantage_set(terrain, camera,
                               limits.model_copy(update={"altitude_m": limits.max_alt_m}),

@@ -11,9 +11,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..models import Camera
-from ..terrain.model import Terrain
-from .types import CoverageCertificate, VantageSet
+from ...models import Camera
+from ...terrain.model import Terrain
+from ..types import CoverageCertificate, VantageSet
 
 
 def resample_track(track: np.ndarray, spacing_m: float) -> np.ndarray:

@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._tsp_kernels import move_segment
+from .._tsp_kernels import move_segment
 from .bezier import sample_curve_nb
 from .velocity import profile_passes, segment_times, speed_caps
 

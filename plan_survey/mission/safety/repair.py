@@ -42,12 +42,12 @@ from scipy.sparse.csgraph import dijkstra
 import shapely.ops
 from shapely.ops import unary_union
 
-from ..models import FixedWing, Limits, Multirotor, Vehicle
-from ..terrain.dem import Dem
-from ..terrain.checks import PATH_MARGIN_M
-from ..terrain.model import Terrain
-from .path_certificate import corridor_half_width_m, terrain_piece_m
-from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint
+from ...models import FixedWing, Limits, Multirotor, Vehicle
+from ...terrain.dem import Dem
+from ...terrain.checks import PATH_MARGIN_M
+from ...terrain.model import Terrain
+from .certificate import corridor_half_width_m, terrain_piece_m
+from ..types import FleetPlan, PlannerStatus, Tour, TourWaypoint
 
 #: extra clearance (m) the planner keeps beyond what the certificate requires
 PLANNER_MARGIN_M = PATH_MARGIN_M
@@ -230,7 +230,7 @@ def check_leg(a: np.ndarray, b: np.ndarray, ko: KeepOut, *, terrain_check: bool 
 
 def _leg_time_s(p, q, vehicle: Vehicle) -> float:
     if isinstance(vehicle, Multirotor):
-        from .velocity import straight_leg_time_s
+        from ..tours.multirotor.velocity import straight_leg_time_s
         return straight_leg_time_s(p, q, vehicle)
     return float(np.linalg.norm(np.asarray(q) - np.asarray(p)) / vehicle.cruise_speed_m_s)
 
@@ -247,7 +247,7 @@ def _chain_time_s(chain: Sequence[np.ndarray], vehicle: Vehicle,
         return sum(_leg_time_s(p, q, vehicle) for p, q in zip(pts[:-1], pts[1:]))
     if len(pts) == 2:
         return _leg_time_s(pts[0], pts[1], vehicle)
-    from .velocity import speed_profile
+    from ..tours.multirotor.velocity import speed_profile
 
     return float(speed_profile(rounded_polyline(pts, corner_radius_m), vehicle).time_s)
 
@@ -530,7 +530,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     if inserted:
         # the detours' cost under the velocity model, on the same footing as the tour's
         # own time: the spliced path against the planner's path, both from rest to rest
-        from .velocity import speed_profile
+        from ..tours.multirotor.velocity import speed_profile
         # (never below the detours' own estimate: rounding the junctions of a planner's
         # polyline path can make the spliced profile quicker than the original)
         added = max(speed_profile(path, vehicle).time_s
@@ -652,8 +652,8 @@ def _dubins_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int
     altitude linear in arc length. The ends move outwards along the tour (over shaping
     waypoints only) until they are outside the buffered polygons. Returns (new i0, new i1,
     the waypoints (x, y, z AMSL) between them), or None."""
-    from . import dubins
-    from .dubins import path_waypoints
+    from ..tours.fixedwing import dubins
+    from ..tours.fixedwing.dubins import path_waypoints
 
     rho = vehicle.min_turn_radius_m
     for k in (0.5, 0.25, 1.0, 0.0):

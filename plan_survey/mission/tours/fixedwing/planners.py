@@ -42,11 +42,11 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..errors import InputError
-from ..models import FixedWing, Limits
+from ....errors import InputError
+from ....models import FixedWing, Limits
 from . import dtsp, dubins
 from .dubins import ARC_WAYPOINT_STEP_RAD, path_waypoints  # noqa: F401 (re-export)
-from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint, home_pose_m
+from ...types import FleetPlan, PlannerStatus, Tour, TourWaypoint, home_pose_m
 
 #: margin (m) by which a loop may leave the area's bounding box while turning
 DEFAULT_TURN_MARGIN_M = 100.0
@@ -451,7 +451,7 @@ def plan_partition(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing,
                    home_heading_rad: float = 0.0) -> FleetPlan:
     """``--fleet partition`` for a fixed wing: the generic time-balanced split of
     ``fleet.partition`` with this module's planner for each part."""
-    from .fleet import partition
+    from ...fleet import partition
 
     fn = plan_auto if planner == "auto" else FIXED_WING_PLANNERS[planner]
 
@@ -492,7 +492,7 @@ def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, 
     Otherwise, several disjoint areas and ``uavs`` ≥ their number: one UAV per area
     (``per-area``); else one loop over everything, flown by one UAV (``single``) or shared
     by all evenly spaced (``fleet.shared_loop``)."""
-    from . import fleet as fleet_stage
+    from ... import fleet as fleet_stage
 
     check_fixed_wing_feasible(terrain, vehicle, limits)
     pts = vantage.points_m
@@ -500,7 +500,7 @@ def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, 
     heading = default_home_heading_rad(pts, home)
     if terrain.no_fly or terrain.obstacles:
         # the take-off climbs straight ahead: point it where the climb-out is clear
-        from .path_repair import KeepOut, safe_take_off_heading_rad
+        from ...safety.repair import KeepOut, safe_take_off_heading_rad
         heading = safe_take_off_heading_rad(terrain.home_xy_m, float(home[2]), heading,
                                             KeepOut.build(terrain, vehicle, limits), vehicle)
 

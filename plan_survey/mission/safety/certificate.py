@@ -51,11 +51,11 @@ from typing import Optional, Sequence
 import numpy as np
 import shapely
 
-from ..models import FixedWing, Limits, Vehicle
-from ..terrain.dem import Dem
-from ..terrain.model import Terrain
-from ..mavlink import enums as mavlink  # plain ints: pymavlink is a start-up cost
-from .types import Mission
+from ...models import FixedWing, Limits, Vehicle
+from ...terrain.dem import Dem
+from ...terrain.model import Terrain
+from ...mavlink import enums as mavlink  # plain ints: pymavlink is a start-up cost
+from ..types import Mission
 
 #: loiter radius (m) a fixed wing circles home on at the end of RTL (ArduPilot WP_LOITER_RAD
 #: defaults to 60 m, PX4 NAV_LOITER_RAD to 80 m): the larger, or ρ if larger still

@@ -29,12 +29,13 @@ from typing import Optional
 import numpy as np
 import shapely
 
-from ..models import Camera, Limits
-from ..terrain.checks import allowed_positions, min_safe_alt_agl_m
-from ..terrain.model import Terrain
-from ..terrain.visibility import (CellGrid, Occluders, build_occluders, cell_grid,
-                                  cells_seen_from, surveyed_region, vantage_amsl_m)
-from .types import CoverageCertificate, PlannerStatus, VantageSet
+from ...models import Camera, Limits
+from ...terrain.checks import allowed_positions, min_safe_alt_agl_m
+from ...terrain.model import Terrain
+from ...terrain.visibility import (
+    CellGrid, Occluders, build_occluders, cell_grid, cells_seen_from, surveyed_region,
+    vantage_amsl_m)
+from ..types import CoverageCertificate, PlannerStatus, VantageSet
 
 #: the uncovered geometry lists at most this many cell squares (the count is always exact)
 _MAX_UNCOVERED_SQUARES = 20_000

@@ -1,7 +1,7 @@
 """How many vantage points see each cell of a grid over the area: the coverage map.
 
 This is a *view* (for plots and reviews), not the certificate: the certificate
-(mission/coverage.py, coverage_los.py) is exact or uses its own raster. Frame: the terrain's
+(mission/coverage/flat.py, coverage_los.py) is exact or uses its own raster. Frame: the terrain's
 local frame, x east, y north, metres; cell centres at ``x_m[j], y_m[i]``.
 
 On flat ground without obstacles a vantage point sees exactly the disk of radius
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ..terrain.model import Terrain
-from .types import VantageSet
+from ...terrain.model import Terrain
+from ..types import VantageSet
 
 
 @dataclass(frozen=True)
@@ -118,7 +118,7 @@ def _line_of_sight_counts(terrain: Terrain, vantage: VantageSet, camera, resolut
     cells over the surveyed region (areas minus obstacle footprints); None if that module
     is not there. Returns (x, y, count, inside)."""
     try:
-        from ..terrain import visibility as vis
+        from ...terrain import visibility as vis
     except ImportError:
         return None
     occ = vis.build_occluders(terrain)

@@ -30,10 +30,10 @@ import shapely
 from scipy.spatial import cKDTree
 from shapely.ops import unary_union
 
-from ..models import Camera, Limits
-from ..terrain.checks import allowed_positions
-from ..terrain.model import Terrain
-from .types import CoverageCertificate, PlannerStatus, VantageSet
+from ...models import Camera, Limits
+from ...terrain.checks import allowed_positions
+from ...terrain.model import Terrain
+from ..types import CoverageCertificate, PlannerStatus, VantageSet
 
 #: segments per quarter circle of the certificate's footprint polygons
 CERT_QUAD_SEGS = 32
