@@ -28,6 +28,20 @@ _FLAG_OF_FIELD = {
     "bank_deg": "--bank-deg", "v_hor_m_s": "--v-hor", "a_hor_m_s2": "--a-hor",
     "v_ver_m_s": "--v-ver", "a_ver_m_s2": "--a-ver",
 }
+# API parameter -> CLI flag: errors below the CLI name the field or parameter (``min_alt_m``,
+# ``planner``); the CLI says which flag the user typed
+_FLAG_OF_PARAMETER = {
+    "uavs": "--uavs", "method": "--method", "fleet": "--fleet", "alt_frame": "--alt-frame",
+    "planner": "--planner", "vehicle": "--vehicle", "urls": "--upload",
+}
+
+
+def _as_flag_error(exc: PlanSurveyError) -> PlanSurveyError:
+    """An InputError naming a model field or API parameter, renamed to the CLI flag."""
+    if not isinstance(exc, InputError):
+        return exc
+    flag = _FLAG_OF_FIELD.get(exc.source) or _FLAG_OF_PARAMETER.get(exc.source)
+    return InputError(flag, exc.problem, exc.feature_index) if flag else exc
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -306,7 +320,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         close_all()
         if debug:
             raise
-        sys.stderr.write(f"plan-survey: {exc}\n")
+        sys.stderr.write(f"plan-survey: {_as_flag_error(exc)}\n")
         return exc.exit_code
     except KeyboardInterrupt:
         sys.stderr.write("plan-survey: interrupted\n")

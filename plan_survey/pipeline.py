@@ -46,7 +46,7 @@ def generate_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     """Vantage generator by name: ``lattice`` (§5.2.2.1), ``colouring`` (Algorithm 3), or
     ``auto`` (colouring when obstacles or a DEM are present, lattice otherwise)."""
     if method not in VANTAGE_METHODS:
-        raise InputError("--method", f"unknown method '{method}'; choose from "
+        raise InputError("method", f"unknown method '{method}'; choose from "
                                      f"{', '.join(VANTAGE_METHODS)}")
     if method == "auto":
         method = "colouring" if _needs_line_of_sight(terrain) else "lattice"
@@ -99,7 +99,7 @@ def delta_robust_altitude_shift_m(camera: Camera, limits: Limits) -> float:
 
 def _shift_limits(limits: Limits, shift_m: float) -> Limits:
     if limits.min_alt_m - shift_m <= 0.0:
-        raise InputError("--min-alt", f"{limits.min_alt_m} m is too low for delta "
+        raise InputError("min_alt_m", f"{limits.min_alt_m} m is too low for delta "
                                       f"{limits.delta_m} m: a camera passing within δ of the "
                                       f"vantage point needs at least {shift_m:.2f} m")
     return limits.model_copy(update={
@@ -143,7 +143,7 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     """Tours for ``uavs`` UAVs: one loop (shared, evenly spaced) or a partition. A shared
     multirotor loop is made safe (``repair_paths``) before it is shared."""
     if fleet not in FLEET_MODES:
-        raise InputError("--fleet", f"unknown fleet mode '{fleet}'; choose from "
+        raise InputError("fleet", f"unknown fleet mode '{fleet}'; choose from "
                                     f"{', '.join(FLEET_MODES)}")
     name, plan_one = resolve_planner(vehicle, planner)
     points = vantage.points_m
@@ -204,15 +204,15 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     Pure function of its inputs (no files touched). ``uavs`` ≥ 1; ``fleet`` is
     ``shared-loop`` (all UAVs on one loop, evenly spaced) or ``partition`` (one tour each).
     Legs that would cut an obstacle, a no-fly zone or the terrain are replaced by climbs or
-    detours (:mod:`.mission.path_repair`); then the written missions' paths are certified
-    (:mod:`.mission.path_certificate`). ``repair_paths=False`` and
+    detours (:mod:`.mission.safety.repair`); then the written missions' paths are certified
+    (:mod:`.mission.safety.certificate`). ``repair_paths=False`` and
     ``require_safe_path=False`` exist for benchmarks that measure the repair itself: such a
     plan carries its (failed) certificate and must not be flown.
     """
     if uavs < 1:
-        raise InputError("--uavs", f"need at least one UAV, got {uavs}")
+        raise InputError("uavs", f"need at least one UAV, got {uavs}")
     if alt_frame not in ALT_FRAMES:
-        raise InputError("--alt-frame", f"unknown altitude frame '{alt_frame}'; choose from "
+        raise InputError("alt_frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")
     from .terrain.checks import check_problem_size
     check_problem_size(terrain, camera, limits, uavs)

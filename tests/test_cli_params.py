@@ -64,3 +64,42 @@ def test_good_run_writes_every_file_and_report_keys(tmp_path, capsys):
     uav = report["uavs"][0]
     assert {"id", "path_length_m", "mission_time_s", "item_count", "files"} <= set(uav)
     assert uav["item_count"] == report["vantage_point_count"] + 2  # takeoff + waypoints + RTL
+
+
+# -- errors below the CLI name the model field or API parameter; the CLI names the flag --------
+
+def _flag_literals_below_cli():
+    """(file, line, literal) of every ``InputError("--flag", ...)`` outside the CLI modules."""
+    import ast
+    root = Path(__file__).resolve().parents[1] / "plan_survey"
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        if path.name == "cli.py":  # plan_survey/cli.py and sim/cli.py parse the flags
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "InputError"
+                    and node.args and isinstance(node.args[0], ast.Constant)
+                    and str(node.args[0].value).startswith("--")):
+                found.append((str(path.relative_to(root)), node.lineno, node.args[0].value))
+    return found
+
+
+def test_library_errors_name_fields_not_flags():
+    assert _flag_literals_below_cli() == []
+
+
+def test_api_error_names_the_parameter_and_the_cli_the_flag(tmp_path, capsys):
+    from plan_survey.errors import InputError
+    from plan_survey.io.geojson_in import load_terrain
+    from plan_survey.models import Camera, Limits, Multirotor
+    from plan_survey.pipeline import plan_survey
+    terrain = load_terrain(EXAMPLE)
+    with pytest.raises(InputError) as info:
+        plan_survey(terrain, camera=Camera(fov_deg=90), vehicle=Multirotor(),
+                    limits=Limits(altitude_m=109), planner="alternating")  # a fixed-wing planner for a multirotor
+    assert info.value.source == "planner" and "--" not in str(info.value)
+    code = main([EXAMPLE, "--out", str(tmp_path / "o"), "--quiet", "--fov", "90",
+                 "--altitude", "109", "--planner", "alternating"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--planner" in err[0] and "planner 'alternating'" \
+        in err[0]

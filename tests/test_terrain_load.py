@@ -253,17 +253,6 @@ def test_dem_path_goes_through_the_dem_module(tmp_path, monkeypatch):
     assert t.ground_amsl(*local_xy(50, 50)) == pytest.approx(900.0)
 
 
-def test_dem_path_without_dem_module_names_the_flag(tmp_path, monkeypatch):
-    path = write(tmp_path, collection(feature(polygon(box_m(0, 0, 100, 100)))))
-    import plan_survey.io as io_pkg
-
-    monkeypatch.setitem(sys.modules, "plan_survey.io.dem", None)  # import fails
-    monkeypatch.delattr(io_pkg, "dem", raising=False)
-    with pytest.raises(InputError) as info:
-        load_terrain(path, dem_path="dem.tif")
-    assert info.value.source == "--dem" and "dem.tif" in str(info.value)
-
-
 # --------------------------------------------------------------------------- round trip
 
 

@@ -201,7 +201,7 @@ def test_feasibility_check():
     T.check_fixed_wing_feasible(box(0, 0, 3, 3), VEH, LIM)   # loops around a tiny area
     with pytest.raises(InputError, match="too large"):
         T.check_fixed_wing_feasible((0, 0, 100, 100), FixedWing(turn_radius_m=200.0), LIM)
-    with pytest.raises(InputError, match="turn-radius"):
+    with pytest.raises(InputError, match="turn_radius_m"):  # the field; the CLI names the flag
         T.check_fixed_wing_feasible((0, 0, 100, 100), FixedWing(turn_radius_m=200.0), LIM,
                                     margin_m=10.0)
     bad = FixedWing.model_construct(speed_m_s=0.0, turn_radius_m=10.0, bank_deg=None)

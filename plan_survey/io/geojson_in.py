@@ -146,13 +146,7 @@ def _load_dem(dem_path, frame: LocalFrame, region):
     """Thin bridge to the DEM reader, which owns formats, nodata, resampling and the check
     that the DEM covers ``region``. Its ``Dem`` is itself the elevation function (callable
     on local x, y); it is passed whole so visibility code can use the grid."""
-    try:
-        from . import dem as dem_module
-    except ImportError as exc:
-        raise InputError(
-            "--dem", f"DEM input is not available in this installation ({exc}); "
-            f"cannot read {dem_path}"
-        ) from None
+    from . import dem as dem_module
     dem = dem_module.load_dem(dem_path, frame, area=region)
     return dem, float(dem.res_m)
 

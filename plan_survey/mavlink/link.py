@@ -826,7 +826,7 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
     transfer deadline (``link_timeout_s``, default :func:`link_deadline_s` of its items).
     """
     if len(urls) != len(missions):
-        raise InputError("--upload", f"{len(urls)} URL(s) for {len(missions)} mission(s); "
+        raise InputError("urls", f"{len(urls)} URL(s) for {len(missions)} mission(s); "
                                      "give one URL per UAV")
     key = signing_key
     if key is None and signing_key_path is not None:

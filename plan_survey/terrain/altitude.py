@@ -33,7 +33,7 @@ def mission_altitude_m(x_m, y_m, alt_agl_m, terrain: Terrain, frame: str = "rela
     unknown ``frame``.
     """
     if frame not in FRAMES:
-        raise InputError("--alt-frame", f"unknown altitude frame {frame!r} "
+        raise InputError("alt_frame", f"unknown altitude frame {frame!r} "
                          f"(use relative, amsl or terrain)")
     agl = np.asarray(alt_agl_m, float)
     if frame == "terrain":

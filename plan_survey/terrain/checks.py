@@ -156,7 +156,7 @@ def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int) -> N
     from ..models import MAX_UAVS
 
     if uavs > MAX_UAVS:
-        raise InputError("--uavs", f"at most {MAX_UAVS} UAVs per plan, got {uavs} "
+        raise InputError("uavs", f"at most {MAX_UAVS} UAVs per plan, got {uavs} "
                                    "(split the area into several plans)")
     from .simplify import check_vertex_limit
 

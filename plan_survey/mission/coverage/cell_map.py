@@ -115,12 +115,10 @@ def disk_counts(x_m: np.ndarray, y_m: np.ndarray, centres_m: np.ndarray,
 
 def _line_of_sight_counts(terrain: Terrain, vantage: VantageSet, camera, resolution_m: float):
     """Counts by line of sight (plan_survey.terrain.visibility) on a grid of ``resolution_m``
-    cells over the surveyed region (areas minus obstacle footprints); None if that module
-    is not there. Returns (x, y, count, inside)."""
-    try:
-        from ...terrain import visibility as vis
-    except ImportError:
-        return None
+    cells over the surveyed region (areas minus obstacle footprints).
+    Returns (x, y, count, inside)."""
+    from ...terrain import visibility as vis
+
     occ = vis.build_occluders(terrain)
     grid = vis.cell_grid(terrain, resolution_m, occ=occ)
     tan_half = float(camera.half_angle_tan)

@@ -55,27 +55,13 @@ MULTIROTOR_PLANNERS: dict[str, Planner] = {"etsp": plan_etsp_waypoints}
 
 
 def _fixed_wing_planners() -> dict[str, Planner]:
-    try:
-        from .fixedwing import planners as tours_fixedwing
-    except ImportError:
-        return {}
-    planners = dict(getattr(tours_fixedwing, "FIXED_WING_PLANNERS", {}))
-    if hasattr(tours_fixedwing, "plan_auto"):
-        planners["auto"] = tours_fixedwing.plan_auto
-    return planners
+    from .fixedwing import planners as fixed_wing  # lazy: numba kernels compile on first use
+    return {**fixed_wing.FIXED_WING_PLANNERS, "auto": fixed_wing.plan_auto}
 
 
 def _multirotor_planners() -> dict[str, Planner]:
-    planners = dict(MULTIROTOR_PLANNERS)
-    try:
-        from .multirotor import som
-    except ImportError:
-        return planners
-    if hasattr(som, "plan_som"):
-        planners["som"] = som.plan_som
-    if hasattr(som, "plan_tos"):
-        planners["tos"] = som.plan_tos
-    return planners
+    from .multirotor import som
+    return {**MULTIROTOR_PLANNERS, "som": som.plan_som, "tos": som.plan_tos}
 
 
 def available_planners(vehicle: Vehicle) -> dict[str, Planner]:
@@ -95,6 +81,6 @@ def resolve_planner(vehicle: Vehicle, name: str) -> tuple[str, Planner]:
     planners = available_planners(vehicle)
     chosen = default_planner_name(vehicle) if name == "auto" and "auto" not in planners else name
     if chosen not in planners:
-        raise InputError("--planner", f"planner '{name}' is not available for a {vehicle.kind}; "
+        raise InputError("planner", f"planner '{name}' is not available for a {vehicle.kind}; "
                                       f"choose from {', '.join(sorted(planners)) or 'none'}")
     return chosen, planners[chosen]

@@ -286,7 +286,7 @@ def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
 
 def _check_fw(vehicle, name: str) -> None:
     if not isinstance(vehicle, FixedWing):
-        raise InputError("--vehicle", f"planner '{name}' is for a fixed-wing vehicle")
+        raise InputError("vehicle", f"planner '{name}' is for a fixed-wing vehicle")
 
 
 def _make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) -> Callable:
@@ -391,10 +391,10 @@ def check_fixed_wing_feasible(terrain_or_region_bounds, vehicle: FixedWing, limi
     if not isinstance(vehicle, FixedWing):
         return
     if not vehicle.speed_m_s > 0:
-        raise InputError("--speed", f"speed must be positive, got {vehicle.speed_m_s} m/s")
+        raise InputError("speed_m_s", f"speed must be positive, got {vehicle.speed_m_s} m/s")
     rho = vehicle.min_turn_radius_m
     if not (rho > 0 and math.isfinite(rho)):
-        raise InputError("--turn-radius", f"turn radius must be positive, got {rho} m")
+        raise InputError("turn_radius_m", f"turn radius must be positive, got {rho} m")
     b = terrain_or_region_bounds
     if hasattr(b, "region"):
         b = b.region
@@ -404,7 +404,7 @@ def check_fixed_wing_feasible(terrain_or_region_bounds, vehicle: FixedWing, limi
     width, height = maxx - minx, maxy - miny
     limit = min(width, height) + 2.0 * margin_m
     if 2.0 * rho > limit:
-        raise InputError("--turn-radius",
+        raise InputError("turn_radius_m",
                          f"turn radius {rho:.1f} m is too large: a full turn (diameter "
                          f"{2 * rho:.1f} m) does not fit in the area's {width:.0f} m x "
                          f"{height:.0f} m bounds plus a {margin_m:.0f} m margin")

@@ -65,7 +65,7 @@ SPEED_QUANTUM_MIN_M_S = 0.1
 
 def _check_inputs(points_m, home_m, vehicle):
     if not isinstance(vehicle, Multirotor):
-        raise InputError("--vehicle",
+        raise InputError("vehicle",
                          f"the SOM-Bézier planner needs a multirotor, got {vehicle.kind}")
     pts = np.asarray(points_m, float).reshape(-1, 3)
     home = np.asarray(home_m, float).reshape(3)
@@ -418,24 +418,13 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
 # ------------------------------------------------------------------------- TOS baseline
 
 def etsp_order(points_m: np.ndarray) -> np.ndarray:
-    """A short closed tour over the rows (row 0 first): the shared ETSP solver if present,
-    else nearest neighbour + 2-opt/Or-opt."""
+    """A short closed tour over the rows (row 0 first): the shared ETSP solver, then 2-opt."""
+    from ..etsp import solve_etsp
     pts = np.asarray(points_m, float)
     n = len(pts)
     if n <= 3:
         return np.arange(n)
-    try:
-        from ..etsp import solve_etsp
-        order = np.asarray(solve_etsp(pts, start=0), np.int64)
-    except ImportError:
-        left = set(range(1, n))
-        order = [0]
-        while left:
-            last = pts[order[-1]]
-            nxt = min(left, key=lambda j: float(np.sum((pts[j] - last) ** 2)))
-            order.append(nxt)
-            left.remove(nxt)
-        order = np.asarray(order, np.int64)
+    order = np.asarray(solve_etsp(pts, start=0), np.int64)
     return K.two_opt(pts, order, 50, 0.0)
 
 
