@@ -32,7 +32,6 @@ from terrain_files import (
     write,
 )
 
-from plan_survey.errors import InputError
 from plan_survey.io.geojson_in import load_terrain, terrain_from_geojson
 from plan_survey.terrain.frame import LocalFrame
 
