@@ -175,7 +175,7 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
 def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
                      vehicle: Vehicle, limits: Limits) -> FleetPlan:
     """Multirotor tours that start and end at home (one UAV, or a partition) get
-    ``notes['mission_time_lower_bound_s']``: no tour through the same δ-balls can be faster
+    ``time_lower_bound_s``: no tour through the same δ-balls can be faster
     (:mod:`.mission.time_bound`), so mission_time_s / bound says how far from optimal the
     planner can at most be. Shared-loop tours (rotated, with transits) get none."""
     if not isinstance(vehicle, Multirotor) or fleet_plan.mode not in ("single", "partition"):
@@ -187,9 +187,8 @@ def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrai
     for tour in fleet_plan.tours:
         idx = np.asarray(list(tour.order), int)
         bound = tour_time_lower_bound(pts[idx], home, vehicle, limits.delta_m)
-        tours.append(replace(tour, notes={**tour.notes,
-                                          "mission_time_lower_bound_s": bound.time_s,
-                                          "lower_bound_exact_cycle": bound.exact_cycle}))
+        tours.append(replace(tour, time_lower_bound_s=bound.time_s,
+                             notes={**tour.notes, "lower_bound_exact_cycle": bound.exact_cycle}))
     return replace(fleet_plan, tours=tours)
 
 

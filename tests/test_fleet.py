@@ -127,7 +127,7 @@ def test_shared_loop_deployment(loop, transit):
         if k == 0:
             assert np.allclose(q, home)
             continue
-        h = tr.notes["hold_at_waypoint_index"]
+        h = tr.loop_slot.hold_at_waypoint_index
         w = tr.waypoints[h]
         assert np.allclose([w.x_m, w.y_m, w.alt_m], q)          # hold at the start point
         assert all(x.vantage_index is None for x in tr.waypoints[:h])

@@ -97,7 +97,7 @@ def test_no_fly_strip_forces_detours_and_certifies(uavs, fleet, tmp_path):
     assert plan.path_safety.certified
     # the unrepaired tours of the same vantage set do cut the strip or a building
     assert not raw.path_safety.certified
-    repairs = [tour.notes.get("path_repair") for tour in plan.tours]
+    repairs = [tour.path_repair for tour in plan.tours]
     assert any(r and (r["detours"] or r["climbs"]) for r in repairs)
     write_plan(plan, tmp_path)
     page = (tmp_path / "plan.html").read_text()

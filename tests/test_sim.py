@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from plan_survey.mavlink.link import connect
 from plan_survey.mavlink.defs import M, PX4_AUTO_MISSION
-from plan_survey.mission.types import FleetPlan, Tour
+from plan_survey.mission.types import FleetPlan, LoopSlot, Tour
 from plan_survey.models import Limits, Multirotor
 from plan_survey.sim.cli import run_sim
 from plan_survey.sim.dynamics import FixedWingDynamics, MultirotorDynamics, State
@@ -180,7 +180,7 @@ def _loop_fleet(m: int, n_vertices: int = 12, radius: float = 60.0, alt: float =
         missions.append(make_mission(TERRAIN, loop, uav_id=k + 1, alt_m=alt, accept_m=2.0))
         tours.append(Tour(path_m=np.zeros((2, 3)), waypoints=[], order=[], length_m=0.0,
                           time_s=0.0, planner="test-loop",
-                          notes={"hold_at_first_waypoint": True, "deploy_rank": k}))
+                          loop_slot=LoopSlot(deploy_rank=k, hold_at_waypoint_index=0)))
     return missions, FleetPlan(tours=tours, mode="shared-loop",
                                start_offsets_s=[0.0] * m)
 

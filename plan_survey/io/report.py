@@ -37,11 +37,11 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
             "mission_time_s": round(float(tour.time_s), 3),
             # no tour through the same δ-balls is faster (multirotor, one UAV or partition)
             "mission_time_lower_bound_s": (
-                None if tour.notes.get("mission_time_lower_bound_s") is None
-                else round(float(tour.notes["mission_time_lower_bound_s"]), 3)),
+                None if tour.time_lower_bound_s is None
+                else round(float(tour.time_lower_bound_s), 3)),
             "item_count": len(mission.items),
             "vantage_points_visited": len(tour.order),
-            "path_repair": tour.notes.get("path_repair"),
+            "path_repair": tour.path_repair,
             "files": files.get(mission.uav_id, uav_file_names(mission.uav_id)),
         })
     report = {

@@ -84,7 +84,7 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
             "  flight path   " + ("certified safe" if ps.certified else "NOT certified safe")
             + f": {ps.legs_checked} legs checked, min clearance {ps.min_clearance_m:.1f} m"
             + f" (c2 {ps.clearance_m:g} m, corridor ±{ps.corridor_half_width_m:.1f} m){where}")
-        repaired = [t.notes["path_repair"] for t in plan.fleet.tours if "path_repair" in t.notes]
+        repaired = [t.path_repair for t in plan.fleet.tours if t.path_repair is not None]
         if repaired:
             climbs = sum(r["climbs"] for r in repaired)
             detours = sum(r["detours"] for r in repaired)

@@ -16,8 +16,8 @@ Two methods of §5.3.2.2:
   they arrive home one after another, T/m apart (UAV 0, whose start point is home, first).
   ``transit="straight"`` flies straight home→q_k and back instead (shorter, unchecked).
   In the waypoint list, the transit waypoints are shaping points (no vantage index);
-  ``notes['hold_at_waypoint_index']`` is the waypoint to hold at until the start and
-  ``notes['lap_waypoint_range']`` the lap's slice. From the synchronised start, UAV k's
+  ``loop_slot.hold_at_waypoint_index`` is the waypoint to hold at until the start and
+  ``loop_slot.lap_waypoint_range`` the lap's slice. From the synchronised start, UAV k's
   position is γ(τ_k + t); the tours carry that trajectory in ``notes['loop_path_m']`` /
   ``notes['loop_t_s']`` (t from the synchronised start).
   The first metres after the start are flown from hover, which delays every UAV by about
@@ -38,7 +38,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..models import Limits, Multirotor
-from .types import FleetPlan, PlannerStatus, Tour, TourWaypoint
+from .types import FleetPlan, LoopSlot, PlannerStatus, Tour, TourWaypoint
 
 
 def single(tour: Tour) -> FleetPlan:
@@ -285,14 +285,14 @@ def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
         notes.update({"uav": k, "start_offset_s": tau, "loop_period_s": T,
                       "loop_path_m": rot, "loop_t_s": rot_t, "transit": transit,
                       "transit_in_s": t_in, "transit_out_s": t_out,
-                      "lap_from_hover_s": lap_rest, "deploy_rank": deploy.index(k),
-                      "min_separation_m": best_sep,
-                      "hold_at_waypoint_index": len(pre_wps) if k != 0 else None,
-                      "lap_waypoint_range": (len(pre_wps), len(pre_wps) + len(items))})
+                      "lap_from_hover_s": lap_rest, "min_separation_m": best_sep})
+        slot = LoopSlot(deploy_rank=deploy.index(k),
+                        hold_at_waypoint_index=len(pre_wps) if k != 0 else None,
+                        lap_waypoint_range=(len(pre_wps), len(pre_wps) + len(items)))
         tours.append(Tour(path_m=path, waypoints=all_wps, order=list(tour.order),
                           length_m=length, time_s=t_in + lap_rest + t_out,
                           planner=tour.planner + "+shared-loop", status=status_all,
-                          notes=notes))
+                          notes=notes, loop_slot=slot, path_repair=tour.path_repair))
     # transit separation against UAVs already hovering at their start points
     tr_sep = math.inf
     for r_, k in enumerate(deploy):

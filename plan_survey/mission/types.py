@@ -95,6 +95,22 @@ class TourWaypoint:
 
 
 @dataclass(frozen=True)
+class LoopSlot:
+    """Where one UAV of a shared loop joins it (set by mission/fleet.py; read by the fleet
+    runner and shown to crews).
+
+    ``deploy_rank``: take-off order (0 first). ``hold_at_waypoint_index``: the tour waypoint
+    (the mission's j-th NAV_WAYPOINT) the UAV holds at until the synchronised start; None:
+    the top of its take-off climb. ``lap_waypoint_range``: [first, end) tour waypoints of the
+    lap (what precedes is the transit in, what follows the transit out).
+    """
+
+    deploy_rank: int
+    hold_at_waypoint_index: Optional[int] = None
+    lap_waypoint_range: Optional[tuple[int, int]] = None
+
+
+@dataclass(frozen=True)
 class Tour:
     """A closed tour from home back to home.
 
@@ -104,6 +120,11 @@ class Tour:
     ``path_m`` (k, 3) samples the flown path (x, y, alt AGL) densely enough to check it;
     ``waypoints`` is what becomes NAV_WAYPOINTs; ``order`` the vantage indices in visit
     order; ``length_m`` and ``time_s`` are the planner's estimates for the vehicle.
+
+    Typed fields other stages read: ``loop_slot`` (shared loops), ``time_lower_bound_s``
+    (no tour from home through the same δ-balls can be faster; the pipeline's bound stage),
+    ``path_repair`` (what the path repair did, as report.json shows it). ``notes`` holds a
+    planner's own diagnostics, which no other stage reads.
     """
 
     path_m: np.ndarray
@@ -114,6 +135,9 @@ class Tour:
     planner: str
     status: PlannerStatus = PlannerStatus.EXACT
     notes: dict = field(default_factory=dict)
+    loop_slot: Optional[LoopSlot] = None
+    time_lower_bound_s: Optional[float] = None
+    path_repair: Optional[dict] = None
 
 
 @dataclass(frozen=True)

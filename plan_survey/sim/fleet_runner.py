@@ -18,8 +18,8 @@ Starting rules:
 * shared loop (``fleet.mode == "shared-loop"``, see mission/fleet.py): the missions are
   already rotated, so the offsets are NOT applied as delays. Deployment as the fleet stage
   specifies: in ``deploy_rank`` order, UAV k is started, flies to its start point (the
-  NAV_WAYPOINT of tour waypoint ``notes['hold_at_waypoint_index']``, or its first one with
-  ``notes['hold_at_first_waypoint']``, else the top of its NAV_TAKEOFF)
+  NAV_WAYPOINT of tour waypoint ``loop_slot.hold_at_waypoint_index``, else the top of its
+  NAV_TAKEOFF)
   and is switched to hold there (the simulated clock is frozen at the instant the item is
   reached, so the switch has no simulated latency); when all hold, the clock is frozen
   again and every UAV is switched back to its mission mode: a synchronised start.
@@ -43,6 +43,7 @@ import numpy as np
 from ..errors import LinkError
 from ..mavlink.link import MavlinkLink, connect, upload_missions
 from ..mavlink.defs import AMSL_FRAMES, ARDUPILOT, M, PX4
+from ..mission.types import LoopSlot
 from ..progress import track
 from .frames import ScalarFrame
 from .vehicle import SimVehicle
@@ -141,18 +142,15 @@ def _nav_indices(mission) -> list[int]:
     return [k for k, it in enumerate(mission.items) if it.command == M.MAV_CMD_NAV_WAYPOINT]
 
 
-def _hold_index(mission, tour_notes: Optional[dict]) -> Optional[int]:
+def _hold_index(mission, slot: Optional[LoopSlot]) -> Optional[int]:
     """Mission item after which a shared-loop UAV waits for the synchronised start."""
     items = mission.items
     navs = _nav_indices(mission)
-    notes = tour_notes or {}
     # mission/fleet.py: the tour waypoint to hold at (tour waypoint j is the mission's j-th
     # NAV_WAYPOINT); None: the UAV whose start point is home holds at the top of its climb
-    idx = notes.get("hold_at_waypoint_index")
+    idx = None if slot is None else slot.hold_at_waypoint_index
     if idx is not None:
         return navs[int(idx)] if 0 <= int(idx) < len(navs) else None
-    if notes.get("hold_at_first_waypoint"):
-        return navs[0] if navs else None
     for k, it in enumerate(items):
         if it.command == M.MAV_CMD_NAV_TAKEOFF:
             return k
@@ -224,7 +222,7 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
     frame = ScalarFrame(terrain.frame)
     ground = None if terrain.is_flat else (lambda x, y: float(terrain.ground_amsl(x, y)))
     shared = fleet is not None and getattr(fleet, "mode", "") == "shared-loop"
-    notes = [dict(t.notes) for t in fleet.tours] if fleet is not None else [None] * m
+    slots = [t.loop_slot for t in fleet.tours] if fleet is not None else [None] * m
     offsets = [0.0] * m
     if start_offsets_s is None and not shared and m > 1:
         gap = max(launch_interval_s(mis, vehicle) for mis in missions)
@@ -263,9 +261,10 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
         started = [False] * m
         t_deploy = world.sim_t
         if shared:
-            order = sorted(range(m), key=lambda k: (notes[k] or {}).get("deploy_rank", k))
+            order = sorted(range(m), key=lambda k: k if slots[k] is None
+                           else slots[k].deploy_rank)
             for k in order:
-                hold = _hold_index(missions[k], notes[k])
+                hold = _hold_index(missions[k], slots[k])
                 if hold is None:
                     continue
                 # the clock is frozen here (at 0, or at the previous UAV's breakpoint)

@@ -467,7 +467,8 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
         return tour, RepairReport()
     if isinstance(vehicle, FixedWing):
         return _repair_fixed_wing(tour, home_xy_m, ko, vehicle)
-    hold = tour.notes.get("hold_at_waypoint_index")
+    slot = tour.loop_slot
+    hold = None if slot is None else slot.hold_at_waypoint_index
     unrepaired: list[str] = []
     kept: list[tuple[int, TourWaypoint]] = []     # (original index, waypoint)
     moved = dropped = 0
@@ -548,19 +549,20 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
         new_wps.append(w)
     new_wps.extend(_shaping_waypoint(ko, p) for p in inserted.get(len(kept), []))
     notes = dict(tour.notes)
-    if hold is not None:
-        notes["hold_at_waypoint_index"] = index_map[int(hold)]
-    if notes.get("lap_waypoint_range") is not None:
-        i0, i1 = notes["lap_waypoint_range"]
-        notes["lap_waypoint_range"] = (_first_kept_at_or_after(index_map, i0, len(new_wps)),
-                                       _first_kept_at_or_after(index_map, i1, len(new_wps)))
-    notes["path_repair"] = report.as_dict()
+    if slot is not None:
+        lap = slot.lap_waypoint_range
+        slot = replace(
+            slot, hold_at_waypoint_index=None if hold is None else index_map[int(hold)],
+            lap_waypoint_range=None if lap is None else
+            (_first_kept_at_or_after(index_map, lap[0], len(new_wps)),
+             _first_kept_at_or_after(index_map, lap[1], len(new_wps))))
     notes.pop("path_t_s", None)
     notes.pop("path_speed_m_s", None)
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     status = tour.status if not unrepaired else PlannerStatus.INFEASIBLE
     return replace(tour, waypoints=new_wps, path_m=path, length_m=length,
-                   time_s=tour.time_s + added, status=status, notes=notes), report
+                   time_s=tour.time_s + added, status=status, notes=notes, loop_slot=slot,
+                   path_repair=report.as_dict()), report
 
 
 def _back_by(path: np.ndarray, i: int, dist_m: float, lo: int = 0,
@@ -794,16 +796,15 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
                           unrepaired=tuple(dict.fromkeys(unrepaired)))
     if n_raised == 0 and not detours and not unrepaired:
         return tour, report
-    notes = {**tour.notes, "path_repair": report.as_dict()}
     status = tour.status if not unrepaired else PlannerStatus.INFEASIBLE
     take_off = np.array([hx, hy, float(new_wps[0].alt_m) + float(ko.ground_amsl(hx, hy))])
     path = _flown_polyline(take_off, new_wps, np.array([hx, hy, pts[-1][2]]), ko)
     length = float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum())
     added = (length - tour.length_m) / vehicle.speed_m_s
     report = replace(report, added_time_s=max(added, 0.0))
-    notes["path_repair"] = report.as_dict()
     return replace(tour, waypoints=new_wps, path_m=path, length_m=length,
-                   time_s=tour.time_s + max(added, 0.0), status=status, notes=notes), report
+                   time_s=tour.time_s + max(added, 0.0), status=status,
+                   path_repair=report.as_dict()), report
 
 
 def _what(block: LegBlock) -> str:
