@@ -228,7 +228,8 @@ def test_fixed_wing_takeoff_climbs_straight_ahead_into_a_building():
     legs = mission_legs(m, t, fw)
     assert legs[0].kind == "takeoff" and legs[0].b_m[0] > 200 * 0 + 100  # 40 m at 1:6
     cert = certify_paths([m], t, fw, Limits())
-    assert not cert.certified and cert.violations[0].kind == "takeoff"
+    # within c2 of the ground the climb is "takeoff", above it "climb-out" (judged on terrain)
+    assert not cert.certified and cert.violations[0].kind in ("takeoff", "climb-out")
     # the multirotor climbs vertically over home and clears it
     mr = certify_paths([m], t, Multirotor(), Limits())
     assert all(v.kind != "takeoff" for v in mr.violations)
@@ -259,3 +260,22 @@ def test_fixed_wing_sharp_turn_near_a_zone_is_widened():
     assert corner and corner[0].extra_w_m == pytest.approx(30 * math.sqrt(2), rel=1e-3)
     cert = certify_paths([m], t, fw, Limits())
     assert any(v.hazard == "no-fly zone 0" for v in cert.violations)
+
+
+def test_fixed_wing_takeoff_is_not_cut_short_by_a_near_first_waypoint():
+    """ArduPilot and PX4 climb straight ahead until the take-off altitude, however near the
+    next item: the certificate's climb runs its full length h·v/v_ver (here 240 m) towards
+    the take-off item's own position, split where it is c2 above the ground."""
+    t = terrain(box(0, 0, 600, 400), [(box(200, 0, 230, 40), None, 30.0)], home=(20.0, 20.0))
+    fw = FixedWing(speed_m_s=18.0, turn_radius_m=30.0, v_ver_m_s=3.0)
+    near = [(40, 20, 40), (60, 60, 40), (20, 100, 40)]      # first waypoint 20 m away
+    m = _mission(t, near)
+    legs = mission_legs(m, t, fw, clearance_m=3.0)
+    climb = [leg for leg in legs if leg.kind in ("takeoff", "climb-out")]
+    assert [leg.kind for leg in climb] == ["takeoff", "climb-out"]
+    np.testing.assert_allclose(climb[0].a_m, [20, 20, 0], atol=1e-6)
+    np.testing.assert_allclose(climb[-1].b_m, [20 + 40 * 18 / 3, 20, 40], atol=1e-3)
+    np.testing.assert_allclose(climb[0].b_m[2], 3.0, atol=1e-9)     # split at c2
+    # it runs through the building 180 m out (z = 30 m there < 30 + c2)
+    cert = certify_paths([m], t, fw, Limits())
+    assert any(v.kind == "climb-out" and v.hazard.startswith("obstacle") for v in cert.violations)

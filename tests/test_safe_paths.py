@@ -42,9 +42,14 @@ def flown_legs(rows, t) -> list[tuple[np.ndarray, np.ndarray, str]]:
     legs, pos = [], None
     for r in rows[1:]:                        # line 0 is home
         cmd, frame = int(r[3]), int(r[2])
-        if cmd == 22:                         # NAV_TAKEOFF: vertical over home
-            pos = np.array([hx, hy, r[10]])
+        if cmd == 22:                         # NAV_TAKEOFF: vertical over home, or a fixed
+            x, y = t.frame.to_local(r[9], r[8])   # wing's straight climb to its position
+            pos = np.array([float(x), float(y), r[10]]) if r[8] or r[9] else \
+                np.array([hx, hy, r[10]])
             legs.append((np.array([hx, hy, 0.0]), pos, "takeoff"))
+        elif cmd == 21:                       # NAV_LAND: a fixed wing's straight glide
+            x, y = t.frame.to_local(r[9], r[8])
+            legs.append((pos, np.array([float(x), float(y), 0.0]), "landing"))
         elif cmd == 16:
             assert frame in (3, 6), frame     # relative to home
             x, y = t.frame.to_local(r[9], r[8])
@@ -70,7 +75,7 @@ def dense_unsafe(legs, t, lim: Limits) -> list[str]:
             if np.any((d < lim.clearance_m + lim.delta_m - 0.02)
                       & (p[:, 2] < ob.height_m + lim.clearance_m - 0.02)):
                 bad.append(f"leg {k} ({kind}) at obstacle {j}")
-        if kind not in ("takeoff",) and np.any(p[:, 2] < lim.clearance_m - 0.02):
+        if kind not in ("takeoff", "landing") and np.any(p[:, 2] < lim.clearance_m - 0.02):
             bad.append(f"leg {k} ({kind}) near the ground")
     return bad
 
@@ -184,6 +189,30 @@ def test_shipped_urban_example_certified_and_dense_check_agrees(extra, tmp_path)
     lim = Limits(**report["limits"])
     legs = flown_legs(read_wpl(out / "uav-1.waypoints"), t)
     assert dense_unsafe(legs, t, lim) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("extra", [["--fov", "90", "--max-alt", "60"], [],
+                                   ["--uavs", "2"], ["--uavs", "2", "--fleet", "partition"]])
+def test_shipped_urban_example_fixed_wing_certified_and_dense_check_agrees(extra, tmp_path):
+    """A plane of ρ = 57 m in a 240 m x 180 m block with a no-fly zone 20 m from home: it is
+    launched on a heading whose straight climb-out clears the buildings, its tours start and
+    end on top of that climb, and it lands along the same line; every leg is certified."""
+    out = tmp_path / "out"
+    code = main([str(EXAMPLES / "urban-block.geojson"), "--vehicle", "fixed-wing", *extra,
+                 "--out", str(out), "--quiet"])
+    assert code == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["path_safety"]["certified"] is True
+    from plan_survey.io.geojson_in import load_terrain
+    t = load_terrain(str(EXAMPLES / "urban-block.geojson"))
+    lim = Limits(**report["limits"])
+    for uav in report["uavs"]:
+        rows = read_wpl(out / f"uav-{uav['id']}.waypoints")
+        assert int(rows[1][3]) == 22 and int(rows[-1][3]) == 21   # take-off ... land
+        legs = flown_legs(rows, t)
+        assert legs[0][1][:2] == pytest.approx(legs[-1][0][:2], abs=0.5)  # glide retraces it
+        assert dense_unsafe(legs, t, lim) == []
 
 
 def test_dem_ridge_between_vantage_points_forces_a_raised_leg():

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Callable, Mapping, Optional
 
 import numpy as np
 
+from ..mission.items import launch_heading_deg
 from ..version import __version__
 from .geojson_out import write_plan_geojson
 from .html_map import write_html_map
@@ -42,6 +43,7 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
             "item_count": len(mission.items),
             "vantage_points_visited": len(tour.order),
             "path_repair": tour.path_repair,
+            "launch_heading_deg": launch_heading_deg(mission),
             "files": files.get(mission.uav_id, uav_file_names(mission.uav_id)),
         })
     report = {

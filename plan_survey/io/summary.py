@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 
+from ..mission.items import launch_heading_deg
+
 if TYPE_CHECKING:
     from ..plan import SurveyPlan
 
@@ -100,6 +102,11 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
     lines += table(["UAV", "planner", "length m", "time min", "items", "alt m AGL"], rows,
                    right=(2, 3, 4))
     lines += low_waypoint_warnings(plan)
+    launches = [(m.uav_id, launch_heading_deg(m)) for m in plan.missions]
+    if any(h is not None for _, h in launches):
+        lines.append("  launch        " + ", ".join(
+            f"uav-{k} on {h:.0f}° true" for k, h in launches if h is not None)
+            + " (straight climb-out; the landing glide retraces it)")
     if plan.fleet.mode == "shared-loop" and plan.fleet.revisit_period_s:
         lines.append(f"  shared loop   revisit period {plan.fleet.revisit_period_s:.0f} s")
     if plan.flown:

@@ -123,8 +123,12 @@ class Tour:
 
     Typed fields other stages read: ``loop_slot`` (shared loops), ``time_lower_bound_s``
     (no tour from home through the same δ-balls can be faster; the pipeline's bound stage),
-    ``path_repair`` (what the path repair did, as report.json shows it). ``notes`` holds a
-    planner's own diagnostics, which no other stage reads.
+    ``path_repair`` (what the path repair did, as report.json shows it), and for a fixed wing
+    ``take_off_top_m``: the end (x, y, alt AGL there) of its straight climb-out from the launch
+    point, where the tour starts and ends; its mission's NAV_TAKEOFF is placed there and the
+    mission ends with a NAV_LAND at the launch point, glided to straight from the tour's last
+    waypoint (this point again, reached heading home). ``notes`` holds a planner's own
+    diagnostics, which no other stage reads.
     """
 
     path_m: np.ndarray
@@ -138,6 +142,7 @@ class Tour:
     loop_slot: Optional[LoopSlot] = None
     time_lower_bound_s: Optional[float] = None
     path_repair: Optional[dict] = None
+    take_off_top_m: Optional[np.ndarray] = None
 
 
 @dataclass(frozen=True)

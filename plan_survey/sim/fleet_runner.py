@@ -161,7 +161,10 @@ def _hold_index(mission, slot: Optional[LoopSlot]) -> Optional[int]:
 def launch_interval_s(mission, vehicle) -> float:
     """Simulated seconds between launches from one shared launch point: the climb to the
     mission's take-off altitude (rest to rest at v_ver, a_ver for a multirotor; at v_ver for
-    a fixed wing, which climbs out straight ahead) plus the time to fly 20 m clear of it."""
+    a fixed wing, which climbs out straight ahead) plus the time to fly 20 m clear of it. A
+    fixed wing whose climb-out ends away from the launch point (its tours start and end on
+    top of that climb) also flies until its waypoints are 3ρ + 20 m from that top, so the
+    next one climbing out on the same line meets none of its turns there."""
     takeoff = [it for it in mission.items if it.command == M.MAV_CMD_NAV_TAKEOFF]
     z = float(takeoff[0].z_m) if takeoff else 0.0
     if takeoff and takeoff[0].frame in AMSL_FRAMES:
@@ -170,9 +173,37 @@ def launch_interval_s(mission, vehicle) -> float:
     v_ver = float(getattr(vehicle, "v_ver_m_s", 1.0))
     a_ver = float(getattr(vehicle, "a_ver_m_s2", 0.0) or 0.0)
     climb = z / v_ver + (v_ver / a_ver if a_ver > 0 else 0.0)
+    clear_m = 20.0
     if getattr(vehicle, "kind", "") == "fixed-wing":
-        climb = min(climb, 10.0)   # it is 10 s × its speed away along the climb-out by then
-    return round(climb + 20.0 / float(vehicle.cruise_speed_m_s), 1)
+        top = _local_m(takeoff[0], mission) if takeoff else np.zeros(2)
+        if float(np.hypot(*top)) > 1.0:
+            clear_m += _path_until_away_m(mission, top, 3.0 * vehicle.min_turn_radius_m + 20.0)
+        else:
+            climb = min(climb, 10.0)   # it is 10 s × its speed away along the climb-out by then
+    return round(climb + clear_m / float(vehicle.cruise_speed_m_s), 1)
+
+
+def _local_m(item, mission) -> np.ndarray:
+    """(east, north) m of a mission item from the mission's home (equirectangular: the
+    distances here are a few km at most)."""
+    lat0 = math.radians(mission.home_lat_deg)
+    return np.array([math.radians(item.lon_deg - mission.home_lon_deg) * math.cos(lat0),
+                     math.radians(item.lat_deg - mission.home_lat_deg)]) * 6_371_000.0
+
+
+def _path_until_away_m(mission, top_m: np.ndarray, radius_m: float) -> float:
+    """Length (m) of the waypoint polyline from ``top_m`` to its first waypoint farther than
+    ``radius_m`` from it."""
+    pos, length = top_m, 0.0
+    for it in mission.items:
+        if it.command != M.MAV_CMD_NAV_WAYPOINT:
+            continue
+        q = _local_m(it, mission)
+        length += float(np.hypot(*(q - pos)))
+        pos = q
+        if float(np.hypot(*(q - top_m))) > radius_m:
+            break
+    return length
 
 
 def _estimate_time_s(mission, vehicle, frame) -> float:

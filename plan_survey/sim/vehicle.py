@@ -535,12 +535,19 @@ class SimVehicle:
                "reached": False}
         tx, ty, tz = self._target_of(it)
         if it.command == M.MAV_CMD_NAV_TAKEOFF:
+            if self.is_plane and s.z <= self.ground(s.x, s.y) + 0.5 and \
+                    math.hypot(tx - s.x, ty - s.y) > 1.0:
+                # launched towards the take-off item's position (PX4's climb-out line; an
+                # ArduPilot crew launches on the heading the plan states)
+                s.heading = math.atan2(tx - s.x, ty - s.y) % (2 * math.pi)
             tx, ty = s.x, s.y
             nav["accept"] = 1.0
         elif it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._start_rtl()
         elif it.command == M.MAV_CMD_NAV_LAND:
             self._sub = {"kind": "land", "x": tx, "y": ty}
+            if self.is_plane:   # a straight glide from here to the touchdown point
+                self._sub["glide_from"] = (s.x, s.y, s.z)
         else:
             nav["accept"] = it.param2 if it.param2 > 0 else self.default_acceptance_m
             hold = it.param1 if it.command in (M.MAV_CMD_NAV_WAYPOINT,
@@ -813,6 +820,20 @@ class SimVehicle:
                 return False
             sub = self._sub = {"kind": "land", "x": hx, "y": hy}
             kind = "land"
+        if kind == "land" and "glide_from" in sub:
+            g = self.ground(sub["x"], sub["y"])
+            x0, y0, z0 = sub["glide_from"]
+            d0 = max(math.hypot(sub["x"] - x0, sub["y"] - y0), 1e-6)
+            d = math.hypot(sub["x"] - s.x, sub["y"] - s.y)
+            ahead = (sub["x"] - s.x) * (sub["x"] - x0) + (sub["y"] - s.y) * (sub["y"] - y0)
+            if d <= 1.0 or ahead <= 0.0 or s.z <= self.ground(s.x, s.y) + 0.05:
+                self._touchdown()
+                return True
+            # the glide line's altitude one second ahead (the altitude hold lags by ~1 s)
+            lead = max(0.0, d - self.cruise_speed * 1.0)
+            self.dyn.step(s, sub["x"], sub["y"], g + (z0 - g) * lead / d0, self.cruise_speed,
+                          0.0, dt)
+            return False
         if kind == "land":
             g = self.ground(sub["x"], sub["y"])
             if self.is_plane:

@@ -94,9 +94,12 @@ def corridor_half_width_m(vehicle: Vehicle, limits: Limits) -> float:
 class Leg:
     """A straight piece of the flown path, local frame (m), z AMSL (m) at both ends.
 
-    ``kind``: ``takeoff``, ``leg``, ``return`` or ``landing``; ``item_seq`` the mission item
-    that the leg flies to (None for the return and landing); ``terrain_frame``: z is then the
-    height above the terrain (AGL) and the autopilot follows the ground."""
+    ``kind``: ``takeoff``, ``climb-out``, ``leg``, ``return``, ``approach`` or ``landing``;
+    ``item_seq`` the mission item that the leg flies to (None for the return); ``terrain_frame``:
+    z is then the height above the terrain (AGL) and the autopilot follows the ground.
+    ``takeoff`` and ``landing`` are the pieces within c2 of the launch point's ground (not judged
+    against the ground they start and end on); ``climb-out`` and ``approach`` the rest of a fixed
+    wing's straight climb and glide, judged like any leg."""
 
     a_m: np.ndarray
     b_m: np.ndarray
@@ -123,9 +126,9 @@ class Violation:
     clearance_m: float
 
     def describe(self) -> str:
-        what = ("take-off climb" if self.kind == "takeoff" else
+        what = ("take-off climb" if self.kind in ("takeoff", "climb-out") else
                 "return home" if self.kind == "return" else
-                "landing" if self.kind == "landing" else
+                "landing approach" if self.kind in ("approach", "landing") else
                 f"leg into item {self.item_seq}")
         return (f"uav-{self.uav_id} leg {self.leg_index} ({what}) meets {self.hazard} "
                 f"(clearance {self.clearance_m:.2f} m)")
@@ -371,8 +374,13 @@ def leg_clearance_m(leg: Leg, hz: Hazards) -> float:
 
 # --------------------------------------------------------------------------- missions → legs
 
-def mission_legs(mission: Mission, terrain: Terrain, vehicle: Vehicle) -> list[Leg]:
-    """The straight legs an autopilot flies from ``mission`` (see the module docstring)."""
+def mission_legs(mission: Mission, terrain: Terrain, vehicle: Vehicle,
+                 clearance_m: float = 0.0) -> list[Leg]:
+    """The straight legs an autopilot flies from ``mission`` (see the module docstring).
+
+    A fixed wing's straight take-off and landing glide are split where they are ``clearance_m``
+    (c2) above the launch or landing point's ground: the part below is not judged against the
+    ground it starts or ends on, the rest is."""
     hx, hy = terrain.frame.to_local(mission.home_lon_deg, mission.home_lat_deg)
     home_xy = np.array([float(hx), float(hy)])
     home_ground = float(terrain.ground_amsl(home_xy[0], home_xy[1]))
@@ -404,6 +412,22 @@ def mission_legs(mission: Mission, terrain: Terrain, vehicle: Vehicle) -> list[L
         g = float(terrain.ground_amsl(ref_xy[0], ref_xy[1]))
         return np.array([p[0], p[1], p[2] + g if p_terrain else p[2] - g])
 
+    def add_split(a, b, low_kind, high_kind, seq, ground_amsl, low_first):
+        """A straight climb (a low, b high) or glide (a high, b low), split where it is c2
+        above ``ground_amsl``: the low piece gets ``low_kind``, the high one ``high_kind``."""
+        lo, hi = (a, b) if low_first else (b, a)
+        level = ground_amsl + clearance_m
+        if clearance_m <= 0.0:   # no split asked for: the whole climb is the low kind
+            add(a, b, low_kind, seq)
+            return
+        if not lo[2] < level < hi[2]:
+            add(a, b, high_kind if lo[2] >= level else low_kind, seq)
+            return
+        mid = lo + (hi - lo) * ((level - lo[2]) / (hi[2] - lo[2]))
+        first, second = (low_kind, high_kind) if low_first else (high_kind, low_kind)
+        add(a, mid, first, seq)
+        add(mid, b, second, seq)
+
     def next_positional(k):
         for it in items[k + 1:]:
             if it.command in _POSITIONAL or it.command == mavlink.MAV_CMD_NAV_LAND:
@@ -419,13 +443,22 @@ def mission_legs(mission: Mission, terrain: Terrain, vehicle: Vehicle) -> list[L
             if top_terrain:
                 top = np.array([top[0], top[1], top[2] + home_ground])
             if fixed_wing:
-                ahead = next_positional(k)
-                d = ahead[:2] - start[:2] if ahead is not None else np.array([1.0, 0.0])
+                # straight ahead until the altitude is reached, however near the next item:
+                # towards the item's own position when it has one (PX4 climbs towards it;
+                # ArduPilot on the heading it is launched on, which the plan states), else
+                # towards the next positional item
+                start = np.array([home_xy[0], home_xy[1], home_ground])
+                d = top[:2] - start[:2]
+                if float(np.hypot(*d)) < 1.0:
+                    ahead = next_positional(k)
+                    d = ahead[:2] - start[:2] if ahead is not None else np.array([1.0, 0.0])
                 n = float(np.hypot(*d)) or 1.0
                 gradient = vehicle.v_ver_m_s / vehicle.speed_m_s
-                run = min((top[2] - home_ground) / gradient, n) if gradient > 0 else n
+                run = (top[2] - home_ground) / gradient if gradient > 0 else n
                 top = np.array([start[0] + d[0] / n * run, start[1] + d[1] / n * run, top[2]])
-            add(start, top, "takeoff", it.seq)
+                add_split(start, top, "takeoff", "climb-out", it.seq, home_ground, True)
+            else:
+                add(start, top, "takeoff", it.seq)
             pos, pos_terrain = top, False
         elif it.command in _POSITIONAL:
             q, q_terrain = item_point(it)
@@ -436,6 +469,18 @@ def mission_legs(mission: Mission, terrain: Terrain, vehicle: Vehicle) -> list[L
                 pos = legs[-1].b_m
             add(same_frame(pos, pos_terrain, q_terrain, pos[:2]), q, "leg", it.seq, q_terrain)
             pos, pos_terrain = q, q_terrain
+        elif it.command == mavlink.MAV_CMD_NAV_LAND and fixed_wing and pos is not None:
+            # a straight glide from the last item to the touchdown point (both autopilots
+            # fly the landing approach from the previous waypoint)
+            q, _ = item_point(it)
+            if not (math.isfinite(it.lat_deg) and abs(it.lat_deg) > 0):
+                q[:2] = pos[:2]
+            ground = float(terrain.ground_amsl(q[0], q[1]))
+            a = same_frame(pos, pos_terrain, False, pos[:2])
+            add_split(a, np.array([q[0], q[1], ground]), "landing", "approach", it.seq,
+                      ground, False)
+            pos = None
+            break
         elif it.command == mavlink.MAV_CMD_NAV_LAND:
             q, q_terrain = item_point(it)
             if not (math.isfinite(it.lat_deg) and abs(it.lat_deg) > 0):
@@ -523,7 +568,7 @@ def certify_paths(missions: Sequence[Mission], terrain: Terrain, vehicle: Vehicl
     wider: dict[float, Hazards] = {}
     for m in missions:
         uav_min = math.inf
-        legs_of[m.uav_id] = mission_legs(m, terrain, vehicle)
+        legs_of[m.uav_id] = mission_legs(m, terrain, vehicle, float(limits.clearance_m))
         for leg in legs_of[m.uav_id]:
             n_legs += 1
             hz_leg = hz

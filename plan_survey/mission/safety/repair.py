@@ -701,6 +701,164 @@ def _dubins_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int
     return None
 
 
+#: entry and exit angles tried on a circular detour (every 15°)
+_CIRCLE_ANGLES = 24
+
+
+def _circle_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int,
+                   ko: KeepOut, vehicle: FixedWing) -> Optional[tuple[int, int, list]]:
+    """Fixed-wing detour from waypoint i0 to waypoint i1 around the no-fly zones the leg
+    crosses, on a circle of radius R ≥ ρ about them (flyable at any R ≥ ρ; compact zones
+    among buildings leave the corner detour of :func:`_dubins_detour` no room to turn): a
+    Dubins path onto the circle, an arc with a waypoint every ≤ 30° (fewer where R > ρ, so
+    the chord error stays within the corridor's ρ(1 − cos 15°)), a Dubins path off it. The
+    shortest of both directions and every pair of 15°-spaced entry and exit angles whose
+    legs clear the no-fly zones. Returns (new i0, new i1, waypoints (x, y, z AMSL)), or None."""
+    from ..tours.fixedwing import dubins
+    from ..tours.fixedwing.dubins import path_waypoints
+
+    if ko.no_fly_tree is None:
+        return None
+    rho = vehicle.min_turn_radius_m
+    seg = shapely.LineString([pts[i0][:2], pts[i1][:2]])
+    berth = ko.w_m + 2 * ko.margin_m
+    zones = [ko.no_fly[k].buffer(berth)
+             for k in ko.no_fly_tree.query(seg, predicate="dwithin", distance=berth)]
+    if not zones:
+        return None
+    region = unary_union(zones)
+    centre = np.asarray(shapely.minimum_bounding_circle(region).centroid.coords[0])
+    r0 = float(shapely.minimum_bounding_radius(region))
+    angles = np.arange(_CIRCLE_ANGLES) * (2 * math.pi / _CIRCLE_ANGLES)
+    chord = 1.0 - math.cos(math.radians(15.0))
+    for radius in (max(rho, r0 + ko.margin_m) * f for f in (1.0, 1.3, 1.7)):
+        a, b = i0, i1   # the ends move outwards (over shaping waypoints) off the circle
+        while a > 0 and not is_vantage[a] and np.hypot(*(pts[a][:2] - centre)) < radius + rho:
+            a -= 1
+        while b < len(pts) - 1 and not is_vantage[b] and \
+                np.hypot(*(pts[b][:2] - centre)) < radius + rho:
+            b += 1
+        pa = (float(pts[a][0]), float(pts[a][1]), _heading_at(pts, a))
+        pb = (float(pts[b][0]), float(pts[b][1]), _heading_at(pts, b))
+        step = min(math.radians(30.0), 2.0 * math.acos(max(-1.0, 1.0 - rho / radius * chord)))
+        on = [(centre[0] + radius * math.cos(t), centre[1] + radius * math.sin(t)) for t in angles]
+        options = []
+        for turn in (1.0, -1.0):   # counter-clockwise, clockwise
+            poses = [(x, y, float(t + turn * math.pi / 2)) for (x, y), t in zip(on, angles)]
+            into = [dubins.shortest_path(pa, q, rho).length_m for q in poses]
+            out_of = [dubins.shortest_path(q, pb, rho).length_m for q in poses]
+            for i in range(_CIRCLE_ANGLES):
+                for j in range(_CIRCLE_ANGLES):
+                    sweep = ((angles[j] - angles[i]) * turn) % (2 * math.pi)
+                    options.append((into[i] + radius * sweep + out_of[j], turn, i, j, sweep))
+        options.sort()
+        for _, turn, i, j, sweep in options[:40]:
+            q_in = (on[i][0], on[i][1], float(angles[i] + turn * math.pi / 2))
+            q_out = (on[j][0], on[j][1], float(angles[j] + turn * math.pi / 2))
+            xy, s_at, s0 = [], [], 0.0
+            for q0, q1 in ((pa, q_in), (None, None), (q_out, pb)):
+                if q0 is None:   # the arc, from the entry to the exit angle
+                    n = max(1, int(math.ceil(sweep / step - 1e-9)))
+                    for k in range(1, n + 1):
+                        t = angles[i] + turn * sweep * k / n
+                        xy.append((centre[0] + radius * math.cos(t),
+                                   centre[1] + radius * math.sin(t)))
+                        s_at.append(s0 + radius * sweep * k / n)
+                    s0 += radius * sweep
+                    continue
+                sh, s_sh = path_waypoints(q0, q1, rho)
+                xy.extend(map(tuple, sh))
+                s_at.extend((s0 + s_sh).tolist())
+                s0 += dubins.shortest_path(q0, q1, rho).length_m
+                if q1 is q_in:
+                    xy.append(q_in[:2])
+                    s_at.append(s0)
+            z = pts[a][2] + (pts[b][2] - pts[a][2]) * np.asarray(s_at) / s0
+            chain = [pts[a]] + [np.array([x, y, zz]) for (x, y), zz in zip(xy, z)] + [pts[b]]
+            if all(not check_leg(p, q, ko, terrain_check=False).no_fly
+                   for p, q in zip(chain[:-1], chain[1:])):
+                return a, b, chain[1:-1]
+    return None
+
+
+#: pass headings tried at the vantage waypoints either side of a blocked leg (every 15°)
+_PASS_HEADINGS = 24
+#: blocked legs re-headed per tour, at most
+_MAX_REHEADED_DETOURS = 16
+#: how many waypoints back (or on) from a re-headed vantage waypoint the detour may start
+_REHEAD_REACH = 12
+
+
+def _reheaded_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int,
+                     ko: KeepOut, vehicle: FixedWing) -> Optional[tuple[int, int, list]]:
+    """Fixed-wing repair of a leg i0→i1 into a no-fly zone by choosing new pass headings at
+    the vantage waypoints va ≤ i0 and vb ≥ i1 nearest the leg (a tour that points at a zone
+    from a vantage point close to it has no room to turn away; another heading through the
+    same point may need none). Dubins paths (with waypoints at every junction and every
+    ≤ 30° of arc) from a kept waypoint before va (the nearest from which some heading at va
+    is reached clear of the zones) through va and vb to a kept waypoint after vb, for 15°-
+    spaced headings, shortest first; the first whose legs all clear the no-fly zones.
+    Returns (the kept waypoint before, the kept waypoint after, what goes between: new
+    shaping points (x, y, z AMSL) and the indices va, vb of the vantage waypoints kept),
+    or None."""
+    from ..tours.fixedwing import dubins
+    from ..tours.fixedwing.dubins import path_waypoints
+
+    rho = vehicle.min_turn_radius_m
+    va = next((k for k in range(i0, -1, -1) if is_vantage[k]), None)
+    vb = next((k for k in range(i1, len(pts)) if is_vantage[k]), None)
+    if va is None or vb is None or va == vb or va == 0 or vb == len(pts) - 1:
+        return None
+    hs = np.arange(_PASS_HEADINGS) * (2 * math.pi / _PASS_HEADINGS)
+
+    def pose(k, h=None):
+        return (float(pts[k][0]), float(pts[k][1]), _heading_at(pts, k) if h is None else h)
+
+    def clear_piece(q0, q1, z0, z1):
+        """(length, shaping points) of the Dubins path q0 → q1 if its legs clear the zones."""
+        sh, s_at = path_waypoints(q0, q1, rho)
+        length = dubins.shortest_path(q0, q1, rho).length_m
+        f = np.asarray(s_at) / length if length > 0 else np.zeros(len(s_at))
+        piece = [np.array([x, y, z0 + (z1 - z0) * t]) for (x, y), t in zip(sh, f)]
+        ends = [np.array([q0[0], q0[1], z0])] + piece + [np.array([q1[0], q1[1], z1])]
+        if any(check_leg(p, q, ko, terrain_check=False).no_fly
+               for p, q in zip(ends[:-1], ends[1:])):
+            return None
+        return length, piece
+
+    def ends(v, step):
+        """The nearest kept waypoint on the far side of vantage waypoint v (towards
+        ``step``) with some heading at v reached clear of the zones: (k, {h: piece})."""
+        k = v + step
+        while 0 <= k < len(pts) and abs(k - v) <= _REHEAD_REACH:
+            pieces = {}
+            for i, h in enumerate(hs):
+                q0, q1 = (pose(k), pose(v, h)) if step < 0 else (pose(v, h), pose(k))
+                z0, z1 = (pts[k][2], pts[v][2]) if step < 0 else (pts[v][2], pts[k][2])
+                got = clear_piece(q0, q1, z0, z1)
+                if got is not None:
+                    pieces[i] = got
+            if pieces:
+                return k, pieces
+            if is_vantage[k]:
+                return None
+            k += step
+        return None
+
+    before, after = ends(va, -1), ends(vb, +1)
+    if before is None or after is None:
+        return None
+    (a, into), (b, out_of) = before, after
+    options = sorted((into[i][0] + dubins.shortest_path(pose(va, hs[i]), pose(vb, hs[j]),
+                                                        rho).length_m + out_of[j][0], i, j)
+                     for i in into for j in out_of)
+    for _, i, j in options[:60]:
+        middle = clear_piece(pose(va, hs[i]), pose(vb, hs[j]), pts[va][2], pts[vb][2])
+        if middle is not None:
+            return a, b, [*into[i][1], va, *middle[1], vb, *out_of[j][1]]
+    return None
+
+
 def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
     """No-fly crossings: Dubins detours (:func:`_dubins_detour`) between the safe waypoints
     either side of each run of crossing legs (through any vantage waypoint inside the run).
@@ -726,11 +884,10 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
                 j += 1
             anchors = [k] + [i for i in range(k + 1, j) if is_v[i]] + [j]
             for i0, i1 in zip(anchors[:-1], anchors[1:]):
-                found = _dubins_detour(pts, is_v, i0, i1, ko, vehicle)
+                found = _dubins_detour(pts, is_v, i0, i1, ko, vehicle) or \
+                    _circle_detour(pts, is_v, i0, i1, ko, vehicle)
                 if found is None:
-                    unrepaired.append(f"leg from waypoint {i0} to waypoint {i1}: no Dubins "
-                                      f"detour around the no-fly zone found")
-                    continue
+                    continue   # left for the re-headed passes below
                 a, b, mid = found
                 detours += 1
                 for i in range(a + 1, b):
@@ -744,6 +901,29 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
             out.extend(extra.get(i, []))
         wps = out
         pts = np.array([_amsl(ko, w) for w in wps])
+        # what is left: new pass headings at the vantage points either side, one at a time
+        for _ in range(_MAX_REHEADED_DETOURS):
+            crossing = [k for k in range(len(pts) - 1)
+                        if check_leg(pts[k], pts[k + 1], ko).no_fly]
+            if not crossing:
+                break
+            is_v = [w.vantage_index is not None for w in wps]
+            found = None
+            for k in crossing:
+                found = _reheaded_detour(pts, is_v, k, k + 1, ko, vehicle)
+                if found is not None:
+                    break
+            if found is None:
+                break
+            a, b, chain = found
+            detours += 1
+            wps = wps[:a + 1] + [wps[p] if isinstance(p, int) else _shaping_waypoint(ko, p)
+                                 for p in chain] + wps[b:]
+            pts = np.array([_amsl(ko, w) for w in wps])
+        for k in range(len(pts) - 1):
+            if check_leg(pts[k], pts[k + 1], ko).no_fly:
+                unrepaired.append(f"leg from waypoint {k} to waypoint {k + 1}: no Dubins "
+                                  f"detour around the no-fly zone found")
     ground = np.array([float(ko.ground_amsl(*p[:2])) for p in pts])
     hx, hy = home_xy_m
     grad = vehicle.v_ver_m_s / vehicle.speed_m_s
@@ -786,12 +966,23 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
         block = check_leg(pts[k], pts[k + 1], ko)
         if block.blocked:
             unrepaired.append(f"leg from waypoint {k} to waypoint {k + 1}: " + _what(block))
-    first = np.array([hx, hy, pts[0][2] - ground[0] + float(ko.ground_amsl(hx, hy))])
-    for a, b, name in ((first, pts[0], "take-off leg"),
-                       (pts[-1], np.array([hx, hy, pts[-1][2]]), "return leg")):
-        block = check_leg(a, b, ko)
-        if block.blocked:
-            unrepaired.append(f"{name}: " + _what(block))
+    g_home = float(ko.ground_amsl(hx, hy))
+    if tour.take_off_top_m is not None:
+        # the straight climb-out to the top and the landing glide home along it
+        t = tour.take_off_top_m
+        top = np.array([t[0], t[1], t[2] + float(ko.ground_amsl(t[0], t[1]))])
+        launch = np.array([hx, hy, g_home])
+        for name, block in (("take-off climb", _climb_line_block(launch, top, ko)),
+                            ("landing glide", _climb_line_block(launch, pts[-1], ko))):
+            if block is not None:
+                unrepaired.append(f"{name}: " + _what(block))
+    else:
+        first = np.array([hx, hy, pts[0][2] - ground[0] + g_home])
+        for a, b, name in ((first, pts[0], "take-off leg"),
+                           (pts[-1], np.array([hx, hy, pts[-1][2]]), "return leg")):
+            block = check_leg(a, b, ko)
+            if block.blocked:
+                unrepaired.append(f"{name}: " + _what(block))
     report = RepairReport(legs_checked=len(pts) + 1, detours=detours, raised_waypoints=n_raised,
                           unrepaired=tuple(dict.fromkeys(unrepaired)))
     if n_raised == 0 and not detours and not unrepaired:
@@ -807,30 +998,48 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
                    path_repair=report.as_dict()), report
 
 
+def _climb_line_block(low_m: np.ndarray, high_m: np.ndarray, ko: KeepOut) -> Optional[LegBlock]:
+    """What blocks a straight climb from the ground at ``low_m`` to ``high_m`` (x, y, z AMSL),
+    or None: obstacles and no-fly zones all along, the ground from c2 above ``low_m`` on."""
+    rise = float(high_m[2] - low_m[2])
+    f = min(1.0, ko.limits.clearance_m / rise) if rise > 0 else 1.0
+    mid = low_m + (high_m - low_m) * f
+    for a, b, terrain in ((low_m, mid, False), (mid, high_m, True)):
+        block = check_leg(a, b, ko, terrain_check=terrain)
+        if block.blocked:
+            return block
+    return None
+
+
 def _what(block: LegBlock) -> str:
     return ", ".join([f"no-fly zone {k}" for k in block.no_fly]
                      + [f"obstacle {k}" for k in block.obstacles]
                      + (["terrain"] if block.terrain else []))
 
 
+#: launch headings tried, either side of the preferred one (deg)
+LAUNCH_HEADING_STEP_DEG = 2.5
+
+
 def safe_take_off_heading_rad(home_xy_m, climb_to_agl_m: float, preferred_rad: float,
                               ko: KeepOut, vehicle: FixedWing) -> float:
     """A fixed wing's launch heading whose straight-ahead climb (at v_ver / v, to
     ``climb_to_agl_m``, then one turn radius more) clears every no-fly zone and obstacle:
-    the preferred heading if it does, else the nearest one in 15° steps (the preferred one
-    if none does: the path certificate then says so)."""
+    the preferred heading if it does, else the nearest one in steps of
+    :data:`LAUNCH_HEADING_STEP_DEG` (fine enough for a gap between two buildings; the preferred
+    one if none does: the path certificate then says so)."""
     hx, hy = home_xy_m
     g0 = float(ko.ground_amsl(hx, hy))
     run = climb_to_agl_m * vehicle.speed_m_s / vehicle.v_ver_m_s
-    for step in range(0, 13):
-        for sign in ((1,) if step in (0, 12) else (1, -1)):
-            h = preferred_rad + sign * math.radians(15.0 * step)
+    half = int(round(180.0 / LAUNCH_HEADING_STEP_DEG))
+    for step in range(0, half + 1):
+        for sign in ((1,) if step in (0, half) else (1, -1)):
+            h = preferred_rad + sign * math.radians(LAUNCH_HEADING_STEP_DEG * step)
             u = np.array([math.cos(h), math.sin(h)])
             a = np.array([hx, hy, g0])
             top = np.array([hx + u[0] * run, hy + u[1] * run, g0 + climb_to_agl_m])
             on = top + np.array([*(u * vehicle.min_turn_radius_m), 0.0])
-            if not check_leg(a, top, ko, terrain_check=False).blocked and \
-                    not check_leg(top, on, ko).blocked:
+            if _climb_line_block(a, top, ko) is None and not check_leg(top, on, ko).blocked:
                 return h
     return preferred_rad
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -482,27 +483,79 @@ def area_labels(points_xy: np.ndarray, areas) -> np.ndarray:
     return np.argmin(dist, axis=1)
 
 
+def climb_out_top_m(home_xy_m, climb_to_agl_m: float, heading_rad: float,
+                    vehicle: FixedWing) -> np.ndarray:
+    """(x, y) where a straight climb from the launch point on ``heading_rad`` at the climb
+    gradient v_ver / v reaches ``climb_to_agl_m`` above the launch point's ground."""
+    run = climb_to_agl_m * vehicle.speed_m_s / vehicle.v_ver_m_s
+    return np.asarray(home_xy_m, float)[:2] + run * np.array([math.cos(heading_rad),
+                                                               math.sin(heading_rad)])
+
+
+def with_landing(tour: Tour, top_m: np.ndarray, heading_rad: float,
+                 vehicle: FixedWing) -> Tour:
+    """The tour (which starts and ends at the climb-out top ``top_m`` on the launch heading)
+    with the top as its last waypoint, then a Dubins turn back onto the reverse heading through
+    the same point, so that the landing glide home retraces the climb-out line; its length and
+    time at cruise speed added. A tour that does not end at the top is returned unchanged."""
+    if len(tour.path_m) == 0 or float(np.hypot(*(tour.path_m[-1][:2] - top_m[:2]))) > 1.0:
+        return tour
+    rho = vehicle.min_turn_radius_m
+    q0 = (float(top_m[0]), float(top_m[1]), float(heading_rad))
+    q1 = (q0[0], q0[1], float(heading_rad + math.pi))
+    turn = dubins.shortest_path(q0, q1, rho)
+    shaping, _ = path_waypoints(q0, q1, rho)
+    alt = float(top_m[2])
+    top_wp = TourWaypoint(x_m=q0[0], y_m=q0[1], alt_m=alt)
+    wps = [*tour.waypoints, top_wp,
+           *(TourWaypoint(x_m=float(x), y_m=float(y), alt_m=alt) for x, y in shaping), top_wp]
+    samples = turn.sample(rho / 10.0, include_end=True)
+    path = np.vstack([tour.path_m, np.column_stack([samples[:, :2], np.full(len(samples),
+                                                                            alt)])])
+    return replace(tour, waypoints=wps, path_m=path, length_m=tour.length_m + turn.length_m,
+                   time_s=tour.time_s + turn.length_m / vehicle.speed_m_s,
+                   take_off_top_m=np.array([q0[0], q0[1], alt]))
+
+
 def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, *,
                           plan_one: Callable, uavs: int = 1, fleet: str = "shared-loop",
                           seed: int = 0) -> FleetPlan:
     """The fleet stage for a fixed wing (what ``pipeline.plan_fleet`` calls).
 
-    Checks the vehicle against the area (:func:`check_fixed_wing_feasible`); home heading
-    towards the area. ``fleet='partition'``: ``fleet.partition`` split by mission time.
-    Otherwise, several disjoint areas and ``uavs`` ≥ their number: one UAV per area
-    (``per-area``); else one loop over everything, flown by one UAV (``single``) or shared
-    by all evenly spaced (``fleet.shared_loop``)."""
+    Checks the vehicle against the area (:func:`check_fixed_wing_feasible`). The aircraft is
+    launched on a heading towards the area (or the nearest one whose straight climb-out is
+    clear) and climbs straight to the lowest vantage altitude; every tour starts and ends at
+    the top of that climb on the launch heading (:func:`climb_out_top_m`), and ends with the
+    turn back onto the landing glide (:func:`with_landing`). ``fleet='partition'``:
+    ``fleet.partition`` split by mission time. Otherwise, several disjoint areas and ``uavs``
+    ≥ their number: one UAV per area (``per-area``); else one loop over everything, flown by
+    one UAV (``single``) or shared by all evenly spaced (``fleet.shared_loop``)."""
     from ... import fleet as fleet_stage
 
     check_fixed_wing_feasible(terrain, vehicle, limits)
     pts = vantage.points_m
-    home = home_pose_m(terrain, vantage)
-    heading = default_home_heading_rad(pts, home)
-    if terrain.no_fly or terrain.obstacles:
+    launch = home_pose_m(terrain, vantage)
+    climb_agl = float(launch[2])
+    heading = default_home_heading_rad(pts, launch)
+    if terrain.no_fly or terrain.obstacles or not terrain.is_flat:
         # the take-off climbs straight ahead: point it where the climb-out is clear
         from ...safety.repair import KeepOut, safe_take_off_heading_rad
-        heading = safe_take_off_heading_rad(terrain.home_xy_m, float(home[2]), heading,
+        heading = safe_take_off_heading_rad(terrain.home_xy_m, climb_agl, heading,
                                             KeepOut.build(terrain, vehicle, limits), vehicle)
+    top_xy = climb_out_top_m(terrain.home_xy_m, climb_agl, heading, vehicle)
+    # the tour's altitudes are above the ground below them: the top's, from the climb's AMSL
+    top_agl = climb_agl + float(terrain.ground_amsl(*terrain.home_xy_m)) - \
+        float(terrain.ground_amsl(*top_xy))
+    home = np.array([top_xy[0], top_xy[1], top_agl])
+    fleet_plan = _fixed_wing_fleet_from(vantage, terrain, vehicle, limits, plan_one, uavs,
+                                        fleet, seed, home, heading, fleet_stage)
+    return replace(fleet_plan, tours=[with_landing(t, home, heading, vehicle)
+                                      for t in fleet_plan.tours])
+
+
+def _fixed_wing_fleet_from(vantage, terrain, vehicle, limits, plan_one, uavs, fleet, seed,
+                           home, heading, fleet_stage) -> FleetPlan:
+    pts = vantage.points_m
 
     def one(p, h, v, lim, *, seed=0):
         return plan_one(p, h, v, lim, seed=seed, home_heading_rad=heading)
