@@ -22,10 +22,14 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def load_terrain(path, *, force: bool = False, dem_path=None):
-    """Read a terrain GeoJSON (and optional DEM) into a Terrain in a local metric frame."""
-    from .io.geojson_in import load_terrain as _load
-    return _load(path, force=force, dem_path=dem_path)
+def load_terrain(path, *, force: bool = False, dem_path=None, role_field: str = "role",
+                 height_field: str = "height_m", obstacles=(), no_fly=()):
+    """Read a terrain file (GeoJSON, KML/KMZ, shapefile, GeoPackage; any CRS), extra
+    ``obstacles`` / ``no_fly`` files and an optional DEM into a Terrain in a local metric
+    frame; see :func:`plan_survey.io.terrain_in.load_terrain`."""
+    from .io.terrain_in import load_terrain as _load
+    return _load(path, force=force, dem_path=dem_path, role_field=role_field,
+                 height_field=height_field, obstacles=obstacles, no_fly=no_fly)
 
 
 def plan_survey(terrain, **kwargs):

@@ -42,8 +42,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = _OneLineParser(prog="plan-survey", description=(
         "Plan a certified-coverage UAV survey of TERRAIN (GeoJSON) and write MAVLink missions. "
         "Subcommands: 'plan-survey sim ...', 'plan-survey inspect FILE'."))
-    p.add_argument("terrain", help="GeoJSON FeatureCollection (roles: area, obstacle, no-fly, home)")
+    p.add_argument("terrain", help="GeoJSON, KML/KMZ, shapefile (.shp, .zip) or GeoPackage "
+                   "(roles: area, obstacle, no-fly, home)")
     g = p.add_argument_group("terrain")
+    g.add_argument("--role-field", default="role", metavar="NAME",
+                   help="property holding each feature's role (role)")
+    g.add_argument("--height-field", default="height_m", metavar="NAME",
+                   help="property holding an obstacle's height in m (height_m)")
+    g.add_argument("--obstacles", action="append", default=[], metavar="FILE",
+                   help="extra file whose every feature is an obstacle (repeatable)")
+    g.add_argument("--no-fly", action="append", default=[], metavar="FILE",
+                   help="extra file whose every feature is a no-fly zone (repeatable)")
     g.add_argument("--dem", help="elevation model (GeoTIFF, SRTM .hgt, ESRI ASCII)")
     g.add_argument("--force", action="store_true", help="allow areas above 2,500 km²")
     g = p.add_argument_group("camera and vantage points")
@@ -189,8 +198,8 @@ def _progress(args):
 
 
 def run_plan(args) -> int:
-    from .io.geojson_in import load_terrain
     from .io.summary import plan_summary
+    from .io.terrain_in import load_terrain
     from .pipeline import plan_survey
 
     camera, vehicle, limits = _models(args)
@@ -198,7 +207,9 @@ def run_plan(args) -> int:
     upload_urls = _parse_urls(args.upload) if args.upload else None
     _check_alt_frame(args)
     signing_key = _check_output_and_key(args)
-    terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem)
+    terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem,
+                           role_field=args.role_field, height_field=args.height_field,
+                           obstacles=args.obstacles, no_fly=args.no_fly)
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
                        fleet=args.fleet, method=args.method, planner=args.planner,
                        alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args))

@@ -81,11 +81,17 @@ def load_terrain(path, *, force: bool = False, dem_path=None) -> Terrain:
 
     ``force`` lifts the 2,500 km² area limit. ``dem_path`` is read by
     :func:`plan_survey.io.dem.load_dem` in the terrain's local frame; without it the ground
-    is flat at 0 m AMSL. Raises :class:`InputError` for any bad input.
+    is flat at 0 m AMSL. Raises :class:`InputError` for any bad input. (Other formats, role
+    and height fields, extra obstacle/no-fly files: :func:`plan_survey.io.terrain_in.load_terrain`.)
     """
     source = str(path)
     data = _read_json(source)
     terrain = terrain_from_geojson(data, source=source, force=force)
+    return attach_dem(terrain, dem_path)
+
+
+def attach_dem(terrain: Terrain, dem_path) -> Terrain:
+    """``terrain`` with the DEM at ``dem_path`` read in its frame (unchanged if None)."""
     if dem_path is None:
         return terrain
     elevation, resolution_m = _load_dem(dem_path, terrain.frame, terrain.region)
@@ -100,6 +106,13 @@ def load_terrain(path, *, force: bool = False, dem_path=None) -> Terrain:
         elevation=elevation,
         dem_resolution_m=resolution_m,
     )
+
+
+def read_features(path) -> list:
+    """The ``features`` list of the GeoJSON FeatureCollection at ``path`` (file, JSON and
+    collection-level checks only; each feature is checked by :func:`terrain_from_geojson`)."""
+    source = str(path)
+    return _features(_read_json(source), source)
 
 
 # ----------------------------------------------------------------------------- file level
@@ -160,19 +173,24 @@ def _load_dem(dem_path, frame: LocalFrame, region):
 # -------------------------------------------------------------------------- document level
 
 
-def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = False) -> Terrain:
-    """Build a flat-ground Terrain from an already parsed GeoJSON object (see module doc)."""
+def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = False,
+                         role_field: str = "role", height_field: str = "height_m") -> Terrain:
+    """Build a flat-ground Terrain from an already parsed GeoJSON object (see module doc).
+
+    ``role_field`` and ``height_field`` name the properties holding each feature's role and an
+    obstacle's height in metres (CLI ``--role-field``, ``--height-field``)."""
     features = _features(data, source)
     if len(features) > MAX_FEATURES:
         raise InputError(source, f"{len(features):,} features, above the {MAX_FEATURES:,} "
                          "limit; split the survey into several files")
-    parsed = [_parse_feature(f, i, source) for i, f in enumerate(features)]
+    parsed = [_parse_feature(f, i, source, role_field) for i, f in enumerate(features)]
     _check_counts(parsed, source)
 
     areas_raw = [(i, polys) for i, role, polys, _ in parsed if role == "area"]
     if not areas_raw:
         raise InputError(
-            source, "no area to survey: add a Polygon feature (properties.role 'area' or no role)"
+            source, f"no area to survey: add a Polygon feature (properties.{role_field} 'area' "
+            "or no role)"
         )
     homes = [i for i, role, _, _ in parsed if role == "home"]
     if len(homes) > 1:
@@ -217,7 +235,7 @@ def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = 
     for index, role, polys, props in parsed:
         if role != "obstacle":
             continue
-        height_m = _obstacle_height(props, source, index)
+        height_m = _obstacle_height(props, source, index, height_field)
         top_rings = _top_rings(props, polys, source, index)
         for k, rings in enumerate(polys):
             what = "obstacle" if len(polys) == 1 else f"obstacle polygon {k}"
@@ -343,7 +361,7 @@ def _json_kind(value: Any) -> str:
 # --------------------------------------------------------------------------- feature level
 
 
-def _parse_feature(feature: Any, index: int, source: str):
+def _parse_feature(feature: Any, index: int, source: str, role_field: str = "role"):
     """-> (index, role, payload, properties); payload is a list of polygons, each a list of
     rings of (lon, lat) tuples, or (lon, lat) for home. Only structure and ranges here;
     geometry validity is checked in the local frame."""
@@ -360,14 +378,14 @@ def _parse_feature(feature: Any, index: int, source: str):
     gtype = geom.get("type")
     if not (isinstance(gtype, str) and gtype.isidentifier() and len(gtype) <= 40):
         gtype = _short(gtype)  # quoted in messages: keep them one short line
-    role = props.get("role")
+    role = props.get(role_field)
     if role is None:
         if gtype in _POLYGONAL:
             role = "area"
         else:
             hint = " (use 'home' for the launch point)" if gtype == "Point" else ""
             raise InputError(
-                source, f"{gtype} feature has no properties.role{hint}; "
+                source, f"{gtype} feature has no properties.{role_field}{hint}; "
                 f"roles are {', '.join(ROLES)}", index,
             )
     if role not in ROLES:
@@ -630,16 +648,16 @@ def _check_ground_left(obstacles, area_polys, areas, source: str) -> None:
         )
 
 
-def _obstacle_height(props: dict, source: str, index: int) -> float:
-    if "height_m" not in props or props["height_m"] is None:
+def _obstacle_height(props: dict, source: str, index: int, field: str = "height_m") -> float:
+    if field not in props or props[field] is None:
         raise InputError(
-            source, "obstacle needs properties.height_m (metres above the ground)", index
+            source, f"obstacle needs properties.{field} (metres above the ground)", index
         )
-    h = props["height_m"]
+    h = props[field]
     if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h):
-        raise InputError(source, f"obstacle height_m {_short(h)} is not a finite number", index)
+        raise InputError(source, f"obstacle {field} {_short(h)} is not a finite number", index)
     if h < 0:
-        raise InputError(source, f"obstacle height_m is {h:g}; it must be >= 0", index)
+        raise InputError(source, f"obstacle {field} is {h:g}; it must be >= 0", index)
     return float(h)
 
 
