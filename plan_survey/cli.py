@@ -40,7 +40,8 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     p = _OneLineParser(prog="plan-survey", description=(
-        "Plan a certified-coverage UAV survey of TERRAIN (GeoJSON) and write MAVLink missions. "
+        "Plan a certified-coverage UAV survey of TERRAIN (GeoJSON, KML/KMZ, shapefile, "
+        "GeoPackage) and write MAVLink missions. "
         "Subcommands: 'plan-survey sim ...', 'plan-survey inspect FILE'."))
     p.add_argument("terrain", help="GeoJSON, KML/KMZ, shapefile (.shp, .zip) or GeoPackage "
                    "(roles: area, obstacle, no-fly, home)")

@@ -20,17 +20,16 @@ from pathlib import Path
 from xml.sax.saxutils import escape
 
 import numpy as np
+import pyogrio
+import pyogrio.raw
 import pytest
 import shapely
 from pyproj import Transformer
 from shapely.geometry import MultiPolygon, Point, Polygon, box, shape
 
-pyogrio = pytest.importorskip("pyogrio")
-import pyogrio.raw  # noqa: E402
-
-from plan_survey import load_terrain  # noqa: E402
-from plan_survey.cli import main  # noqa: E402
-from plan_survey.errors import InputError  # noqa: E402
+from plan_survey import load_terrain
+from plan_survey.cli import main
+from plan_survey.errors import InputError
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((REPO / "examples").glob("*.geojson"))
@@ -77,7 +76,7 @@ def _write_layer(path: Path, layer: str, feats, crs: str, driver: str,
         values = []
         for _, props in feats:
             v = props.get(k)
-            if k == "top" and v is not None:
+            if k == "top" and v is not None and not isinstance(v, str):
                 v = shapely.to_wkt(proj(v), rounding_precision=-1)
             values.append(v)
         if k == "height_m":
@@ -461,6 +460,13 @@ def _bad_cases(tmp_path: Path):
                  "EPSG:4326", "GPKG")
     cases["obstacle without height"] = (
         Path(f"{nohigh}: layer 'obstacles': feature 0"), "obstacle needs properties.height_m")
+    top = tmp_path / "badtop.gpkg"
+    _square_layer(top, "EPSG:28356")
+    _write_layer(top, "obstacles", [(box(150.3105, -33.7105, 150.3106, -33.7104),
+                                     {"height_m": 4.0, "top": "LINESTRING (0 0, 1 1)"})],
+                 "EPSG:4326", "GPKG")
+    cases["top not a polygon"] = (Path(f"{top}: layer 'obstacles': feature 0"),
+                                  "obstacle 'top' must be a Polygon")
     return cases
 
 
