@@ -506,3 +506,16 @@ def test_bad_extra_files_and_flags_name_the_file_or_flag(tmp_path, capfd):
              "must name a property")
     _run_bad(capfd, tmp_path, [city, "--role-field", "kind"], f"{city}: feature ",
              "feature has no properties.kind")
+
+
+def test_feature_limit_is_checked_while_reading(tmp_path, monkeypatch):
+    """Above MAX_FEATURES the file is refused naming the limit (read stops one past it)."""
+    from plan_survey.io import vector_in
+
+    monkeypatch.setattr(vector_in, "MAX_FEATURES", 3)
+    path = tmp_path / "many.gpkg"
+    squares = [(box(150.31 + k * 1e-3, -33.71, 150.3105 + k * 1e-3, -33.7095), {})
+               for k in range(5)]
+    _write_layer(path, "area", squares, "EPSG:4326", "GPKG")
+    with pytest.raises(InputError, match=r"many\.gpkg: more than 3 features, above the limit"):
+        load_terrain(path)

@@ -116,7 +116,7 @@ def read_vector_features(path, *, role_field: str = "role", height_field: str = 
         for name, _ in spatial:
             label = source if len(spatial) == 1 else f"{source}: layer {name!r}"
             out.extend(_read_layer(pyogrio, gdal_path, name, label, role_field, height_field,
-                                   role))
+                                   role, MAX_FEATURES + 1 - len(out)))
             if len(out) > MAX_FEATURES:
                 raise InputError(source, f"more than {MAX_FEATURES:,} features, above the "
                                  "limit; split the survey into several files")
@@ -173,10 +173,11 @@ def _one_line(exc: BaseException, source: str, limit: int = 160) -> str:
 # ---------------------------------------------------------------------------- layer level
 
 
-def _read_layer(pyogrio, gdal_path, name, label, role_field, height_field, role):
-    try:
+def _read_layer(pyogrio, gdal_path, name, label, role_field, height_field, role, max_features):
+    try:  # at most one feature past the limit is read: enough to refuse the file
         meta, _, geometries, field_data = pyogrio.raw.read(
-            gdal_path, layer=name, force_2d=True, datetime_as_string=True)
+            gdal_path, layer=name, force_2d=True, datetime_as_string=True,
+            max_features=max_features)
     except Exception as exc:
         what = ("unknown coordinate reference system" if type(exc).__name__ == "CRSError"
                 else "GDAL cannot read the layer")
