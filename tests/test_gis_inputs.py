@@ -375,7 +375,8 @@ def _run_bad(capfd, tmp_path, argv, names, match: str) -> None:
     assert code == 2, cap.err
     assert len(lines) == 1, cap.err
     assert lines[0].startswith(f"plan-survey: {names}"), lines[0]
-    assert match in lines[0], lines[0]
+    matches = (match,) if isinstance(match, str) else match
+    assert any(m in lines[0] for m in matches), lines[0]
     assert "Traceback" not in cap.err and cap.out == ""
     assert not out.exists()
 
@@ -431,7 +432,9 @@ def _bad_cases(tmp_path: Path):
     cases["corrupt shp"] = (junk, "GDAL cannot read it")
     cut = _copy_shp(ok, tmp_path / "cut.shp", (tmp_path / "ok.prj").read_text())
     cut.write_bytes(cut.read_bytes()[:110])
-    cases["truncated shp"] = (cut, "feature 0")
+    # GDAL reports the short read, or (depending on its error state) returns no geometry
+    cases["truncated shp"] = (cut, ("GDAL cannot read the layer: Error in fread()",
+                                    "feature 0: feature has no geometry"))
     no_shx = _copy_shp(ok, tmp_path / "noshx.shp", None)
     no_shx.with_suffix(".shx").unlink()
     cases["shp without shx"] = (no_shx, "GDAL cannot read it")
