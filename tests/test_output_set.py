@@ -36,7 +36,7 @@ def _tree(root: Path) -> dict[str, bytes]:
 @pytest.fixture
 def no_planning(monkeypatch):
     """Fail the test if the terrain is even loaded."""
-    import plan_survey.io.geojson_in as gi
+    import plan_survey.io.terrain_in as gi  # the loader the CLI calls
 
     def boom(*a, **k):
         raise AssertionError("terrain loaded: the bad flag was not checked first")
@@ -184,7 +184,7 @@ def test_fifo_signing_key_does_not_block(tmp_path):
 @pytest.mark.parametrize("mode,warned", [(0o644, True), (0o640, True), (0o600, False)])
 def test_key_readable_by_others_gets_one_warning_line(tmp_path, capsys, monkeypatch,
                                                       mode, warned):
-    import plan_survey.io.geojson_in as gi
+    import plan_survey.io.terrain_in as gi  # the loader the CLI calls
 
     def stop(*a, **k):  # planning is not what this test is about
         raise InputError("terrain", "stopped by the test")
