@@ -440,14 +440,23 @@ def _shaping_waypoint(ko: KeepOut, p: np.ndarray) -> TourWaypoint:
                         alt_m=float(p[2] - float(ko.ground_amsl(p[0], p[1]))))
 
 
-def _path_indices(path: np.ndarray, pts: np.ndarray) -> list[int]:
-    """Index of each point on the path (nearest sample, searched forward)."""
+def _path_indices(path: np.ndarray, pts: np.ndarray, chunk: int = 4096) -> list[int]:
+    """Index of each point on the path (the first nearest sample, searched forward).
+
+    The planners' waypoints lie on their sampled paths, so the search usually ends in the
+    first chunk with an exact hit (no later sample can come first); otherwise the whole rest
+    is searched, as a plain argmin would (same answer either way)."""
     out, start = [], 0
+    n = len(path)
     for p in pts:
-        d = np.linalg.norm(path[start:] - p, axis=1)
-        k = start + int(np.argmin(d))
-        out.append(k)
-        start = k
+        head = min(n, start + chunk)
+        d = np.einsum("ij,ij->i", path[start:head] - p, path[start:head] - p)
+        k = int(np.argmin(d))
+        if d[k] > 0.0 and head < n:
+            d = np.einsum("ij,ij->i", path[start:] - p, path[start:] - p)
+            k = int(np.argmin(d))
+        start += k
+        out.append(start)
     return out
 
 
