@@ -1,56 +1,67 @@
 """plan-survey: certified-coverage UAV survey planning, MAVLink missions, built-in simulator.
 
-Python API (every stage is also callable alone, see ``plan_survey.pipeline``)::
+Python API: the whole pipeline in one call, or each stage alone (the stages' output types are
+the next stages' inputs, see docs/architecture.md)::
 
     from plan_survey import load_terrain, plan_survey, write_plan, Camera, Multirotor, Limits
     terrain = load_terrain("examples/katoomba-700x900.geojson")
     plan = plan_survey(terrain, camera=Camera(fov_deg=90), vehicle=Multirotor(), uavs=2)
     plan.certificate.fraction_seen   # 1.0
     write_plan(plan, "plan-out")   # uav-<k>.plan/.waypoints, plan.geojson, plan.html, report.json
+
+    # the same, stage by stage
+    from plan_survey import (generate_vantage_set, certify_and_repair, plan_fleet,
+                             repair_fleet, build_missions, certify_paths)
+    vantage = generate_vantage_set(terrain, camera, limits)
+    vantage, certificate = certify_and_repair(vantage, terrain, camera, limits)
+    fleet = repair_fleet(plan_fleet(vantage, terrain, vehicle, limits, uavs=2), terrain,
+                         vehicle, limits, vantage.points_m)
+    missions = build_missions(fleet.tours, terrain, vehicle, limits)
+    certify_paths(missions, terrain, vehicle, limits).certified
+
+Every name below is the stage's own function or type (real signature and docstring), imported
+on first use so that ``import plan_survey`` stays light.
 """
+from importlib import import_module
+
 from .version import __version__  # noqa: E402,F401
 
 from .errors import CoverageNotCertified, InputError, LinkError, PlanSurveyError  # noqa: E402
 from .models import Camera, FixedWing, Limits, Multirotor  # noqa: E402
 
+#: public name -> the module (under plan_survey) that defines it
+_LAZY = {
+    # loaders and writers (io)
+    "load_terrain": "io.terrain_in", "write_plan": "io.report", "build_report": "io.report",
+    # the pipeline and its stages
+    "plan_survey": "pipeline", "generate_vantage_set": "pipeline",
+    "certify_and_repair": "pipeline", "choose_certifier": "pipeline", "plan_fleet": "pipeline",
+    "with_time_bounds": "pipeline", "repair_fleet": "mission.safety.repair",
+    "build_missions": "mission.items", "certify_paths": "mission.safety.certificate",
+    # records
+    "SurveyPlan": "plan", "VantageSet": "mission.types", "CoverageCertificate": "mission.types",
+    "Tour": "mission.types", "FleetPlan": "mission.types", "Mission": "mission.types",
+    "MissionItem": "mission.types", "PathSafetyCertificate": "mission.safety.certificate",
+    # stage interfaces
+    "VantageGenerator": "mission.vantage", "CoverageCertifier": "mission.coverage",
+    "TourPlanner": "mission.tours",
+    # MAVLink and the simulator
+    "upload_missions": "mavlink.link", "simulate_plan": "sim.fleet_runner",
+}
+
 
 def __getattr__(name):
-    # SurveyPlan on demand: importing the package stays light (no numpy/shapely until used)
-    if name == "SurveyPlan":
-        from .plan import SurveyPlan
-        return SurveyPlan
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value   # once imported, a plain attribute
+    return value
 
 
-def load_terrain(path, *, force: bool = False, dem_path=None, role_field: str = "role",
-                 height_field: str = "height_m", obstacles=(), no_fly=()):
-    """Read a terrain file (GeoJSON, KML/KMZ, shapefile, GeoPackage; any CRS), extra
-    ``obstacles`` / ``no_fly`` files and an optional DEM into a Terrain in a local metric
-    frame; see :func:`plan_survey.io.terrain_in.load_terrain`."""
-    from .io.terrain_in import load_terrain as _load
-    return _load(path, force=force, dem_path=dem_path, role_field=role_field,
-                 height_field=height_field, obstacles=obstacles, no_fly=no_fly)
+def __dir__():
+    return sorted([*globals(), *_LAZY])
 
 
-def plan_survey(terrain, **kwargs):
-    """Plan a certified survey; see :func:`plan_survey.pipeline.plan_survey`."""
-    from .pipeline import plan_survey as _plan
-    return _plan(terrain, **kwargs)
-
-
-def write_plan(plan, directory, **kwargs):
-    """Write a plan's files into ``directory``, all or nothing; see
-    :func:`plan_survey.io.report.write_plan`."""
-    from .io.report import write_plan as _write
-    return _write(plan, directory, **kwargs)
-
-
-def build_report(plan, files=None):
-    """The report.json document of a plan; see :func:`plan_survey.io.report.build_report`."""
-    from .io.report import build_report as _build
-    return _build(plan, files)
-
-
-__all__ = ["load_terrain", "plan_survey", "write_plan", "build_report", "SurveyPlan", "Camera",
-           "Multirotor", "FixedWing", "Limits", "PlanSurveyError", "InputError",
-           "CoverageNotCertified", "LinkError"]
+__all__ = [*_LAZY, "Camera", "Multirotor", "FixedWing", "Limits", "PlanSurveyError",
+           "InputError", "CoverageNotCertified", "LinkError"]

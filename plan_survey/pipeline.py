@@ -20,6 +20,7 @@ from .mission.safety.repair import repair_fleet
 from .mission.tours.registry import resolve_planner
 from .mission.types import CoverageCertificate, FleetPlan, VantageSet, home_pose_m
 from .plan import SurveyPlan  # the pipeline's result (a plain record; written by io)
+from .mission.coverage import CoverageCertifier
 from .terrain.model import Terrain
 
 Progress = Optional[Callable[[str], None]]
@@ -32,7 +33,7 @@ def _needs_line_of_sight(terrain: Terrain) -> bool:
     return bool(terrain.obstacles) or not terrain.is_flat
 
 
-def choose_certifier(terrain: Terrain):
+def choose_certifier(terrain: Terrain) -> "CoverageCertifier":
     """Exact disk-union geometry on flat open ground; raster line of sight otherwise."""
     if _needs_line_of_sight(terrain):
         from .mission.coverage.los import certify_los

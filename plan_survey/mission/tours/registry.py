@@ -6,8 +6,6 @@ A planner is ``plan(points_m (n, 3) x/y/alt AGL, home_m (3,), vehicle, limits, *
 """
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 
 from ...errors import InputError
@@ -15,8 +13,9 @@ from ...models import FixedWing, Limits, Multirotor, Vehicle
 from .etsp import solve_etsp, tour_length_m
 from .multirotor.velocity import rest_to_rest_time_s, straight_leg_time_s  # noqa: F401 (re-export)
 from ..types import PlannerStatus, Tour, TourWaypoint
+from . import TourPlanner
 
-Planner = Callable[..., Tour]
+Planner = TourPlanner   # the name the registry's callers use
 
 
 def stop_and_go_time_s(path_m: np.ndarray, vehicle: Multirotor) -> float:
