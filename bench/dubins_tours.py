@@ -135,7 +135,7 @@ def _tour_planners():
     from plan_survey.models import FixedWing, Limits  # noqa: F401
 
     def wrap(cycle_fn, name):
-        return T._make_planner(cycle_fn, name)
+        return T.make_planner(cycle_fn, name)
 
     return {"SA": T.plan_spiral, "AA": T.plan_alternating, "GA": wrap(ga_cycle, "ga"),
             "GWO": wrap(gwo_cycle, "gwo"), "CSA": T.plan_csa, "best": T.plan_best,

@@ -20,9 +20,9 @@ import time
 
 import numpy as np
 
-from plan_survey.mission.tours.multirotor import _som_kernels as K
+from plan_survey.mission.tours.multirotor import som as K  # its public kernels
 from plan_survey.mission.tours.multirotor.bezier import control_points, headings_from_angles
-from plan_survey.mission.tours.multirotor.som import (DEFAULT_BALL_FRACTION, _initial_chain, build_tour,
+from plan_survey.mission.tours.multirotor.som import (DEFAULT_BALL_FRACTION, initial_chain, build_tour,
                                      etsp_order)
 from plan_survey.mission.types import PlannerStatus
 from plan_survey.mission.tours.multirotor.velocity import kinematic_limits
@@ -80,7 +80,7 @@ def plan_ea(points_m, home_m, vehicle, limits, *, seed=0, population=40, generat
         P = targets[order]
         R = radii[order]
         W = K.seat_waypoints(P, R, P.copy(), 3)
-        th, ps, la, lb = _initial_chain(W)
+        th, ps, la, lb = initial_chain(W)
         th = th + dth[order]
         ps = np.clip(ps + dps[order], -1.4, 1.4)
         f = sc[order]

@@ -34,7 +34,7 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 from shapely.geometry import Polygon, box  # noqa: E402
 
 from plan_survey.io.geojson_in import load_terrain  # noqa: E402
-from plan_survey.mission.coverage.los import _altitude_levels, _lattice, certify_los  # noqa
+from plan_survey.mission.coverage.los import altitude_levels, candidate_lattice, certify_los  # noqa
 from plan_survey.mission.types import VantageSet  # noqa: E402
 from plan_survey.mission.vantage.colouring import (algorithm3_points,  # noqa: E402
                                                    colouring_vantage_set)
@@ -59,8 +59,8 @@ def candidate_pool(t, cam, lim, res, seed=0, extra=()):
     allowed = allowed_positions(t).buffer(1e-7)
     pos = []
     region = surveyed_region(t)
-    for alt in _altitude_levels(lim, 4):
-        for x, y in _lattice(region, max(math.sqrt(3) * cam.footprint_radius_m(alt), res), rng):
+    for alt in altitude_levels(lim, 4):
+        for x, y in candidate_lattice(region, max(math.sqrt(3) * cam.footprint_radius_m(alt), res), rng):
             pos.append((float(x), float(y), float(alt)))
     xy, alt, _ = algorithm3_points(t, cam, lim)
     pos += [(float(a), float(b), float(c)) for (a, b), c in zip(xy, alt)]

@@ -211,3 +211,22 @@ def test_no_private_names_imported_across_modules():
 def test_every_room_is_known(room):
     """Every room named in RANK has at least one module, so the table matches the tree."""
     assert any(room_of(m) == room for m in module_files())
+
+
+def test_benchmarks_use_public_names_only():
+    """bench/ measures the product as a user calls it: no ``from plan_survey... import
+    _private`` and no private module of ours imported."""
+    bench = ROOT.parent / "bench"
+    bad = []
+    for path in sorted(bench.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(PACKAGE):
+                parts = node.module.split(".") + [a.name for a in node.names]
+                bad += [f"{path.name}:{node.lineno} {node.module} {a.name}" for a in node.names
+                        if any(p.startswith("_") for p in parts if p != "__future__")
+                        and not a.name.startswith("__")]
+            elif isinstance(node, ast.Import):
+                bad += [f"{path.name}:{node.lineno} {a.name}" for a in node.names
+                        if a.name.startswith(PACKAGE)
+                        and any(p.startswith("_") for p in a.name.split("."))]
+    assert bad == []

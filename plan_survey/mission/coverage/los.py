@@ -172,7 +172,7 @@ def _descend(cov: _Cover, keep: np.ndarray, *, steps: int = 7) -> int:
     return lowered
 
 
-def _lattice(region, spacing: float, rng: np.random.Generator) -> np.ndarray:
+def candidate_lattice(region, spacing: float, rng: np.random.Generator) -> np.ndarray:
     """Triangular lattice points (spacing between neighbours) inside ``region``'s bounds
     buffered by one spacing, with a random offset."""
     xmin, ymin, xmax, ymax = region.bounds
@@ -186,7 +186,7 @@ def _lattice(region, spacing: float, rng: np.random.Generator) -> np.ndarray:
     return np.vstack(pts) if pts else np.zeros((0, 2))
 
 
-def _altitude_levels(limits: Limits, k: int = 4) -> np.ndarray:
+def altitude_levels(limits: Limits, k: int = 4) -> np.ndarray:
     """Candidate altitudes (AGL): k levels from Z_min to Z_max, or the fixed altitude."""
     if limits.altitude_m is not None:
         return np.array([float(limits.altitude_m)])
@@ -244,9 +244,9 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
     if uncovered.any():
         for x, y, alt in extra_candidates:
             consider(float(x), float(y), float(alt))
-        for alt in _altitude_levels(limits, lattice_levels):
+        for alt in altitude_levels(limits, lattice_levels):
             spacing = max(math.sqrt(3) * camera.footprint_radius_m(alt), grid.res_m)
-            pts = _lattice(region, spacing, rng)
+            pts = candidate_lattice(region, spacing, rng)
             if len(pts) > max_candidates_per_round:
                 pts = pts[rng.choice(len(pts), max_candidates_per_round, replace=False)]
             for x, y in pts:

@@ -290,7 +290,7 @@ def _check_fw(vehicle, name: str) -> None:
         raise InputError("vehicle", f"planner '{name}' is for a fixed-wing vehicle")
 
 
-def _make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) -> Callable:
+def make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) -> Callable:
     def plan(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
              seed: int = 0, home_heading_rad: float = 0.0) -> Tour:
         _check_fw(vehicle, name)
@@ -309,12 +309,12 @@ def _make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) 
     return plan
 
 
-plan_alternating = _make_planner(alternating_cycle, "alternating")
-plan_spiral = _make_planner(spiral_cycle, "spiral")
-plan_csa = _make_planner(csa_cycle, "csa")
+plan_alternating = make_planner(alternating_cycle, "alternating")
+plan_spiral = make_planner(spiral_cycle, "spiral")
+plan_csa = make_planner(csa_cycle, "csa")
 # entry points within δ/2 of each vantage point: the waypoint's acceptance radius δ/2 then
 # still guarantees passing within δ
-plan_best = _make_planner(best_cycle, "best", disc_fraction=0.5)
+plan_best = make_planner(best_cycle, "best", disc_fraction=0.5)
 
 FIXED_WING_PLANNERS: dict[str, Callable] = {
     "alternating": plan_alternating,

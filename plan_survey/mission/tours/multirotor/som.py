@@ -63,6 +63,11 @@ SPEED_QUANTUM_FRACTION = 0.05
 SPEED_QUANTUM_MIN_M_S = 0.1
 
 
+# the compiled kernels a baseline planner can build on (bench/multirotor_baselines.py's EA)
+seat_waypoints = K.seat_waypoints
+clamp_headings_z = K.clamp_headings_z
+chain_time = K.chain_time
+
 def _check_inputs(points_m, home_m, vehicle):
     if not isinstance(vehicle, Multirotor):
         raise InputError("vehicle",
@@ -139,7 +144,7 @@ def _lk_order(targets, wz):
     return np.asarray(solve_tsp_matrix(dist, start=0), np.int64)
 
 
-def _initial_chain(W):
+def initial_chain(W):
     """Catmull-Rom-like headings and tangent lengths a quarter of the adjacent chords."""
     nxt = np.roll(W, -1, axis=0)
     prv = np.roll(W, 1, axis=0)
@@ -157,7 +162,7 @@ def _initial_chain(W):
 def optimise_chain(W, P, R, lim, *, samples=16, sweeps=40):
     """LIO on a closed chain in tour order (index 0 home). Returns (W, θ, ψ, la, lb, time)."""
     W = np.ascontiguousarray(W, float).copy()
-    th, ps, la, lb = _initial_chain(W)
+    th, ps, la, lb = initial_chain(W)
     tgrid = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, samples + 1)))
     K.clamp_headings_z(W, th, ps, la, lb)
     t, _ = K.lio(W, np.ascontiguousarray(P, float), np.ascontiguousarray(R, float),
@@ -390,7 +395,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
             dh = np.linalg.norm(W[:, :2] - P[:, :2], axis=1)
             bad = dz < dh / footprint_tan
             W[bad] = P[bad]
-        th, ps, la, lb = _initial_chain(W)
+        th, ps, la, lb = initial_chain(W)
         K.clamp_headings_z(W, th, ps, la, lb)
         # a short LIO ranks the candidates; the best one is then optimised fully
         t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, quick, 0.3, 0.4, 0.5, 1e-4,
