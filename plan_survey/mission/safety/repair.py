@@ -653,6 +653,12 @@ def _heading_at(pts: np.ndarray, k: int) -> float:
     return float(math.atan2(d[1], d[0]))
 
 
+def _clear_of_no_fly(chain: Sequence[np.ndarray], ko: KeepOut) -> bool:
+    """No leg of the polyline ``chain`` (x, y, z AMSL) meets a no-fly zone's keep-out."""
+    return all(not check_leg(p, q, ko, terrain_check=False).no_fly
+               for p, q in zip(chain[:-1], chain[1:]))
+
+
 def _dubins_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int,
                    ko: KeepOut, vehicle: FixedWing) -> Optional[tuple[int, int, list]]:
     """Fixed-wing detour from waypoint i0 to waypoint i1 of ``pts`` (x, y, z AMSL) around the
@@ -704,8 +710,7 @@ def _dubins_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int
         z = pts[a][2] + (pts[b][2] - pts[a][2]) * np.asarray(s_all) / s0
         chain = [pts[a]] + [np.array([x, y, zz]) for (x, y), zz in zip(pts2, z)] + [pts[b]]
         # no-fly only: obstacles and ground on the detour are cleared by raising it next
-        if all(not check_leg(p, q, ko, terrain_check=False).no_fly
-               for p, q in zip(chain[:-1], chain[1:])):
+        if _clear_of_no_fly(chain, ko):
             return a, b, chain[1:-1]
     return None
 
@@ -784,8 +789,7 @@ def _circle_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: int
                     s_at.append(s0)
             z = pts[a][2] + (pts[b][2] - pts[a][2]) * np.asarray(s_at) / s0
             chain = [pts[a]] + [np.array([x, y, zz]) for (x, y), zz in zip(xy, z)] + [pts[b]]
-            if all(not check_leg(p, q, ko, terrain_check=False).no_fly
-                   for p, q in zip(chain[:-1], chain[1:])):
+            if _clear_of_no_fly(chain, ko):
                 return a, b, chain[1:-1]
     return None
 
@@ -830,8 +834,7 @@ def _reheaded_detour(pts: np.ndarray, is_vantage: Sequence[bool], i0: int, i1: i
         f = np.asarray(s_at) / length if length > 0 else np.zeros(len(s_at))
         piece = [np.array([x, y, z0 + (z1 - z0) * t]) for (x, y), t in zip(sh, f)]
         ends = [np.array([q0[0], q0[1], z0])] + piece + [np.array([q1[0], q1[1], z1])]
-        if any(check_leg(p, q, ko, terrain_check=False).no_fly
-               for p, q in zip(ends[:-1], ends[1:])):
+        if not _clear_of_no_fly(ends, ko):
             return None
         return length, piece
 
