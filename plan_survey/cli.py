@@ -3,6 +3,7 @@
   plan-survey TERRAIN [options]      plan, certify, write files; optionally upload or simulate
   plan-survey sim --uavs N ...       run simulated MAVLink vehicles until interrupted
   plan-survey inspect FILE           validate and summarise a .plan or .waypoints file
+  plan-survey upload PLAN --to URL   upload written missions (home checked, verified)
 
 Exit codes: 0 ok, 2 bad input, 3 coverage not certified, 4 upload or link failure.
 Errors are one line on stderr; ``--debug`` shows the traceback.
@@ -41,7 +42,8 @@ class _OneLineParser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = _OneLineParser(prog="plan-survey", description=(
         "Plan a certified-coverage UAV survey of TERRAIN (GeoJSON) and write MAVLink missions. "
-        "Subcommands: 'plan-survey sim ...', 'plan-survey inspect FILE'."))
+        "Subcommands: 'plan-survey sim ...', 'plan-survey inspect FILE', "
+        "'plan-survey upload PLAN_DIR|FILE --to URL'."))
     p.add_argument("terrain", help="GeoJSON FeatureCollection (roles: area, obstacle, no-fly, home)")
     g = p.add_argument_group("terrain")
     g.add_argument("--dem", help="elevation model (GeoTIFF, SRTM .hgt, ESRI ASCII)")
@@ -296,6 +298,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if argv and argv[0] == "inspect":
             from .io.inspect import run_inspect
             return int(run_inspect(argv[1:]) or 0)
+        if argv and argv[0] == "upload":
+            from .io.upload import run_upload
+            return int(run_upload(argv[1:]) or 0)
         try:
             args = build_parser().parse_args(argv)
         except SystemExit as exc:  # --help (0) or a usage error, already reported (2)

@@ -64,6 +64,10 @@ class MissionFile:
     home: Optional[tuple[float, float, float]]
     complex_items: list[dict] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    #: whether ``home``'s altitude is a real ground altitude AMSL: False for plan-survey's
+    #: 0 m placeholder (``planSurvey.homeAltitudeKnown``) and a WPL line 0 not in an AMSL
+    #: frame; for other writers' .plan files, whether the altitude is finite and non-zero
+    home_alt_known: bool = False
 
 
 # ------------------------------------------------------------------------- reading
@@ -152,8 +156,14 @@ def _read_plan(path: str, text: str) -> MissionFile:
             "geofence_polygons": len((doc.get("geoFence") or {}).get("polygons") or []),
             "geofence_circles": len((doc.get("geoFence") or {}).get("circles") or []),
             "rally_points": len((doc.get("rallyPoints") or {}).get("points") or [])}
+    ours = doc.get("planSurvey")
+    if isinstance(ours, dict) and "homeAltitudeKnown" in ours:
+        alt_known = ours.get("homeAltitudeKnown") is True
+    else:
+        alt_known = home_t is not None and math.isfinite(home_t[2]) and home_t[2] != 0.0
     return MissionFile(path=path, kind="QGroundControl plan", items=items, home=home_t,
-                       complex_items=complex_items, info=info)
+                       complex_items=complex_items, info=info,
+                       home_alt_known=bool(alt_known and home_t is not None))
 
 
 def _read_wpl(path: str, text: str) -> MissionFile:
@@ -167,7 +177,8 @@ def _read_wpl(path: str, text: str) -> MissionFile:
     # take-off point there, relative to home)
     alt = home.z_m if home.frame in (0, 5) else math.nan
     return MissionFile(path=path, kind="QGC WPL 110", items=items,
-                       home=(home.lat_deg, home.lon_deg, alt))
+                       home=(home.lat_deg, home.lon_deg, alt),
+                       home_alt_known=math.isfinite(alt))
 
 
 def read_mission_file(path: str | Path) -> MissionFile:

@@ -39,3 +39,23 @@ COMMAND_NAMES = {
     MAV_CMD_NAV_TAKEOFF: "NAV_TAKEOFF",
     MAV_CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED",
 }
+
+#: Mission items a stock autopilot stores, by flavour, counted as on the wire (ArduPilot's
+#: home at seq 0 included). docs/upload.md, "Mission capacity", gives the sources:
+#: ArduPilot's StorageManager layout on Pixhawk-class boards with 16 KB FRAM gives 718
+#: items to Copter and 724 to Plane and Rover (more with BRD_SD_MISSION on an SD card, or on
+#: boards with larger storage); PX4's NUM_MISSIONS_SUPPORTED is 500 on NuttX boards since
+#: v1.13 (2000 before, 65534 in SITL). ``--mission-capacity N`` states another figure.
+MISSION_CAPACITY = {("ardupilot", "multirotor"): 718, ("ardupilot", "fixed-wing"): 724,
+                    ("px4", "multirotor"): 500, ("px4", "fixed-wing"): 500}
+
+
+def mission_capacity(flavour: str, vehicle_kind: str = "multirotor") -> int:
+    """The stock mission capacity (items on the wire) of ``flavour`` for ``vehicle_kind``."""
+    return MISSION_CAPACITY[(flavour, "fixed-wing" if vehicle_kind == "fixed-wing"
+                             else "multirotor")]
+
+
+def wire_item_count(n_items: int, flavour: str) -> int:
+    """Items a mission of ``n_items`` occupies on the vehicle (ArduPilot adds home, seq 0)."""
+    return int(n_items) + (1 if flavour == "ardupilot" else 0)

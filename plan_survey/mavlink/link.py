@@ -535,6 +535,12 @@ class MavlinkLink:
                     # ArduPilot: duplicate/out-of-order item; the transfer continues
                     useless.add("invalid", "kept acknowledging MAV_MISSION_INVALID_SEQUENCE",
                                 f"instead of requesting {wanted()}")
+                elif code == M.MAV_MISSION_NO_SPACE:
+                    raise LinkError(self.name, f"vehicle rejected the mission: "
+                                               f"{mission_result_name(code)} ({code}): its "
+                                               f"mission storage cannot hold {n} items; "
+                                               f"plan fewer items per UAV (more --uavs), "
+                                               f"nothing was truncated")
                 else:
                     raise LinkError(self.name, f"vehicle rejected the mission: "
                                                f"{mission_result_name(code)} ({code})")
@@ -785,6 +791,30 @@ class MavlinkLink:
     def rtl(self) -> None:
         self.command_ok(M.MAV_CMD_NAV_RETURN_TO_LAUNCH, what="return to launch")
 
+    def home_position(self, timeout_s: float = 3.0) -> Optional[tuple[float, float, float]]:
+        """The vehicle's home as (lat deg, lon deg, alt m AMSL), or None if it sends none.
+
+        A HOME_POSITION already heard is used; else it is asked for with
+        MAV_CMD_REQUEST_MESSAGE (and, if that is refused, the older MAV_CMD_GET_HOME_POSITION),
+        and awaited until ``timeout_s``. A vehicle without a home (no GPS fix) answers
+        neither; None then."""
+        deadline = time.monotonic() + timeout_s
+        if self.telemetry.home is None:
+            for cmd, params in ((M.MAV_CMD_REQUEST_MESSAGE, (M.MAVLINK_MSG_ID_HOME_POSITION,)),
+                                (M.MAV_CMD_GET_HOME_POSITION, ())):
+                try:
+                    r = self.command(cmd, *params, timeout_s=0.5, retries=2)
+                except LinkError:
+                    continue       # no COMMAND_ACK: try the other way, then wait
+                if r == M.MAV_RESULT_ACCEPTED or self.telemetry.home is not None:
+                    break
+            while self.telemetry.home is None and time.monotonic() < deadline:
+                self.pump(min(0.05, max(0.0, deadline - time.monotonic())))
+        h = self.telemetry.home
+        if h is None:
+            return None
+        return (h.latitude / 1e7, h.longitude / 1e7, h.altitude / 1000.0)
+
     def request_message(self, msg_id: int, timeout_s: float = DEFAULT_TIMEOUT_S):
         """MAV_CMD_REQUEST_MESSAGE, then wait for that message; returns it."""
         name = M.mavlink_map[msg_id].msgname if msg_id in M.mavlink_map else str(msg_id)
@@ -867,6 +897,13 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
             t.start()
         for t in threads:
             t.join()
+    return _results_or_raise(results, raise_on_error)
+
+
+def _results_or_raise(results: Sequence[Optional[UploadResult]],
+                      raise_on_error: bool) -> list[UploadResult]:
+    """The results; with ``raise_on_error`` a LinkError naming every failed vehicle (it
+    carries ``.results``)."""
     out = [r for r in results if r is not None]
     failed = [r for r in out if not r.ok]
     if failed and raise_on_error:
@@ -878,3 +915,45 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
         err.results = out
         raise err
     return out
+
+
+def upload_on_links(links: Sequence[MavlinkLink], missions: Sequence, progress=None, *,
+                    raise_on_error: bool = True) -> list[UploadResult]:
+    """Mission k over the already connected ``links[k]``, all concurrently (one thread
+    each), each verified by download (:meth:`MavlinkLink.upload_mission`). Results and
+    errors as :func:`upload_missions`; the links stay open (the caller closes them)."""
+    if len(links) != len(missions):
+        raise ValueError(f"{len(links)} links for {len(missions)} missions")
+    results: list[Optional[UploadResult]] = [None] * len(links)
+    total = sum(len(m.items) for m in missions)
+    lock = threading.Lock()
+
+    def work(k: int, step) -> None:
+        link, mission = links[k], missions[k]
+        t0 = time.monotonic()
+        done = [0]
+
+        def cb(d: int, n: int) -> None:
+            with lock:
+                step.advance(max(0, min(d, len(mission.items)) - done[0]))
+                done[0] = max(done[0], min(d, len(mission.items)))
+
+        try:
+            results[k] = link.upload_mission(mission, progress=cb)
+        except LinkError as exc:
+            results[k] = UploadResult(uav_id=mission.uav_id, url=link.url, ok=False,
+                                      error=str(exc), elapsed_s=time.monotonic() - t0)
+        except Exception as exc:  # never let a thread die silently
+            results[k] = UploadResult(uav_id=mission.uav_id, url=link.url, ok=False,
+                                      error=f"{link.name}: {exc!r}",
+                                      elapsed_s=time.monotonic() - t0)
+
+    from ..progress import track
+    with track(progress, f"uploading {len(links)} mission(s) (items)", total=total) as step:
+        threads = [threading.Thread(target=work, args=(k, step), name=f"upload-{k}",
+                                    daemon=True) for k in range(len(links))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    return _results_or_raise(results, raise_on_error)
