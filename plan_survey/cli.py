@@ -184,8 +184,8 @@ def _margins(args) -> tuple[float, float, float, Optional[str]]:
 
 
 def _progress(args):
-    """The run's progress display on stderr (plan_survey.progress), or None when quiet, --json
-    or not at a terminal."""
+    """The run's progress on stderr (plan_survey.progress): a live display at a terminal,
+    plain log lines otherwise, None with --quiet or --json."""
     from .progress import cli_progress
     return cli_progress(args)
 

@@ -12,9 +12,10 @@ simulated seconds) reports through :func:`track`, which works with any such call
             step.advance()
 
 A plain callable sees only the message, once; a :class:`ProgressReporter` (what the CLI
-passes when stdout and stderr are terminals) draws a live bar on stderr. ``--quiet``,
-``--json`` or output that is not a terminal get ``None``: nothing is drawn and stdout stays
-clean. ``track`` is cheap when ``progress`` is None, so inner loops may call it freely.
+passes when stdout and stderr are terminals) draws a live bar on stderr; otherwise (a pipe,
+a log file, CI) the CLI passes a :class:`PlainReporter`: plain lines on stderr, one per
+stage and one per 10 % of a counted step. ``--quiet`` and ``--json`` get ``None``: nothing
+is written to stderr and stdout stays clean. ``track`` is cheap when ``progress`` is None, so inner loops may call it freely.
 
 Functions whose signature is a fixed contract (the planners) can report without a
 ``progress`` argument: ``track(current(), "SOM epochs", total=n)`` — the CLI makes its
@@ -196,6 +197,95 @@ class ProgressReporter:
                 self._bar.stop()
 
 
+class _PlainStep(Step):
+    def __init__(self, reporter: "PlainReporter", description: str, total: Optional[float]):
+        self._r, self._desc = reporter, description
+        self._total = total if total is not None and total > 0 else None
+        self._done = 0.0
+        self._tenth = 0          # the last tenth of the total reported
+        self._finished = False
+        self._t_start = reporter._clock()
+        self._r._line(f"{description}: started" + (
+            f" ({_count(self._total)})" if self._total is not None else ""))
+
+    def advance(self, n: float = 1.0) -> None:
+        self._set(self._done + n)
+
+    def update(self, *, completed=None, total=None, message=None) -> None:
+        if message is not None:
+            self._desc = message.strip()
+        if total is not None:
+            self._total = total if total > 0 else None
+        if completed is not None:
+            self._set(completed)
+
+    def _set(self, done: float) -> None:
+        with self._r._lock:
+            self._done = max(self._done, float(done))
+            if self._total is None:
+                return
+            tenth = min(10, int(10.0 * self._done / self._total + 1e-9))
+            if tenth <= self._tenth or tenth >= 10:
+                return           # 100 % is said once, by finish()
+            self._tenth = tenth
+        self._r._line(f"{self._desc}: {10 * tenth} % ({_count(self._done)}/"
+                      f"{_count(self._total)})")
+
+    def finish(self) -> None:
+        if self._finished:
+            return
+        self._finished = True
+        took = f"in {self._r._clock() - self._t_start:.1f} s"
+        if self._total is None:
+            self._r._line(f"{self._desc}: done ({_count(self._done)}) {took}")
+        elif self._done >= self._total:
+            self._r._line(f"{self._desc}: 100 % ({_count(self._total)}/"
+                          f"{_count(self._total)}) {took}")
+        else:   # ended early (the total was a limit, not a forecast): say where
+            self._r._line(f"{self._desc}: done at {_count(self._done)} of at most "
+                          f"{_count(self._total)} {took}")
+
+
+def _count(x: float) -> str:
+    return f"{x:,.0f}" if float(x).is_integer() or abs(x) >= 100 else f"{x:,.1f}"
+
+
+class PlainReporter:
+    """Progress as plain log lines, for output that is not a terminal (a pipe, a log file,
+    CI): one line per stage, and for a counted step one line when it starts, one per 10 %
+    of its parts and one when it ends. Each line is ``plan-survey: [   3.2 s] text``, the
+    time since the run began; nothing is redrawn, no escape codes. Thread-safe."""
+
+    def __init__(self, stream: TextIO = sys.stderr, clock: Callable[[], float] = None):
+        import time
+        self._stream = stream
+        self._clock = clock or time.monotonic
+        self._t0 = self._clock()
+        self._lock = threading.Lock()
+        self._closed = False
+
+    def _line(self, text: str) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            try:
+                self._stream.write(f"plan-survey: [{self._clock() - self._t0:7.1f} s] "
+                                   f"{text}\n")
+                self._stream.flush()
+            except (OSError, ValueError):
+                self._closed = True      # the reader went away: stop logging, not the run
+
+    def __call__(self, message: str) -> None:
+        self._line(message)
+
+    def step(self, description: str, total: Optional[float] = None) -> _PlainStep:
+        return _PlainStep(self, description, total)
+
+    def close(self) -> None:
+        with self._lock:
+            self._closed = True
+
+
 def wants_progress(*, quiet: bool = False, json_output: bool = False,
                    stdout: TextIO = sys.stdout, stderr: TextIO = sys.stderr) -> bool:
     """Progress only for a person at a terminal: not with --quiet/--json, not into a pipe."""
@@ -207,14 +297,24 @@ def wants_progress(*, quiet: bool = False, json_output: bool = False,
     return not (quiet or json_output) and tty(stdout) and tty(stderr)
 
 
-def cli_progress(args) -> Optional[ProgressReporter]:
-    """The one reporter of a CLI run (created on first use, kept on ``args``), or None."""
-    if not wants_progress(quiet=getattr(args, "quiet", False),
-                          json_output=getattr(args, "json", False)):
+def wants_log_lines(*, quiet: bool = False, json_output: bool = False,
+                    stdout: TextIO = sys.stdout, stderr: TextIO = sys.stderr) -> bool:
+    """Plain progress lines on stderr: not quiet, not --json, and not at a terminal (where
+    the live display is drawn instead)."""
+    return not (quiet or json_output) and not wants_progress(stdout=stdout, stderr=stderr)
+
+
+def cli_progress(args):
+    """The one reporter of a CLI run (created on first use, kept on ``args``): the live
+    display at a terminal, plain log lines (:class:`PlainReporter`) on stderr otherwise,
+    None with --quiet or --json."""
+    quiet, json_output = getattr(args, "quiet", False), getattr(args, "json", False)
+    live = wants_progress(quiet=quiet, json_output=json_output)
+    if not live and not wants_log_lines(quiet=quiet, json_output=json_output):
         return None
     reporter = getattr(args, "_progress_reporter", None)
     if reporter is None:
-        reporter = ProgressReporter(sys.stderr)
+        reporter = ProgressReporter(sys.stderr) if live else PlainReporter(sys.stderr)
         setattr(args, "_progress_reporter", reporter)
         _CURRENT.set(reporter)  # the CLI run is one context: inner loops may report too
     return reporter

@@ -1,4 +1,5 @@
-"""What the CLI prints: a summary for people, progress only at a terminal, JSON only with --json.
+"""What the CLI prints: a summary for people, a live display at a terminal (plain progress
+lines into a pipe), JSON only with --json.
 
 Terminal behaviour is tested on the real command in a subprocess on a pseudo-terminal;
 output into a pipe with ``main()`` in-process under capsys (whose stdout/stderr are not
@@ -68,11 +69,14 @@ def _run_in_terminal(cmd: list[str]) -> tuple[int, str]:
     return proc.wait(timeout=60), b"".join(chunks).decode("utf-8", "replace")
 
 
-def test_summary_on_a_pipe_agrees_with_the_report_and_has_no_progress(tmp_path, run):
+def test_summary_on_a_pipe_agrees_with_the_report_and_has_plain_progress(tmp_path, run):
     out = tmp_path / "o"
     r = run(out)
     assert r.returncode == 0, r.stderr
-    assert r.stderr == ""  # no progress, no escape codes into a pipe
+    # progress into a pipe: plain log lines on stderr, no escape codes (test_progress_lines)
+    assert not ANSI.search(r.stderr)
+    assert all(ln.startswith("plan-survey: [") for ln in r.stderr.splitlines()), r.stderr
+    assert "plan-survey: [" not in r.stdout
     text = r.stdout
     assert not ANSI.search(text)
     report = json.loads((out / "report.json").read_text())

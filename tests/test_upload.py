@@ -110,6 +110,11 @@ def test_written_plan_uploads_and_downloads_item_by_item(plan_dir, capsys, flavo
         out, err = capsys.readouterr()
         assert code == 0, err
         assert out.count("verified by download") == 2
+        # not a terminal: plain progress lines on stderr, the upload's ending at 100 %
+        lines = err.splitlines()
+        assert lines and all(ln.startswith("plan-survey: [") for ln in lines), err
+        assert any("checking home positions: 100 %" in ln for ln in lines)
+        assert any("uploading 2 mission(s) (items): 100 %" in ln for ln in lines)
         for k, f in enumerate(files):
             want = [it for it in _plan_json(f)["mission"]["items"]]
             with connect(w.world.url(k), timeout_s=3) as link:

@@ -30,6 +30,7 @@ import numpy as np
 import shapely
 
 from ..models import Camera, Limits
+from ..progress import current, track
 from ..terrain.checks import allowed_positions, min_safe_alt_agl_m
 from ..terrain.model import Terrain
 from ..terrain.visibility import (CellGrid, Occluders, build_occluders, cell_grid,
@@ -56,8 +57,11 @@ def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
     tan_half = camera.half_angle_tan
     if len(vantage) and n:
         pts = vantage_amsl_m(vantage.xy_m, vantage.alt_m, occ)
-        for p in pts:
-            seen[cells_seen_from(p, grid, occ, tan_half)] = True
+        with track(current(), "line-of-sight certificate (vantage points)",
+                   total=len(pts)) as step:
+            for p in pts:
+                seen[cells_seen_from(p, grid, occ, tan_half)] = True
+                step.advance()
     unseen = np.nonzero(~seen)[0]
     cell_a = grid.res_m ** 2
     uncovered = None
