@@ -3,6 +3,15 @@
 Coordinates are WGS84 lon/lat (RFC 7946). Vantage points carry ``alt_m`` (above the terrain
 surface beneath), ``footprint_radius_m`` and ``index``; tours carry ``uav`` and altitude above
 ground as the third coordinate.
+
+Tours are decimated to what a map needs: the planner's path is sampled every few
+decimetres (thousands of vertices per kilometre); the LineString keeps the vertices a
+Douglas–Peucker pass in 3-D (x, y, altitude, metres) needs to stay within
+``TOUR_TOLERANCE_M`` = 0.25 m of it (≪ δ, the 2 m default acceptance radius), capped at
+``TOUR_MAX_VERTICES`` per tour (the tolerance doubles until the cap holds). The symmetric
+distance between the two lines is at most the tolerance, horizontally and in altitude. Each
+tour's ``simplified`` property states the method, the tolerance used and both vertex counts;
+``length_m`` is the full path's. The full path stays in the mission files.
 """
 from __future__ import annotations
 
@@ -16,6 +25,55 @@ from shapely.geometry import mapping
 
 from ..mission.types import Tour, VantageSet
 from ..terrain.model import Terrain
+
+
+#: largest distance (m) of the decimated tour line from the planned path
+TOUR_TOLERANCE_M = 0.25
+#: most vertices a tour LineString keeps (the tolerance grows until it holds)
+TOUR_MAX_VERTICES = 20_000
+
+
+def douglas_peucker(points: np.ndarray, tolerance_m: float) -> np.ndarray:
+    """Indices of the vertices of ``points`` (k, d) that Douglas–Peucker keeps: every
+    dropped vertex lies within ``tolerance_m`` of the segment between the kept vertices
+    around it (distance to the segment, not the line), so the two polylines are within
+    ``tolerance_m`` of each other both ways. Iterative (no recursion limit)."""
+    p = np.asarray(points, float)
+    n = len(p)
+    if n <= 2:
+        return np.arange(n)
+    keep = np.zeros(n, bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, ab = p[i], p[j] - p[i]
+        q = p[i + 1:j] - a
+        den = float(ab @ ab)
+        t = np.clip(q @ ab / den, 0.0, 1.0) if den > 0 else np.zeros(len(q))
+        d = np.linalg.norm(q - t[:, None] * ab, axis=1)
+        k = int(np.argmax(d))
+        if d[k] > tolerance_m:
+            m = i + 1 + k
+            keep[m] = True
+            stack.append((i, m))
+            stack.append((m, j))
+    return np.nonzero(keep)[0]
+
+
+def decimate_path(path_m: np.ndarray, tolerance_m: float = TOUR_TOLERANCE_M,
+                  max_vertices: int = TOUR_MAX_VERTICES) -> tuple[np.ndarray, float]:
+    """(the kept vertices of ``path_m``, the tolerance used): Douglas–Peucker at
+    ``tolerance_m``, doubled until at most ``max_vertices`` remain."""
+    p = np.asarray(path_m, float)
+    tol = float(tolerance_m)
+    while True:
+        idx = douglas_peucker(p, tol)
+        if len(idx) <= max(2, max_vertices):
+            return p[idx], tol
+        tol *= 2.0
 
 
 def _to_lonlat(terrain: Terrain, geom):
@@ -43,12 +101,16 @@ def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequen
                                   role="vantage", index=i, alt_m=float(vantage.alt_m[i]),
                                   footprint_radius_m=float(vantage.footprint_radius_m[i])))
     for k, tour in enumerate(tours):
-        p = np.asarray(tour.path_m, float)
+        full = np.asarray(tour.path_m, float)
+        p, tol = decimate_path(full)
         lon, lat = terrain.frame.to_wgs84(p[:, 0], p[:, 1])
         coords = [[float(a), float(b), float(c)] for a, b, c in zip(lon, lat, p[:, 2])]
         feats.append(_feature({"type": "LineString", "coordinates": coords}, role="tour",
                               uav=k + 1, planner=tour.planner, length_m=tour.length_m,
-                              mission_time_s=tour.time_s))
+                              mission_time_s=tour.time_s,
+                              simplified={"method": "Douglas-Peucker (3-D, metres)",
+                                          "tolerance_m": tol, "vertices": len(p),
+                                          "path_vertices": len(full)}))
     return {"type": "FeatureCollection", "features": feats}
 
 
