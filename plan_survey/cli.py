@@ -88,9 +88,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "download, seconds (default 20 s + 1 s per mission item)")
     g.add_argument("--simulate", action="store_true",
                    help="fly the plan in the built-in simulator over UDP loopback")
-    g.add_argument("--flavour", default="px4", choices=["px4", "ardupilot"],
+    g.add_argument("--flavour", default=None, choices=["px4", "ardupilot"],
                    help="autopilot the missions are for and that --simulate runs: px4 or "
-                        "ardupilot (px4); --alt-frame terrain needs ardupilot")
+                        "ardupilot (px4); --alt-frame terrain needs ardupilot; given, each "
+                        "mission must fit the flavour's mission capacity (docs/upload.md)")
+    g.add_argument("--mission-capacity", type=int, metavar="N",
+                   help="mission items the autopilot stores; a longer mission is refused "
+                        "(default with --flavour: px4 500, ardupilot 718 copter / 724 plane)")
     g.add_argument("--speedup", type=float, default=50.0, help="simulator clock speed-up (50)")
     g.add_argument("--plot", action="store_true", help="also write plan.png")
     g.add_argument("--json", action="store_true", help="print only the report as JSON")
@@ -195,6 +199,11 @@ def run_plan(args) -> int:
     from .io.summary import plan_summary
     from .pipeline import plan_survey
 
+    args.flavour_given = args.flavour is not None
+    args.flavour = args.flavour or "px4"
+    if args.mission_capacity is not None and args.mission_capacity < 1:
+        raise InputError("--mission-capacity", f"must be at least 1, got "
+                                               f"{args.mission_capacity}")
     camera, vehicle, limits = _models(args)
     link_timeout_s = _link_timeout(args.link_timeout)
     upload_urls = _parse_urls(args.upload) if args.upload else None
@@ -204,6 +213,7 @@ def run_plan(args) -> int:
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
                        fleet=args.fleet, method=args.method, planner=args.planner,
                        alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args))
+    _check_capacity(args, plan.missions)
     if upload_urls is not None and len(upload_urls) != len(plan.missions):
         raise InputError("--upload", f"{len(upload_urls)} URL(s) for {len(plan.missions)} "
                                      f"mission(s): give one URL per UAV")
@@ -240,6 +250,26 @@ def run_plan(args) -> int:
     elif not args.quiet:
         print(plan_summary(plan, written, uploaded_to=upload_urls))
     return 0
+
+
+def _check_capacity(args, missions) -> None:
+    """With --flavour or --mission-capacity, every mission fits the autopilot's storage
+    (items on the wire: ArduPilot's home at seq 0 counts), else InputError before anything
+    is written: refused, never truncated."""
+    if not args.flavour_given and args.mission_capacity is None:
+        return
+    from .mavlink.enums import mission_capacity, wire_item_count
+    for m in missions:
+        n = wire_item_count(len(m.items), args.flavour)
+        limit = args.mission_capacity or mission_capacity(args.flavour, m.vehicle_kind)
+        if n > limit:
+            flag = "--mission-capacity" if args.mission_capacity else "--flavour"
+            whose = (f"--mission-capacity {limit}" if args.mission_capacity else
+                     f"the {args.flavour} mission capacity of {limit} items (docs/upload.md)")
+            raise InputError(flag, f"uav-{m.uav_id}'s mission is {n} items on the vehicle, "
+                                   f"over {whose}: refused, nothing written (never "
+                                   f"truncated); use --fleet partition with more --uavs, a "
+                                   f"higher --altitude (fewer vantage points) or a smaller area")
 
 
 def _link_timeout(text: Optional[str]) -> Optional[float]:

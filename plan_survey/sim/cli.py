@@ -44,6 +44,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="east offset (m) between the homes of successive vehicles")
     p.add_argument("--signing-key", metavar="FILE",
                    help="32-byte MAVLink 2 signing key: sign everything, drop unsigned packets")
+    p.add_argument("--max-items", type=int, default=2000, metavar="N",
+                   help="mission capacity: items each vehicle stores (ArduPilot: home at "
+                        "seq 0 included); a longer upload gets MAV_MISSION_NO_SPACE (2000)")
     p.add_argument("--duration", type=float, default=None,
                    help="stop after this many wall seconds (default: until interrupted)")
 
@@ -82,6 +85,9 @@ def build_world(args):
         raise InputError("--speedup", f"must be > 0, got {args.speedup}")
     if not 0 <= args.base_port <= 65535 - args.uavs:
         raise InputError("--base-port", f"invalid port {args.base_port}")
+    max_items = getattr(args, "max_items", 2000)
+    if not 1 <= max_items <= 65535:
+        raise InputError("--max-items", f"must be 1..65535, got {max_items}")
     lat, lon = _parse_home(args.home)
     key = load_signing_key(args.signing_key) if args.signing_key else None
     model = FixedWing() if args.vehicle == "fixed-wing" else Multirotor()
@@ -91,7 +97,7 @@ def build_world(args):
         hlon, hlat = base_frame.to_wgs84(k * args.spacing, 0.0)
         v = SimVehicle(k + 1, model, flavour=args.flavour, home_lat_deg=hlat,
                        home_lon_deg=hlon, home_amsl_m=args.home_amsl, signing_key=key,
-                       record_track=False)
+                       record_track=False, max_items=max_items)
         port = 0 if args.base_port == 0 else args.base_port + k
         try:
             world.add_vehicle(v, port)
