@@ -256,7 +256,8 @@ class PlainReporter:
     of its parts and one when it ends. Each line is ``plan-survey: [   3.2 s] text``, the
     time since the run began; nothing is redrawn, no escape codes. Thread-safe."""
 
-    def __init__(self, stream: TextIO = sys.stderr, clock: Callable[[], float] = None):
+    def __init__(self, stream: TextIO = sys.stderr,
+                 clock: Optional[Callable[[], float]] = None):
         import time
         self._stream = stream
         self._clock = clock or time.monotonic

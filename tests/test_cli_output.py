@@ -143,7 +143,9 @@ def test_no_plot_no_matplotlib_and_no_terminal_no_rich(tmp_path):
     r = subprocess.run([sys.executable, "-c", code, *_cmd(tmp_path / "o")[3:]],
                        capture_output=True, text=True, timeout=120, cwd=REPO)
     assert r.returncode == 0, r.stderr
-    assert r.stderr == "[]"
+    *progress, imported = r.stderr.splitlines()
+    assert imported == "[]"      # plain progress lines need no rich
+    assert all(ln.startswith("plan-survey: [") for ln in progress), r.stderr
     assert r.stdout.startswith("plan-survey: holed-area.geojson")  # the summary, no progress
 
 

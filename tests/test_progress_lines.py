@@ -13,8 +13,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from plan_survey.progress import PlainReporter, track
 
 LINE = re.compile(r"^plan-survey: \[ *(?P<t>\d+\.\d) s\] (?P<text>.+)$")

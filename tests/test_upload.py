@@ -354,3 +354,24 @@ def test_vehicle_without_space_answers_no_space(plan_dir, capsys, flavour):
         _one_line(err, code, 4)
         assert "MAV_MISSION_NO_SPACE" in err and "uav-1" in err, err
         assert len(w.vehicles[0].server.mission) == before
+
+
+def test_signed_upload_and_a_wrong_key(plan_dir, tmp_path, capsys):
+    """--signing-key: the signing vehicle takes the signed upload; with another key nothing
+    is stored and the exit is 4 (never a success)."""
+    import os
+    key = bytes(range(32))
+    good, bad = tmp_path / "good.key", tmp_path / "bad.key"
+    for p, k in ((good, key), (bad, bytes(32 - i for i in range(32)))):
+        p.write_bytes(k)
+        os.chmod(p, 0o600)
+    f = plan_dir / "uav-1.plan"
+    with _World([_home_of(f)], signing_key=key) as w:
+        code = main(["upload", str(f), "--to", w.urls, "--quiet", "--signing-key", str(bad),
+                     "--heartbeat-timeout", "1.5"])
+        err = capsys.readouterr().err
+        _one_line(err, code, 4)
+        assert _stored_count(w.vehicles[0]) == 0
+        code = main(["upload", str(f), "--to", w.urls, "--quiet", "--signing-key", str(good)])
+        assert code == 0, capsys.readouterr().err
+        assert _stored_count(w.vehicles[0]) == len(_plan_json(f)["mission"]["items"])
