@@ -253,7 +253,7 @@ def test_vehicle_without_home_is_refused_unless_forced(plan_dir, capsys):
 def test_flavour_mismatch_is_refused(plan_dir, capsys):
     f = plan_dir / "uav-1.plan"
     with _World([_home_of(f)], flavour="px4") as w:
-        code = main(["upload", str(f), "--to", w.urls, "--flavour", "ardupilot"])
+        code = main(["upload", str(f), "--to", w.urls, "--flavour", "ardupilot", "--quiet"])
         err = capsys.readouterr().err
         _one_line(err, code, 4)
         assert "the vehicle is px4" in err and _stored_count(w.vehicles[0]) == 0

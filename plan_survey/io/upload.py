@@ -305,12 +305,14 @@ def upload_plan(args, progress=None) -> list[dict]:
         key, shared = read_signing_key(args.signing_key)
         if shared:
             sys.stderr.write(shared_key_warning(args.signing_key) + "\n")
-    announce(progress, "reading the plan")
     planned = read_plan(args.plan)
     if len(urls) != len(planned):
         raise InputError("--to", f"{len(urls)} URL(s) for {len(planned)} mission(s) in "
                                  f"{args.plan}: give one URL per UAV")
     check_capacity(planned, args.flavour, args.mission_capacity)
+    # every input checked (a bad one is one line, exit 2): progress only from here
+    announce(progress, f"plan read: {len(planned)} mission(s), "
+                       f"{sum(len(p.mission.items) for p in planned)} items")
 
     links = []
     try:
