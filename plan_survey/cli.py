@@ -355,7 +355,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             from .io.inspect import run_inspect
             return int(run_inspect(argv[1:]) or 0)
         if argv and argv[0] == "upload":
-            from .io.upload import run_upload
+            from .io.upload_cli import run_upload
             return int(run_upload(argv[1:]) or 0)
         try:
             args = build_parser().parse_args(argv)

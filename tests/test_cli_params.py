@@ -74,7 +74,7 @@ def _flag_literals_below_cli():
     root = Path(__file__).resolve().parents[1] / "plan_survey"
     found = []
     for path in sorted(root.rglob("*.py")):
-        if path.name == "cli.py":  # plan_survey/cli.py and sim/cli.py parse the flags
+        if path.name.endswith("cli.py"):  # cli.py, sim/cli.py, io/upload_cli.py parse flags
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "InputError"

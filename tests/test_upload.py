@@ -175,13 +175,27 @@ def test_home_mismatch_is_refused_then_forced(plan_dir, capsys, flavour):
 
 
 def test_tolerance_flag_moves_the_bound(plan_dir, capsys):
+    """By default a home is accepted only within the certified corridor (report.json's
+    corridor half-width: the take-off and return legs were judged from the planned home);
+    --home-tolerance-m widens it at the crew's word."""
     f = plan_dir / "uav-1.plan"
+    corridor = json.loads((plan_dir / "report.json").read_text())["path_safety"][
+        "corridor_half_width_m"]
+    n = len(json.loads((plan_dir / "report.json").read_text())["uavs"])
+    with _World([_home_of(f)] * n, offsets=[(30.0, 0.0)] * n) as w:
+        code = main(["upload", str(plan_dir), "--to", w.urls, "--quiet"])
+        err = capsys.readouterr().err
+        _one_line(err, code, 4)
+        assert "30.0 m from the plan's home" in err
     with _World([_home_of(f)], offsets=[(30.0, 0.0)]) as w:
-        assert main(["upload", str(f), "--to", w.urls, "--quiet"]) == 0
+        assert main(["upload", str(f), "--to", w.urls, "--quiet", "--home-tolerance-m",
+                     "40"]) == 0
         code = main(["upload", str(f), "--to", w.urls, "--quiet", "--home-tolerance-m", "20"])
         err = capsys.readouterr().err
         _one_line(err, code, 4)
         assert "30.0 m from the plan's home" in err
+    with _World([_home_of(f)] * n, offsets=[(0.5 * corridor, 0.0)] * n) as w:   # inside it
+        assert main(["upload", str(plan_dir), "--to", w.urls, "--quiet"]) == 0
 
 
 def _amsl_waypoints(plan_dir: Path, tmp_path: Path, alt_amsl_m: float) -> Path:
