@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from .errors import InputError, PlanSurveyError
+from .io.common_cli import OneLineParser, vehicle_urls
+from .io.common_cli import link_timeout_s as parse_link_timeout_s
 
 #: parameter limits checked before any planning (docs/terrain-input.md, "Limits")
 MAX_SPEEDUP = 1000.0
@@ -45,16 +47,8 @@ def _as_flag_error(exc: PlanSurveyError) -> PlanSurveyError:
     return InputError(flag, exc.problem, exc.feature_index) if flag else exc
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """argparse that reports a usage error as one line and exit code 2."""
-
-    def error(self, message: str):  # type: ignore[override]
-        sys.stderr.write(f"{self.prog}: {message} (see --help)\n")
-        raise SystemExit(2)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _OneLineParser(prog="plan-survey", description=(
+    p = OneLineParser(prog="plan-survey", description=(
         "Plan a certified-coverage UAV survey of TERRAIN (GeoJSON, KML/KMZ, shapefile, "
         "GeoPackage) and write MAVLink missions. "
         "Subcommands: 'plan-survey sim ...', 'plan-survey inspect FILE', "
@@ -229,8 +223,8 @@ def run_plan(args) -> int:
         raise InputError("--mission-capacity", f"must be at least 1, got "
                                                f"{args.mission_capacity}")
     camera, vehicle, limits = _models(args)
-    link_timeout_s = _link_timeout(args.link_timeout)
-    upload_urls = _parse_urls(args.upload) if args.upload else None
+    link_timeout_s = parse_link_timeout_s(args.link_timeout)
+    upload_urls = vehicle_urls(args.upload, "--upload") if args.upload else None
     _check_alt_frame(args)
     signing_key = _check_output_and_key(args)
     terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem,
@@ -298,20 +292,6 @@ def _check_capacity(args, missions) -> None:
                                    f"higher --altitude (fewer vantage points) or a smaller area")
 
 
-def _link_timeout(text: Optional[str]) -> Optional[float]:
-    """--link-timeout S: a finite number of seconds > 0 (None: the size-derived default)."""
-    if text is None:
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError("--link-timeout", f"expected seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise InputError("--link-timeout", f"must be a finite number of seconds > 0, "
-                                           f"got {text}")
-    return value
-
-
 def _check_alt_frame(args) -> None:
     """Altitude frames a real autopilot would misread are refused before planning."""
     if args.alt_frame == "terrain" and args.flavour == "px4":
@@ -335,13 +315,6 @@ def _check_output_and_key(args) -> Optional[bytes]:
     if shared:
         sys.stderr.write(shared_key_warning(args.signing_key) + "\n")
     return key
-
-
-def _parse_urls(text: str) -> list[str]:
-    urls = [u.strip() for u in text.split(",")]
-    if not all(urls):
-        raise InputError("--upload", f"empty URL in '{text}'")
-    return urls
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -6,21 +6,17 @@ import argparse
 import json
 import math
 import sys
-from typing import Optional, Sequence
+from typing import Sequence
 
 from ..errors import InputError, LinkError, PlanSurveyError
+from .common_cli import OneLineParser, vehicle_urls
+from .common_cli import link_timeout_s as parse_link_timeout_s
 from .upload import (DEFAULT_HOME_ALT_TOLERANCE_M, FLAVOURS, certified_home_tolerance_m,
                      check_capacity, home_problem, read_plan)
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str):  # type: ignore[override]
-        sys.stderr.write(f"{self.prog}: {message} (see --help)\n")
-        raise SystemExit(2)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _OneLineParser(prog="plan-survey upload", description=(
+    p = OneLineParser(prog="plan-survey upload", description=(
         "Upload missions already written by plan-survey (a plan directory) or one "
         ".plan/.waypoints file, without re-planning: the vehicles' homes are checked "
         "against the plan's first, every upload is verified by download."))
@@ -66,36 +62,19 @@ def _finite_flag(value: float, flag: str, *, positive: bool = False) -> float:
     return value
 
 
-def _urls(text: str) -> list[str]:
-    urls = [u.strip() for u in text.split(",")]
-    if not all(urls):
-        raise InputError("--to", f"empty URL in '{text}'")
-    return urls
-
-
-def _link_timeout(text: Optional[str]) -> Optional[float]:
-    if text is None:
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError("--link-timeout", f"expected seconds, got {text!r}") from None
-    return _finite_flag(value, "--link-timeout", positive=True)
-
-
 def upload_plan(args, progress=None) -> list[dict]:
     """Steps 1–4 of the module docstring for parsed arguments; one result dict per UAV.
     InputError (exit 2) before any link; LinkError (exit 4) for the vehicles."""
     from ..mavlink.link import connect, parse_url, upload_on_links
     from ..progress import announce, track
 
-    urls = _urls(args.to)
+    urls = vehicle_urls(args.to, "--to")
     for u in urls:
         try:
             parse_url(u, "--to")
         except LinkError as exc:
             raise InputError("--to", str(exc).removeprefix("--to: ")) from None
-    link_timeout_s = _link_timeout(args.link_timeout)
+    link_timeout_s = parse_link_timeout_s(args.link_timeout)
     tol = (certified_home_tolerance_m(args.plan) if args.home_tolerance_m is None
            else _finite_flag(args.home_tolerance_m, "--home-tolerance-m"))
     alt_tol = _finite_flag(args.home_alt_tolerance_m, "--home-alt-tolerance-m")
