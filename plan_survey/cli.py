@@ -22,7 +22,9 @@ MAX_SPEEDUP = 1000.0
 
 # model field -> CLI flag, so parameter errors name what the user typed
 _FLAG_OF_FIELD = {
-    "fov_deg": "--fov", "min_alt_m": "--min-alt", "max_alt_m": "--max-alt",
+    "fov_deg": "--fov", "sensor_width_mm": "--sensor-mm", "sensor_height_mm": "--sensor-mm",
+    "focal_length_mm": "--focal-mm", "image_width_px": "--image-px",
+    "image_height_px": "--image-px", "min_alt_m": "--min-alt", "max_alt_m": "--max-alt",
     "altitude_m": "--altitude", "delta_m": "--delta", "separation_m": "--separation",
     "clearance_m": "--clearance", "speed_m_s": "--speed", "turn_radius_m": "--turn-radius",
     "bank_deg": "--bank-deg", "v_hor_m_s": "--v-hor", "a_hor_m_s2": "--a-hor",
@@ -47,7 +49,22 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--dem", help="elevation model (GeoTIFF, SRTM .hgt, ESRI ASCII)")
     g.add_argument("--force", action="store_true", help="allow areas above 2,500 km²")
     g = p.add_argument_group("camera and vantage points")
-    g.add_argument("--fov", type=float, default=60.0, help="camera cone full angle, deg (60)")
+    g.add_argument("--fov", type=float, help="camera cone full angle, deg (60)")
+    g.add_argument("--camera", metavar="NAME",
+                   help="a rectangular survey camera from the catalogue (docs/camera.md); "
+                        "planned with the cone inscribed in its footprint")
+    g.add_argument("--sensor-mm", type=float, nargs=2, metavar=("W", "H"),
+                   help="rectangular camera: sensor width and height, mm")
+    g.add_argument("--focal-mm", type=float, metavar="F", help="rectangular camera: focal "
+                                                                "length, mm")
+    g.add_argument("--image-px", type=int, nargs=2, metavar=("W", "H"),
+                   help="rectangular camera: image width and height, pixels")
+    g.add_argument("--gsd-cm", type=float, metavar="X",
+                   help="ground sample distance to meet, cm/px: the highest altitude AGL "
+                        "becomes the one that gives it at nadir (needs a rectangular camera)")
+    g.add_argument("--capture", default="photo", choices=["photo", "video", "none"],
+                   help="camera items in the missions: one photo per vantage point, video "
+                        "from the first to the last, or none (photo)")
     g.add_argument("--altitude", type=float, help="fixed survey altitude AGL, m")
     g.add_argument("--min-alt", type=float, default=20.0, help="lowest altitude AGL, m (20)")
     g.add_argument("--max-alt", type=float, default=120.0, help="highest altitude AGL, m (120)")
@@ -108,8 +125,9 @@ def _models(args):
 
     delta_m, separation_m, clearance_m, note = _margins(args)
     try:
-        camera = Camera(fov_deg=args.fov)
-        limits = Limits(min_alt_m=args.min_alt, max_alt_m=args.max_alt, altitude_m=args.altitude,
+        camera = _camera(args)
+        max_alt_m = _gsd_ceiling(args, camera)
+        limits = Limits(min_alt_m=args.min_alt, max_alt_m=max_alt_m, altitude_m=args.altitude,
                         delta_m=delta_m, separation_m=separation_m, clearance_m=clearance_m)
         if args.vehicle == "fixed-wing":
             vehicle = FixedWing(**only_given(speed_m_s=args.speed, turn_radius_m=args.turn_radius,
@@ -129,7 +147,10 @@ def _models(args):
         for field, field_flag in _FLAG_OF_FIELD.items():
             msg = msg.replace(field, field_flag)
         raise InputError(flag, msg) from None
-    if args.altitude is not None and not (args.min_alt <= args.altitude <= args.max_alt):
+    if args.altitude is not None and not (args.min_alt <= args.altitude <= limits.max_alt_m):
+        if args.gsd_cm is not None and args.altitude > limits.max_alt_m:
+            raise InputError("--altitude", f"{args.altitude} m is above {limits.max_alt_m:.2f} m, "
+                                           f"the highest altitude with --gsd-cm {args.gsd_cm}")
         raise InputError("--altitude", f"{args.altitude} m is outside [--min-alt {args.min_alt}, "
                                        f"--max-alt {args.max_alt}] m")
     if args.uavs < 1:
@@ -145,6 +166,53 @@ def _models(args):
     if note and not args.quiet:
         sys.stderr.write(f"plan-survey: {note}\n")
     return camera, vehicle, limits
+
+
+def _camera(args):
+    """The camera of the flags: the thesis cone (--fov, 60 deg by default), a catalogue camera
+    (--camera NAME) or one given in full (--sensor-mm W H --focal-mm F --image-px W H)."""
+    from .models import Camera, camera_catalogue, catalogue_camera
+
+    full = [args.sensor_mm, args.focal_mm, args.image_px]
+    if args.camera is not None and any(v is not None for v in full):
+        raise InputError("--camera", "give a catalogue camera or --sensor-mm/--focal-mm/"
+                                     "--image-px, not both")
+    if args.fov is not None and (args.camera is not None or any(v is not None for v in full)):
+        raise InputError("--fov", "a rectangular camera's field of view follows from its "
+                                  "sensor and lens: drop --fov")
+    if args.camera is not None:
+        names = camera_catalogue()
+        key = args.camera.strip().lower()
+        if key not in names:
+            raise InputError("--camera", f"unknown camera '{args.camera}'; choose from "
+                                         f"{', '.join(sorted(names))}")
+        return catalogue_camera(key)
+    if any(v is not None for v in full):
+        flags = ("--sensor-mm", "--focal-mm", "--image-px")
+        missing = [f for f, v in zip(flags, full) if v is None]
+        if missing:
+            raise InputError(missing[0], "a rectangular camera needs --sensor-mm W H, "
+                                         "--focal-mm F and --image-px W H")
+        return Camera(sensor_width_mm=args.sensor_mm[0], sensor_height_mm=args.sensor_mm[1],
+                      focal_length_mm=args.focal_mm, image_width_px=args.image_px[0],
+                      image_height_px=args.image_px[1])
+    return Camera(fov_deg=60.0 if args.fov is None else args.fov)
+
+
+def _gsd_ceiling(args, camera) -> float:
+    """--max-alt, lowered by --gsd-cm to the highest altitude AGL that gives that GSD."""
+    if args.gsd_cm is None:
+        return args.max_alt
+    if not camera.is_rectangular:
+        raise InputError("--gsd-cm", "needs a rectangular camera (--camera NAME, or "
+                                     "--sensor-mm/--focal-mm/--image-px)")
+    if not (math.isfinite(args.gsd_cm) and args.gsd_cm > 0):
+        raise InputError("--gsd-cm", f"must be a finite number of cm/px > 0, got {args.gsd_cm}")
+    ceiling = camera.height_for_gsd_m(args.gsd_cm)
+    if ceiling < args.min_alt:
+        raise InputError("--gsd-cm", f"{args.gsd_cm} cm/px needs an altitude of at most "
+                                     f"{ceiling:.2f} m, below --min-alt {args.min_alt} m")
+    return min(args.max_alt, ceiling)
 
 
 def _margins(args) -> tuple[float, float, float, Optional[str]]:

@@ -23,6 +23,9 @@ MAX_ACCEL_M_S2 = 100.0
 MIN_TURN_RADIUS_M = 1.0       #: fixed-wing ρ, given or from speed and bank
 MAX_UAVS = 64                 #: UAVs in one plan
 MAX_SEED = 2**32 - 1          #: seeds are unsigned 32-bit
+MAX_SENSOR_MM = 100.0         #: camera sensor sides (medium format is 54 mm)
+MAX_FOCAL_MM = 2_000.0        #: camera focal length
+MAX_IMAGE_PX = 100_000        #: image sides in pixels
 
 
 class _Model(BaseModel):
@@ -31,9 +34,97 @@ class _Model(BaseModel):
 
 
 class Camera(_Model):
-    """Downward-looking camera with a cone of full angle ``fov_deg`` (α in the thesis)."""
+    """Downward-looking camera.
+
+    The thesis camera is a cone of full angle ``fov_deg`` (α). A rectangular survey camera is
+    given by its sensor (``sensor_width_mm`` × ``sensor_height_mm``), lens
+    (``focal_length_mm``) and image (``image_width_px`` × ``image_height_px``); it has
+    horizontal/vertical fields of view and a ground sample distance (:meth:`gsd_cm`). Until
+    rectangle footprints are planned, a rectangular camera is planned with the cone
+    inscribed in its footprint: ``fov_deg`` is then the smaller of its two fields of view
+    (``footprint_model`` says which model a camera is planned with).
+    """
 
     fov_deg: float = Field(60.0, gt=0.0, lt=180.0)
+    name: Optional[str] = Field(None, max_length=80)
+    sensor_width_mm: Optional[float] = Field(None, gt=0.0, le=MAX_SENSOR_MM)
+    sensor_height_mm: Optional[float] = Field(None, gt=0.0, le=MAX_SENSOR_MM)
+    focal_length_mm: Optional[float] = Field(None, gt=0.0, le=MAX_FOCAL_MM)
+    image_width_px: Optional[int] = Field(None, ge=1, le=MAX_IMAGE_PX)
+    image_height_px: Optional[int] = Field(None, ge=1, le=MAX_IMAGE_PX)
+
+    @model_validator(mode="after")
+    def _rectangle(self) -> "Camera":
+        given = [getattr(self, f) is not None for f in _SENSOR_FIELDS]
+        if not any(given):
+            return self
+        if not all(given):
+            missing = [f for f, g in zip(_SENSOR_FIELDS, given) if not g]
+            raise ValueError(f"a rectangular camera needs {', '.join(missing)} too")
+        fov = min(self.hfov_deg, self.vfov_deg)
+        if "fov_deg" in self.model_fields_set and abs(self.fov_deg - fov) > 1e-6:
+            raise ValueError(f"fov_deg {self.fov_deg} does not match the sensor and lens "
+                             f"(their smaller field of view is {fov:.6g} deg): give one or "
+                             "the other")
+        if not fov < 179.0:
+            raise ValueError(f"focal_length_mm {self.focal_length_mm} mm is too short for "
+                             f"the sensor (field of view {fov:.4g} deg)")
+        object.__setattr__(self, "fov_deg", fov)   # the inscribed cone
+        return self
+
+    @property
+    def is_rectangular(self) -> bool:
+        return self.focal_length_mm is not None
+
+    @property
+    def footprint_model(self) -> str:
+        """How the planner models what the camera sees: "cone" (the thesis camera) or
+        "inscribed cone" (a rectangular camera planned with the cone inside its footprint)."""
+        return "inscribed cone" if self.is_rectangular else "cone"
+
+    @property
+    def hfov_deg(self) -> float:
+        """Field of view across the image width (the sensor's width), degrees."""
+        if not self.is_rectangular:
+            return self.fov_deg
+        return math.degrees(2.0 * math.atan(self.sensor_width_mm / (2.0 * self.focal_length_mm)))
+
+    @property
+    def vfov_deg(self) -> float:
+        """Field of view across the image height, degrees."""
+        if not self.is_rectangular:
+            return self.fov_deg
+        return math.degrees(2.0 * math.atan(self.sensor_height_mm / (2.0 * self.focal_length_mm)))
+
+    @property
+    def dfov_deg(self) -> float:
+        """Diagonal field of view (what most spec sheets quote), degrees."""
+        if not self.is_rectangular:
+            return self.fov_deg
+        d = math.hypot(self.sensor_width_mm, self.sensor_height_mm)
+        return math.degrees(2.0 * math.atan(d / (2.0 * self.focal_length_mm)))
+
+    def gsd_cm(self, height_m: float) -> Optional[float]:
+        """Ground sample distance at nadir from ``height_m`` above flat ground (cm/px): the
+        larger of the two pixel pitches projected, pitch·h/f. None for a cone camera."""
+        if not self.is_rectangular:
+            return None
+        pitch_mm = max(self.sensor_width_mm / self.image_width_px,
+                       self.sensor_height_mm / self.image_height_px)
+        return 100.0 * height_m * pitch_mm / self.focal_length_mm
+
+    def height_for_gsd_m(self, gsd_cm: float) -> float:
+        """The highest height (m above the ground below) at which :meth:`gsd_cm` ≤ ``gsd_cm``."""
+        return gsd_cm / self.gsd_cm(1.0)
+
+    def footprint_size_m(self, height_m: float) -> tuple[float, float]:
+        """Ground footprint (width, height) in metres at ``height_m`` over flat ground (for a
+        cone camera: the square inscribed in its disk's bounding box, i.e. the diameter)."""
+        if not self.is_rectangular:
+            d = 2.0 * self.footprint_radius_m(height_m)
+            return d, d
+        return (height_m * self.sensor_width_mm / self.focal_length_mm,
+                height_m * self.sensor_height_mm / self.focal_length_mm)
 
     @property
     def half_angle_tan(self) -> float:
@@ -47,6 +138,26 @@ class Camera(_Model):
     def height_for_radius_m(self, radius_m: float) -> float:
         """Inverse of :meth:`footprint_radius_m`."""
         return radius_m / self.half_angle_tan
+
+
+_SENSOR_FIELDS = ("sensor_width_mm", "sensor_height_mm", "focal_length_mm", "image_width_px",
+                  "image_height_px")
+
+
+def camera_catalogue() -> dict[str, dict]:
+    """The shipped camera catalogue (plan_survey/data/cameras.json): name -> entry with the
+    published figures and their source."""
+    import json
+    from importlib import resources
+
+    text = resources.files("plan_survey").joinpath("data/cameras.json").read_text("utf-8")
+    return {c["name"]: c for c in json.loads(text)["cameras"]}
+
+
+def catalogue_camera(name: str) -> Camera:
+    """A rectangular :class:`Camera` from the catalogue; KeyError for an unknown name."""
+    entry = camera_catalogue()[name]
+    return Camera(name=name, **{f: entry[f] for f in _SENSOR_FIELDS})
 
 
 class Multirotor(_Model):

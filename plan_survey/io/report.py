@@ -61,7 +61,7 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
         "planning_time_s": round(float(plan.planning_time_s), 4),
         "seed": plan.seed,
         "vehicle": plan.vehicle.model_dump(),
-        "camera": plan.camera.model_dump(),
+        "camera": camera_report(plan),
         "limits": plan.limits.model_dump(),
         "fleet": {"mode": plan.fleet.mode,
                   "start_offsets_s": [round(float(t), 3) for t in plan.fleet.start_offsets_s],
@@ -74,6 +74,21 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
     if plan.flown is not None:
         report["flown"] = plan.flown
     return report
+
+
+def camera_report(plan: "SurveyPlan") -> dict:
+    """The camera's parameters plus what the plan made of them: the footprint model it was
+    planned with, its fields of view and the nadir GSD at the vantage altitudes."""
+    cam, alt = plan.camera, np.asarray(plan.vantage.alt_m, float)
+    out = {**cam.model_dump(), "footprint_model": cam.footprint_model}
+    if cam.is_rectangular:
+        out.update({"hfov_deg": round(cam.hfov_deg, 4), "vfov_deg": round(cam.vfov_deg, 4),
+                    "planned_fov_deg": round(cam.fov_deg, 4)})
+        if len(alt):
+            out["gsd_cm"] = {"min": round(cam.gsd_cm(float(alt.min())), 4),
+                             "max": round(cam.gsd_cm(float(alt.max())), 4),
+                             "reference": "nadir, at the vantage altitudes AGL"}
+    return out
 
 
 def write_plan_files(plan: "SurveyPlan", directory: Path,

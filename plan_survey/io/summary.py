@@ -52,6 +52,20 @@ def low_waypoint_warnings(plan: "SurveyPlan") -> list[str]:
     return out
 
 
+def camera_line(plan: "SurveyPlan") -> str:
+    """The camera and the footprint model it is planned with (never more than that)."""
+    cam, alt = plan.camera, np.asarray(plan.vantage.alt_m, float)
+    if not cam.is_rectangular:
+        return f"  camera        cone {cam.fov_deg:g}° (footprint model: cone)"
+    gsd = ""
+    if len(alt):
+        lo, hi = cam.gsd_cm(float(alt.min())), cam.gsd_cm(float(alt.max()))
+        gsd = (f", GSD {lo:.2f} cm/px" if abs(hi - lo) < 0.005
+               else f", GSD {lo:.2f}–{hi:.2f} cm/px") + " at nadir"
+    return (f"  camera        {cam.name or 'rectangular'} {cam.hfov_deg:.1f}°×{cam.vfov_deg:.1f}°"
+            f"{gsd} (footprint model: inscribed cone, {cam.fov_deg:.1f}°)")
+
+
 def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
                  uploaded_to: Optional[Sequence[str]] = None) -> str:
     """What was planned: area, vantage points, altitude range, coverage, per UAV length, time,
@@ -71,6 +85,7 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         f"  area          {t.area_m2 / 1e6:.4f} km² in {parts} part{'s' if parts != 1 else ''}"
         + (f" ({', '.join(extras)})" if extras else ""),
         f"  vantage       {len(v)} points ({v.method}), altitude {alt}",
+        camera_line(plan),
         f"  coverage      {100.0 * c.fraction_seen:.4f} % "
         + ("certified" if c.certified else "NOT certified") + f" ({c.method}"
         + (f", {c.resolution_m:g} m cells" if c.resolution_m else "") + ")",
