@@ -14,7 +14,7 @@ import numpy as np
 from .errors import CoverageNotCertified, InputError, PathNotCertified
 from .models import Camera, FixedWing, Limits, Multirotor, Vehicle
 from .mission import fleet as fleet_stage
-from .mission.items import ALT_FRAMES, build_missions
+from .mission.items import ALT_FRAMES, CAPTURE_MODES, FLAVOURS, build_missions
 from .mission.safety.certificate import certify_paths
 from .mission.safety.repair import repair_fleet
 from .mission.tours.registry import resolve_planner
@@ -197,7 +197,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
                 limits: Limits = Limits(), uavs: int = 1, fleet: str = "shared-loop",
                 method: str = "auto", planner: str = "auto", alt_frame: str = "relative",
                 seed: int = 0, progress: Progress = None, repair_paths: bool = True,
-                require_safe_path: bool = True) -> SurveyPlan:
+                require_safe_path: bool = True, capture: str = "photo",
+                flavour: str = "px4") -> SurveyPlan:
     """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
     cannot be certified, PathNotCertified if the flown path of a mission cannot.
 
@@ -207,10 +208,18 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     detours (:mod:`.mission.path_repair`); then the written missions' paths are certified
     (:mod:`.mission.path_certificate`). ``repair_paths=False`` and
     ``require_safe_path=False`` exist for benchmarks that measure the repair itself: such a
-    plan carries its (failed) certificate and must not be flown.
+    plan carries its (failed) certificate and must not be flown. ``capture`` (photo, video,
+    none) and ``flavour`` (px4, ardupilot) choose the camera and gimbal items
+    (:mod:`.mission.items`).
     """
     if uavs < 1:
         raise InputError("--uavs", f"need at least one UAV, got {uavs}")
+    if capture not in CAPTURE_MODES:
+        raise InputError("--capture", f"unknown capture mode '{capture}'; choose from "
+                                      f"{', '.join(CAPTURE_MODES)}")
+    if flavour not in FLAVOURS:
+        raise InputError("--flavour", f"unknown flavour '{flavour}'; choose from "
+                                      f"{', '.join(FLAVOURS)}")
     if alt_frame not in ALT_FRAMES:
         raise InputError("--alt-frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")
@@ -230,7 +239,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if repair_paths:
         say("safe paths")
         fleet_plan = repair_fleet(fleet_plan, terrain, vehicle, limits, vantage.points_m)
-    missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame)
+    missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame,
+                              capture=capture, flavour=flavour)
     say("path certificate")
     path_safety = certify_paths(missions, terrain, vehicle, limits)
     if not path_safety.certified and require_safe_path:

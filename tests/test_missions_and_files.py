@@ -40,7 +40,8 @@ def _tour(terrain, n=7, seed=3, limits=Limits()):
 def test_mission_layout_takeoff_waypoints_rtl():
     terrain = _terrain()
     pts, tour = _tour(terrain, limits=Limits(delta_m=1.5))
-    m = build_mission(tour, terrain, Multirotor(), Limits(delta_m=1.5))
+    # the camera items are tested in test_camera_items.py
+    m = build_mission(tour, terrain, Multirotor(), Limits(delta_m=1.5), capture="none")
     cmds = [it.command for it in m.items]
     assert cmds[0] == mav.MAV_CMD_NAV_TAKEOFF and cmds[-1] == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH
     assert cmds[1:-1] == [mav.MAV_CMD_NAV_WAYPOINT] * len(pts)

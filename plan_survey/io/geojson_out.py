@@ -2,7 +2,9 @@
 
 Coordinates are WGS84 lon/lat (RFC 7946). Vantage points carry ``alt_m`` (above the terrain
 surface beneath), ``footprint_radius_m`` and ``index``; tours carry ``uav`` and altitude above
-ground as the third coordinate.
+ground as the third coordinate. Trigger points (``role="trigger"``) are the waypoints after
+which a mission takes a photo (IMAGE_START_CAPTURE), with ``uav``, ``photo`` (the capture
+sequence number) and ``mission_seq`` (the waypoint's item).
 """
 from __future__ import annotations
 
@@ -14,7 +16,8 @@ import numpy as np
 import shapely
 from shapely.geometry import mapping
 
-from ..mission.types import Tour, VantageSet
+from ..mission.items import capture_points
+from ..mission.types import Mission, Tour, VantageSet
 from ..terrain.model import Terrain
 
 
@@ -29,7 +32,8 @@ def _feature(geometry: dict, **props) -> dict:
     return {"type": "Feature", "geometry": geometry, "properties": props}
 
 
-def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequence[Tour]) -> dict:
+def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequence[Tour],
+                            missions: Sequence[Mission] = ()) -> dict:
     feats = [_feature(mapping(_to_lonlat(terrain, a)), role="area") for a in terrain.areas]
     for ob in terrain.obstacles:
         feats.append(_feature(mapping(_to_lonlat(terrain, ob.footprint)), role="obstacle",
@@ -49,9 +53,16 @@ def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequen
         feats.append(_feature({"type": "LineString", "coordinates": coords}, role="tour",
                               uav=k + 1, planner=tour.planner, length_m=tour.length_m,
                               mission_time_s=tour.time_s))
+    for m in missions:
+        for k, wp in enumerate(capture_points(m)):
+            feats.append(_feature({"type": "Point",
+                                   "coordinates": [float(wp.lon_deg), float(wp.lat_deg)]},
+                                  role="trigger", uav=m.uav_id, photo=k + 1,
+                                  mission_seq=wp.seq))
     return {"type": "FeatureCollection", "features": feats}
 
 
 def write_plan_geojson(path: Path, terrain: Terrain, vantage: VantageSet,
-                       tours: Sequence[Tour]) -> None:
-    Path(path).write_text(json.dumps(plan_feature_collection(terrain, vantage, tours)) + "\n")
+                       tours: Sequence[Tour], missions: Sequence[Mission] = ()) -> None:
+    Path(path).write_text(json.dumps(plan_feature_collection(terrain, vantage, tours,
+                                                             missions)) + "\n")

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Optional
 import numpy as np
 from shapely.geometry import LineString
 
+from ..mission.items import capture_points
 from .palette import AREA_EDGE, AREA_FILL, NO_FLY_COLOUR, UNCOVERED_COLOUR, uav_colour
 
 if TYPE_CHECKING:
@@ -111,7 +112,9 @@ def _tour_data(plan, k: int, tour, mission) -> dict:
             "start": start, "length_m": float(tour.length_m), "time_s": float(tour.time_s),
             "items": len(mission.items), "alt_min_m": float(min(alts)),
             "alt_max_m": float(max(alts)), "planner": tour.planner, "status": str(tour.status),
-            "order": [int(i) for i in tour.order]}
+            "order": [int(i) for i in tour.order],
+            "triggers": [[round(float(w.lat_deg), 8), round(float(w.lon_deg), 8)]
+                         for w in capture_points(mission)]}
 
 
 #: largest side (pixels) of the raster layers (hillshade, coverage count)
@@ -315,6 +318,8 @@ def _summary_html(data: dict, plan) -> str:
 <dt>vantage points</dt><dd id="vantage-count">{len(data["vantage"])}
   ({html.escape(data["vantage_method"])})</dd>
 <dt>altitude</dt><dd>{alt}</dd>
+<dt>photos</dt><dd id="photo-count">{sum(len(t["triggers"]) for t in data["tours"])}
+  (trigger points on the map)</dd>
 <dt>fleet</dt><dd>{len(data["tours"])} UAV(s), {html.escape(data["fleet_mode"])}</dd>
 <dt>flight path</dt><dd id="path-safety">{_path_safety_text(data)}</dd>
 <dt>planned in</dt><dd>{plan.planning_time_s:.2f} s</dd>
@@ -481,6 +486,16 @@ _PAGE_JS = r"""
     });
     return m;
   });
+  // trigger points (where each mission takes a photo): rings under the vantage markers, so
+  // that a click still reaches the vantage point
+  var triggers = [];
+  data.tours.forEach(function (t) {
+    t.triggers.forEach(function (ll) {
+      triggers.push(L.circleMarker(ll, { radius: 8, className: "trigger-marker",
+        color: t.colour, weight: 2, fill: false, interactive: false }));
+    });
+  });
+  if (triggers.length) group("trigger points", triggers);
   group("vantage points", markers);
   group("home", [L.circleMarker(data.home, { radius: 7, className: "home", color: "#fff",
                                              weight: 2, fillColor: "#000", fillOpacity: 1 })

@@ -252,8 +252,19 @@ def mission_stats(mf: MissionFile) -> dict:
                                   "reference": ALT_REFERENCE.get(it.frame, "frame-defined")})
         a["min_m"] = min(a["min_m"], it.z_m)
         a["max_m"] = max(a["max_m"], it.z_m)
+    triggers, last = [], None
+    for it in mf.items:
+        if has_position(it) and it.command <= MAV_CMD_NAV_LAST:
+            last = it
+        elif it.command == mav.MAV_CMD_IMAGE_START_CAPTURE and last is not None:
+            triggers.append([last.lat_deg, last.lon_deg])
     return {
         "file": mf.path, "kind": mf.kind, "item_count": len(mf.items),
+        # IMAGE_START_CAPTURE items and the position each is taken at (the last positioned
+        # item before it); gimbal: a DO_MOUNT_CONTROL or DO_GIMBAL_MANAGER_PITCHYAW is there
+        "photo_count": by_cmd.get("IMAGE_START_CAPTURE", 0),
+        "trigger_points": triggers,
+        "gimbal_command": any(it.command in mav.GIMBAL_COMMANDS for it in mf.items),
         "items_by_command": dict(by_cmd),
         "waypoint_count": by_cmd.get("NAV_WAYPOINT", 0),
         "positioned_item_count": len(positioned),
@@ -284,6 +295,10 @@ def inspect_summary(stats: dict) -> str:
         how += ", from home" + (" and back (RTL)" if stats["returns_to_launch"] else "")
     lines.append(f"  path length   {stats['path_length_m']:,.1f} m over "
                  f"{stats['positioned_item_count']} positioned items ({how})")
+    if stats["photo_count"] or stats["gimbal_command"]:
+        lines.append(f"  photos        {stats['photo_count']} IMAGE_START_CAPTURE at "
+                     f"{len(stats['trigger_points'])} trigger points; gimbal command: "
+                     + ("yes" if stats["gimbal_command"] else "no"))
     for name, a in stats["altitude_m"].items():
         lines.append(f"  altitude      {a['min_m']:.1f}–{a['max_m']:.1f} m {a['reference']} "
                      f"(frame {a['frame']} {name})")

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Callable, Mapping, Optional
 
 import numpy as np
 
+from ..mission.items import capture_points, capture_summary
 from ..version import __version__
 from .geojson_out import write_plan_geojson
 from .html_map import write_html_map
@@ -40,6 +41,7 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
                 None if tour.notes.get("mission_time_lower_bound_s") is None
                 else round(float(tour.notes["mission_time_lower_bound_s"]), 3)),
             "item_count": len(mission.items),
+            "photo_count": len(capture_points(mission)),
             "vantage_points_visited": len(tour.order),
             "path_repair": tour.notes.get("path_repair"),
             "files": files.get(mission.uav_id, uav_file_names(mission.uav_id)),
@@ -62,6 +64,7 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
         "seed": plan.seed,
         "vehicle": plan.vehicle.model_dump(),
         "camera": camera_report(plan),
+        "capture": capture_summary(plan.missions),
         "limits": plan.limits.model_dump(),
         "fleet": {"mode": plan.fleet.mode,
                   "start_offsets_s": [round(float(t), 3) for t in plan.fleet.start_offsets_s],
@@ -74,6 +77,12 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
     if plan.flown is not None:
         report["flown"] = plan.flown
     return report
+
+
+def _firmware(mission) -> int:
+    from ..mavlink import enums as mav
+    return (mav.MAV_AUTOPILOT_ARDUPILOTMEGA if mission.flavour == "ardupilot"
+            else mav.MAV_AUTOPILOT_PX4)
 
 
 def camera_report(plan: "SurveyPlan") -> dict:
@@ -106,10 +115,12 @@ def write_plan_files(plan: "SurveyPlan", directory: Path,
     files: dict[int, list[str]] = {}
     for m in plan.missions:
         plan_name, wpl_name = uav_file_names(m.uav_id)
-        writers[plan_name] = lambda p, m=m: write_qgc_plan(m, p, fence_polygons=fence)
+        writers[plan_name] = lambda p, m=m: write_qgc_plan(m, p, fence_polygons=fence,
+                                                           firmware_type=_firmware(m))
         writers[wpl_name] = lambda p, m=m: write_wpl(m, p)
         files[m.uav_id] = [plan_name, wpl_name]
-    writers["plan.geojson"] = lambda p: write_plan_geojson(p, t, plan.vantage, plan.fleet.tours)
+    writers["plan.geojson"] = lambda p: write_plan_geojson(p, t, plan.vantage, plan.fleet.tours,
+                                                           missions=plan.missions)
     writers["plan.html"] = lambda p: write_html_map(plan, p)  # offline interactive map
     writers.update(extra or {})
     report = build_report(plan, files)

@@ -4,7 +4,15 @@ Layout of every mission (seq from 0; an ArduPilot uploader adds its home item it
   NAV_TAKEOFF above home (to the tour's first altitude),
   DO_CHANGE_SPEED wherever a tour waypoint sets a new speed (MAV_FRAME_MISSION, which both
   PX4 and ArduPilot accept for DO_ commands),
+  the gimbal pointed straight down before the first waypoint (unless ``capture="none"``):
+  PX4 DO_GIMBAL_MANAGER_PITCHYAW (pitch -90°, yaw 0 relative to the vehicle, follow mode),
+  ArduPilot DO_MOUNT_CONTROL (pitch -90°, roll 0, yaw 0, MAV_MOUNT_MODE_MAVLINK_TARGETING),
   one NAV_WAYPOINT per tour waypoint (param2 = acceptance radius, param4 = NaN: keep yaw),
+  the camera items right after a vantage waypoint (the first waypoint of each vantage point
+  in this tour; shaping points take no picture): ``capture="photo"`` one
+  IMAGE_START_CAPTURE single shot (param3 = 1 image, param4 = capture sequence number from
+  1); ``capture="video"`` VIDEO_START_CAPTURE after the first and VIDEO_STOP_CAPTURE after
+  the last,
   NAV_RETURN_TO_LAUNCH.
 Position frame: GLOBAL_RELATIVE_ALT_INT (altitude above home) unless another is asked for.
 """
@@ -27,11 +35,36 @@ FIXED_WING_TAKEOFF_PITCH_DEG = 15.0
 #: mission altitude reference name -> MAVLink frame of the position items
 ALT_FRAMES = FRAMES
 
+CAPTURE_MODES = ("photo", "video", "none")
+FLAVOURS = ("px4", "ardupilot")
+#: gimbal pitch for a nadir camera (MAVLink: positive up)
+NADIR_PITCH_DEG = -90.0
+
+
+def vantage_waypoint_indices(tour: Tour) -> list[int]:
+    """Indices of the tour waypoints at which a picture is taken: the first waypoint of each
+    vantage point (a tour may pass a vantage point again, e.g. after a detour)."""
+    seen: set[int] = set()
+    out = []
+    for k, w in enumerate(tour.waypoints):
+        if w.vantage_index is not None and w.vantage_index not in seen:
+            seen.add(w.vantage_index)
+            out.append(k)
+    return out
+
 
 def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
-                  uav_id: int = 1, alt_frame: str = "relative") -> Mission:
+                  uav_id: int = 1, alt_frame: str = "relative", capture: str = "photo",
+                  flavour: str = "px4") -> Mission:
     """MAVLink items for one UAV's tour (see the module docstring for the layout)."""
+    if capture not in CAPTURE_MODES:
+        raise ValueError(f"capture {capture!r} is not one of {CAPTURE_MODES}")
+    if flavour not in FLAVOURS:
+        raise ValueError(f"flavour {flavour!r} is not one of {FLAVOURS}")
     wps = list(tour.waypoints)
+    shots = vantage_waypoint_indices(tour) if capture != "none" else []
+    first_shot, last_shot = (shots[0], shots[-1]) if shots else (None, None)
+    shots_at = set(shots)
     xs = np.array([w.x_m for w in wps] + [terrain.home_xy_m[0]], float)
     ys = np.array([w.y_m for w in wps] + [terrain.home_xy_m[1]], float)
     agl = np.array([w.alt_m for w in wps] + [wps[0].alt_m if wps else limits.min_alt_m])
@@ -49,7 +82,15 @@ def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits
         param4=math.nan, lat_deg=home_lat, lon_deg=home_lon, z_m=float(z[-1]))
     speed_type = (mav.SPEED_TYPE_AIRSPEED if isinstance(vehicle, FixedWing)
                   else mav.SPEED_TYPE_GROUNDSPEED)
+    if shots:
+        if flavour == "ardupilot":
+            add(frame=mav.MAV_FRAME_MISSION, command=mav.MAV_CMD_DO_MOUNT_CONTROL,
+                param1=NADIR_PITCH_DEG, z_m=float(mav.MAV_MOUNT_MODE_MAVLINK_TARGETING))
+        else:
+            add(frame=mav.MAV_FRAME_MISSION, command=mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+                param1=NADIR_PITCH_DEG, param2=0.0, param3=math.nan, param4=math.nan)
     current_speed = None
+    photo_seq = 0
     for k, w in enumerate(wps):
         if w.speed_m_s is not None and w.speed_m_s != current_speed:
             add(frame=mav.MAV_FRAME_MISSION, command=mav.MAV_CMD_DO_CHANGE_SPEED,
@@ -58,20 +99,51 @@ def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits
         radius = limits.delta_m if w.acceptance_radius_m is None else w.acceptance_radius_m
         add(frame=frame, command=mav.MAV_CMD_NAV_WAYPOINT, param2=float(radius),
             param4=math.nan, lat_deg=float(lat[k]), lon_deg=float(lon[k]), z_m=float(z[k]))
+        if k in shots_at and capture == "photo":
+            photo_seq += 1
+            add(frame=mav.MAV_FRAME_MISSION, command=mav.MAV_CMD_IMAGE_START_CAPTURE,
+                param1=0.0, param2=0.0, param3=1.0, param4=float(photo_seq))
+        if capture == "video" and k == first_shot:
+            add(frame=mav.MAV_FRAME_MISSION, command=mav.MAV_CMD_VIDEO_START_CAPTURE)
+        if capture == "video" and k == last_shot:
+            add(frame=mav.MAV_FRAME_MISSION, command=mav.MAV_CMD_VIDEO_STOP_CAPTURE)
     add(frame=mav.MAV_FRAME_MISSION, command=mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
     return Mission(
         uav_id=uav_id, items=items, home_lat_deg=home_lat, home_lon_deg=home_lon,
         home_amsl_m=terrain.home_ground_amsl_m, vehicle_kind=vehicle.kind,
         cruise_speed_m_s=vehicle.cruise_speed_m_s,
         hover_speed_m_s=getattr(vehicle, "v_hor_m_s", vehicle.cruise_speed_m_s),
-        alt_frame=alt_frame,
+        alt_frame=alt_frame, flavour=flavour,
         # a GeoJSON loaded without --dem leaves the ground at the 0.0 default: unknown
         home_amsl_known=terrain.elevation is not None or terrain.ground_amsl_m != 0.0,
     )
 
 
 def build_missions(tours: Sequence[Tour], terrain: Terrain, vehicle: Vehicle, limits: Limits,
-                   *, alt_frame: str = "relative") -> list[Mission]:
+                   *, alt_frame: str = "relative", capture: str = "photo",
+                   flavour: str = "px4") -> list[Mission]:
     """One mission per tour, UAV ids from 1."""
-    return [build_mission(t, terrain, vehicle, limits, uav_id=k + 1, alt_frame=alt_frame)
+    return [build_mission(t, terrain, vehicle, limits, uav_id=k + 1, alt_frame=alt_frame,
+                          capture=capture, flavour=flavour)
             for k, t in enumerate(tours)]
+
+
+def capture_points(mission: Mission) -> list[MissionItem]:
+    """The NAV_WAYPOINT after which each IMAGE_START_CAPTURE of ``mission`` is taken."""
+    out, last = [], None
+    for it in mission.items:
+        if it.command == mav.MAV_CMD_NAV_WAYPOINT:
+            last = it
+        elif it.command == mav.MAV_CMD_IMAGE_START_CAPTURE and last is not None:
+            out.append(last)
+    return out
+
+
+def capture_summary(missions: Sequence[Mission]) -> dict:
+    """What the missions' camera items do: the mode, the number of photos (per UAV and in
+    all) and whether video is recorded."""
+    per = [len(capture_points(m)) for m in missions]
+    video = any(it.command == mav.MAV_CMD_VIDEO_START_CAPTURE for m in missions
+                for it in m.items)
+    mode = "photo" if sum(per) else ("video" if video else "none")
+    return {"mode": mode, "photo_count": int(sum(per)), "photos_per_uav": per}

@@ -169,6 +169,8 @@ class Mission:
     #: whether ``home_amsl_m`` is the real ground altitude (from a DEM or the Terrain's
     #: stated ground level) or the 0 m placeholder of terrain loaded without one
     home_amsl_known: bool = True
+    #: autopilot the items are written for ("px4" or "ardupilot": the gimbal command differs)
+    flavour: str = "px4"
 
 
 def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
