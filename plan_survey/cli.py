@@ -62,6 +62,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--gsd-cm", type=float, metavar="X",
                    help="ground sample distance to meet, cm/px: the highest altitude AGL "
                         "becomes the one that gives it at nadir (needs a rectangular camera)")
+    g.add_argument("--footprint", default="cone", choices=["cone", "rectangle"],
+                   help="footprint model: the cone (inscribed in a rectangular camera's "
+                        "footprint) or, for a rectangular camera on flat open ground, its "
+                        "rectangles on a lattice at one yaw (cone)")
+    g.add_argument("--yaw", type=float, metavar="DEG",
+                   help="with --footprint rectangle: the footprints' yaw, compass degrees "
+                        "(default: searched)")
     g.add_argument("--capture", default="photo", choices=["photo", "video", "none"],
                    help="camera items in the missions: one photo per vantage point, video "
                         "from the first to the last, or none (photo)")
@@ -199,6 +206,16 @@ def _camera(args):
     return Camera(fov_deg=60.0 if args.fov is None else args.fov)
 
 
+def _yaw(args) -> Optional[float]:
+    if args.yaw is None:
+        return None
+    if args.footprint != "rectangle":
+        raise InputError("--yaw", "only with --footprint rectangle")
+    if not math.isfinite(args.yaw):
+        raise InputError("--yaw", f"must be a finite number of degrees, got {args.yaw}")
+    return args.yaw % 360.0
+
+
 def _gsd_ceiling(args, camera) -> float:
     """--max-alt, lowered by --gsd-cm to the highest altitude AGL that gives that GSD."""
     if args.gsd_cm is None:
@@ -269,7 +286,9 @@ def run_plan(args) -> int:
     terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem)
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
                        fleet=args.fleet, method=args.method, planner=args.planner,
-                       alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args))
+                       alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args),
+                       capture=args.capture, flavour=args.flavour,
+                       footprint=args.footprint, yaw_deg=_yaw(args))
     if upload_urls is not None and len(upload_urls) != len(plan.missions):
         raise InputError("--upload", f"{len(upload_urls)} URL(s) for {len(plan.missions)} "
                                      f"mission(s): give one URL per UAV")
@@ -278,6 +297,11 @@ def run_plan(args) -> int:
         plan.flown = simulate_and_certify(plan, flavour=args.flavour, speedup=args.speedup,
                                           progress=_progress(args),
                                           link_timeout_s=link_timeout_s)
+        if not plan.flown.get("coverage_certified", True):
+            from .errors import FlownCoverageNotCertified
+            raise FlownCoverageNotCertified(plan.flown["uncovered_area_m2"],
+                                            plan.flown["coverage_fraction"],
+                                            plan.flown.get("nadir_photos", 0))
         flown_safety = plan.flown.get("path_safety") or {}
         if not flown_safety.get("certified", True):
             from .errors import PathNotCertified

@@ -47,6 +47,20 @@ class CoverageNotCertified(PlanSurveyError):
         self.fraction_seen = fraction_seen
 
 
+class FlownCoverageNotCertified(CoverageNotCertified):
+    """The simulated flight's photos do not see the whole area (e.g. a mission without
+    capture items takes none). Exit code 3."""
+
+    def __init__(self, uncovered_area_m2: float, fraction_seen: float, photos: int):
+        PlanSurveyError.__init__(
+            self, f"flown coverage not certified: the {photos} photo(s) taken in the simulated "
+                  f"flight leave {uncovered_area_m2:.3f} m² of the area unseen (fraction seen "
+                  f"{fraction_seen:.6f})")
+        self.uncovered_area_m2 = uncovered_area_m2
+        self.fraction_seen = fraction_seen
+        self.photos = photos
+
+
 class PathNotCertified(PlanSurveyError):
     """The flown path of a mission could not be certified safe (exit code 3): the message
     names the UAV, the leg and what it meets."""

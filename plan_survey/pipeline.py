@@ -137,6 +137,43 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     return replace(vantage, alt_m=alt, notes=notes), certificate
 
 
+FOOTPRINTS = ("cone", "rectangle")
+
+
+def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
+                               vehicle: Vehicle, yaw_deg: Optional[float] = None,
+                               seed: int = 0, progress: Progress = None
+                               ) -> tuple[VantageSet, CoverageCertificate]:
+    """Rectangle footprints (a rectangular camera, multirotor, flat open ground): the
+    rectangular lattice (:mod:`.mission.vantage.rect_lattice`) certified by the exact union
+    of its rectangles (:mod:`.mission.coverage.rect`), δ-robust as the disk plan is: planned
+    and certified at altitudes lowered by s = δ·(1 + 1/a) (a = the smaller half-size per
+    metre of height) and raised by s, so that a camera anywhere within δ of a vantage point
+    (and at its yaw) sees the certified rectangle."""
+    from .mission.coverage.rect import certify_rectangles
+    from .mission.vantage.rect_lattice import rect_lattice_vantage_set
+
+    if not camera.is_rectangular:
+        raise InputError("--footprint", "rectangle needs a rectangular camera (--camera NAME, "
+                                        "or --sensor-mm/--focal-mm/--image-px)")
+    if _needs_line_of_sight(terrain):
+        raise InputError("--footprint", "rectangle footprints are certified on flat open "
+                                        "ground only (no obstacles, no DEM) so far")
+    if not isinstance(vehicle, Multirotor):
+        raise InputError("--footprint", "rectangle footprints need a multirotor (the yaw is "
+                                        "commanded at each waypoint)")
+    say = progress or (lambda message: None)
+    shift = delta_robust_altitude_shift_m(camera, limits)
+    low = _shift_limits(limits, shift)
+    vantage = rect_lattice_vantage_set(terrain, camera, low, yaw_deg=yaw_deg, seed=seed)
+    say("coverage certificate")
+    certificate = certify_rectangles(vantage, terrain, camera)
+    notes = {**vantage.notes, "delta_robust_shift_m": shift}
+    alt = vantage.alt_m + shift if limits.altitude_m is None else \
+        np.full_like(vantage.alt_m, limits.altitude_m)
+    return replace(vantage, alt_m=alt, notes=notes), certificate
+
+
 def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
                planner: str = "auto", uavs: int = 1, fleet: str = "shared-loop",
                seed: int = 0, repair_paths: bool = True) -> FleetPlan:
@@ -198,7 +235,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
                 method: str = "auto", planner: str = "auto", alt_frame: str = "relative",
                 seed: int = 0, progress: Progress = None, repair_paths: bool = True,
                 require_safe_path: bool = True, capture: str = "photo",
-                flavour: str = "px4") -> SurveyPlan:
+                flavour: str = "px4", footprint: str = "cone",
+                yaw_deg: Optional[float] = None) -> SurveyPlan:
     """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
     cannot be certified, PathNotCertified if the flown path of a mission cannot.
 
@@ -210,7 +248,9 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     ``require_safe_path=False`` exist for benchmarks that measure the repair itself: such a
     plan carries its (failed) certificate and must not be flown. ``capture`` (photo, video,
     none) and ``flavour`` (px4, ardupilot) choose the camera and gimbal items
-    (:mod:`.mission.items`).
+    (:mod:`.mission.items`). ``footprint="rectangle"`` plans a rectangular camera's real
+    footprints (:func:`certified_rect_vantage_set`; ``yaw_deg`` fixes their yaw, else it is
+    searched); ``"cone"`` plans the cone (inscribed in a rectangular camera's footprint).
     """
     if uavs < 1:
         raise InputError("--uavs", f"need at least one UAV, got {uavs}")
@@ -220,6 +260,9 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if flavour not in FLAVOURS:
         raise InputError("--flavour", f"unknown flavour '{flavour}'; choose from "
                                       f"{', '.join(FLAVOURS)}")
+    if footprint not in FOOTPRINTS:
+        raise InputError("--footprint", f"unknown footprint model '{footprint}'; choose from "
+                                        f"{', '.join(FOOTPRINTS)}")
     if alt_frame not in ALT_FRAMES:
         raise InputError("--alt-frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")
@@ -228,8 +271,13 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say("vantage points")
-    vantage, certificate = certified_vantage_set(terrain, camera, limits, method=method,
-                                                 seed=seed, progress=progress)
+    if footprint == "rectangle":
+        vantage, certificate = certified_rect_vantage_set(
+            terrain, camera, limits, vehicle=vehicle, yaw_deg=yaw_deg, seed=seed,
+            progress=progress)
+    else:
+        vantage, certificate = certified_vantage_set(terrain, camera, limits, method=method,
+                                                     seed=seed, progress=progress)
     if not certificate.certified:
         raise CoverageNotCertified(certificate.uncovered_area_m2, certificate.fraction_seen)
     say("tours")
@@ -240,7 +288,7 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
         say("safe paths")
         fleet_plan = repair_fleet(fleet_plan, terrain, vehicle, limits, vantage.points_m)
     missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame,
-                              capture=capture, flavour=flavour)
+                              capture=capture, flavour=flavour, yaw_deg=vantage.yaw_deg)
     say("path certificate")
     path_safety = certify_paths(missions, terrain, vehicle, limits)
     if not path_safety.certified and require_safe_path:

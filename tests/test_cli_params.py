@@ -63,4 +63,6 @@ def test_good_run_writes_every_file_and_report_keys(tmp_path, capsys):
     assert report["altitude_m"]["min"] == report["altitude_m"]["max"] == 109.0
     uav = report["uavs"][0]
     assert {"id", "path_length_m", "mission_time_s", "item_count", "files"} <= set(uav)
-    assert uav["item_count"] == report["vantage_point_count"] + 2  # takeoff + waypoints + RTL
+    # takeoff + gimbal + (waypoint + capture) per vantage point + RTL
+    assert uav["item_count"] == 2 * report["vantage_point_count"] + 3
+    assert uav["photo_count"] == report["vantage_point_count"]

@@ -45,7 +45,9 @@ def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequen
         for i in range(len(vantage)):
             feats.append(_feature({"type": "Point", "coordinates": [float(lon[i]), float(lat[i])]},
                                   role="vantage", index=i, alt_m=float(vantage.alt_m[i]),
-                                  footprint_radius_m=float(vantage.footprint_radius_m[i])))
+                                  footprint_radius_m=float(vantage.footprint_radius_m[i]),
+                                  **({} if vantage.yaw_deg is None else
+                                     {"yaw_deg": float(vantage.yaw_deg[i])})))
     for k, tour in enumerate(tours):
         p = np.asarray(tour.path_m, float)
         lon, lat = terrain.frame.to_wgs84(p[:, 0], p[:, 1])

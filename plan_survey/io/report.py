@@ -89,7 +89,11 @@ def camera_report(plan: "SurveyPlan") -> dict:
     """The camera's parameters plus what the plan made of them: the footprint model it was
     planned with, its fields of view and the nadir GSD at the vantage altitudes."""
     cam, alt = plan.camera, np.asarray(plan.vantage.alt_m, float)
-    out = {**cam.model_dump(), "footprint_model": cam.footprint_model}
+    rect = getattr(plan.vantage, "yaw_deg", None) is not None
+    out = {**cam.model_dump(),
+           "footprint_model": "rectangle" if rect else cam.footprint_model}
+    if rect and len(plan.vantage):
+        out["footprint_yaw_deg"] = round(float(plan.vantage.yaw_deg[0]), 6)
     if cam.is_rectangular:
         out.update({"hfov_deg": round(cam.hfov_deg, 4), "vfov_deg": round(cam.vfov_deg, 4),
                     "planned_fov_deg": round(cam.fov_deg, 4)})

@@ -62,8 +62,22 @@ def camera_line(plan: "SurveyPlan") -> str:
         lo, hi = cam.gsd_cm(float(alt.min())), cam.gsd_cm(float(alt.max()))
         gsd = (f", GSD {lo:.2f} cm/px" if abs(hi - lo) < 0.005
                else f", GSD {lo:.2f}–{hi:.2f} cm/px") + " at nadir"
+    model = (f"footprint model: rectangle, yaw {float(plan.vantage.yaw_deg[0]):.1f}°"
+             if getattr(plan.vantage, "yaw_deg", None) is not None and len(plan.vantage)
+             else f"footprint model: inscribed cone, {cam.fov_deg:.1f}°")
     return (f"  camera        {cam.name or 'rectangular'} {cam.hfov_deg:.1f}°×{cam.vfov_deg:.1f}°"
-            f"{gsd} (footprint model: inscribed cone, {cam.fov_deg:.1f}°)")
+            f"{gsd} ({model})")
+
+
+def capture_line(plan: "SurveyPlan") -> str:
+    from ..mission.items import capture_summary
+    cap = capture_summary(plan.missions)
+    if cap["mode"] == "photo":
+        return (f"  photos        {cap['photo_count']} (one IMAGE_START_CAPTURE at each vantage "
+                "waypoint, gimbal pointed down first)")
+    if cap["mode"] == "video":
+        return "  video         recorded from the first vantage point to the last"
+    return "  camera items  none (--capture none): the missions take no pictures"
 
 
 def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
@@ -86,6 +100,7 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         + (f" ({', '.join(extras)})" if extras else ""),
         f"  vantage       {len(v)} points ({v.method}), altitude {alt}",
         camera_line(plan),
+        capture_line(plan),
         f"  coverage      {100.0 * c.fraction_seen:.4f} % "
         + ("certified" if c.certified else "NOT certified") + f" ({c.method}"
         + (f", {c.resolution_m:g} m cells" if c.resolution_m else "") + ")",
@@ -121,7 +136,12 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         f = plan.flown
         sep = f.get("min_separation_m")  # None for a single UAV
         sep_text = "–" if sep is None else f"{sep:.1f} m"
-        lines.append(f"  flown         coverage {100.0 * f.get('coverage_fraction', 0):.4f} %, "
+        basis = (f" from {f.get('nadir_photos', 0)} photos" if f.get("coverage_basis") == "photos"
+                 else " from the video" if f.get("coverage_basis") == "video" else "")
+        track = ("" if f.get("track_coverage_fraction") is None else
+                 f" (track {100.0 * f['track_coverage_fraction']:.4f} %)")
+        lines.append(f"  flown         coverage {100.0 * f.get('coverage_fraction', 0):.4f} %"
+                     f"{basis}{track}, "
                      f"min separation {sep_text}, "
                      f"{(f.get('mission_time_s') or 0) / 60.0:.1f} min")
         fps = f.get("path_safety")

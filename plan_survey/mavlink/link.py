@@ -204,6 +204,8 @@ class Telemetry:
     home: object = None
     statustext: list = field(default_factory=list)
     reached: list = field(default_factory=list)
+    #: CAMERA_IMAGE_CAPTURED messages from the vehicle's camera component(s)
+    images: list = field(default_factory=list)
 
     @property
     def armed(self) -> bool:
@@ -370,6 +372,8 @@ class MavlinkLink:
             tel.home = m
         elif t == "MISSION_ITEM_REACHED":
             tel.reached.append(m.seq)
+        elif t == "CAMERA_IMAGE_CAPTURED":
+            tel.images.append(m)
         elif t == "STATUSTEXT":
             tel.statustext.append(m.text)
             del tel.statustext[:-20]

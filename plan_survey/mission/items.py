@@ -7,7 +7,8 @@ Layout of every mission (seq from 0; an ArduPilot uploader adds its home item it
   the gimbal pointed straight down before the first waypoint (unless ``capture="none"``):
   PX4 DO_GIMBAL_MANAGER_PITCHYAW (pitch -90°, yaw 0 relative to the vehicle, follow mode),
   ArduPilot DO_MOUNT_CONTROL (pitch -90°, roll 0, yaw 0, MAV_MOUNT_MODE_MAVLINK_TARGETING),
-  one NAV_WAYPOINT per tour waypoint (param2 = acceptance radius, param4 = NaN: keep yaw),
+  one NAV_WAYPOINT per tour waypoint (param2 = acceptance radius, param4 = NaN: keep yaw;
+  with rectangle footprints (``yaw_deg``) a vantage waypoint's param4 is its footprint yaw),
   the camera items right after a vantage waypoint (the first waypoint of each vantage point
   in this tour; shaping points take no picture): ``capture="photo"`` one
   IMAGE_START_CAPTURE single shot (param3 = 1 image, param4 = capture sequence number from
@@ -19,7 +20,7 @@ Position frame: GLOBAL_RELATIVE_ALT_INT (altitude above home) unless another is 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -55,7 +56,7 @@ def vantage_waypoint_indices(tour: Tour) -> list[int]:
 
 def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
                   uav_id: int = 1, alt_frame: str = "relative", capture: str = "photo",
-                  flavour: str = "px4") -> Mission:
+                  flavour: str = "px4", yaw_deg: Optional[np.ndarray] = None) -> Mission:
     """MAVLink items for one UAV's tour (see the module docstring for the layout)."""
     if capture not in CAPTURE_MODES:
         raise ValueError(f"capture {capture!r} is not one of {CAPTURE_MODES}")
@@ -97,8 +98,10 @@ def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits
                 param1=float(speed_type), param2=float(w.speed_m_s), param3=-1.0)
             current_speed = w.speed_m_s
         radius = limits.delta_m if w.acceptance_radius_m is None else w.acceptance_radius_m
+        yaw = (math.nan if yaw_deg is None or w.vantage_index is None
+               else float(yaw_deg[w.vantage_index]) % 360.0)
         add(frame=frame, command=mav.MAV_CMD_NAV_WAYPOINT, param2=float(radius),
-            param4=math.nan, lat_deg=float(lat[k]), lon_deg=float(lon[k]), z_m=float(z[k]))
+            param4=yaw, lat_deg=float(lat[k]), lon_deg=float(lon[k]), z_m=float(z[k]))
         if k in shots_at and capture == "photo":
             photo_seq += 1
             add(frame=mav.MAV_FRAME_MISSION, command=mav.MAV_CMD_IMAGE_START_CAPTURE,
@@ -121,10 +124,12 @@ def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits
 
 def build_missions(tours: Sequence[Tour], terrain: Terrain, vehicle: Vehicle, limits: Limits,
                    *, alt_frame: str = "relative", capture: str = "photo",
-                   flavour: str = "px4") -> list[Mission]:
-    """One mission per tour, UAV ids from 1."""
+                   flavour: str = "px4", yaw_deg: Optional[np.ndarray] = None
+                   ) -> list[Mission]:
+    """One mission per tour, UAV ids from 1; ``yaw_deg`` (per vantage point) for rectangle
+    footprints."""
     return [build_mission(t, terrain, vehicle, limits, uav_id=k + 1, alt_frame=alt_frame,
-                          capture=capture, flavour=flavour)
+                          capture=capture, flavour=flavour, yaw_deg=yaw_deg)
             for k, t in enumerate(tours)]
 
 

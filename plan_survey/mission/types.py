@@ -42,11 +42,14 @@ class VantageSet:
     method: str
     status: PlannerStatus = PlannerStatus.EXACT
     notes: dict = field(default_factory=dict)
+    #: (n,) yaw of each footprint, compass degrees (rectangle footprints); None for disks
+    yaw_deg: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         n = len(self.xy_m)
         assert self.xy_m.shape == (n, 2), self.xy_m.shape
         assert self.alt_m.shape == (n,) and self.footprint_radius_m.shape == (n,)
+        assert self.yaw_deg is None or np.shape(self.yaw_deg) == (n,)
 
     def __len__(self) -> int:
         return len(self.xy_m)

@@ -68,6 +68,10 @@ class FlownTrack:
     survey_window_s: tuple
     #: simulated instants at which the UAV was below the ground (a plan into the terrain)
     terrain_contacts: int = 0
+    #: the photos its camera took (sim/camera.py Capture records)
+    captures: list = field(default_factory=list)
+    #: [start_t_s, stop_t_s] of each video recording
+    videos: list = field(default_factory=list)
 
 
 @dataclass
@@ -101,6 +105,8 @@ class FlownResult:
     wall_time_s: float
     uploads: list = field(default_factory=list)
     sync_start_t_s: Optional[float] = None
+    #: per UAV, the distinct CAMERA_IMAGE_CAPTURED messages our ground station received
+    images_received: list = field(default_factory=list)
 
     @property
     def all_waypoints_reached(self) -> bool:
@@ -125,6 +131,8 @@ class FlownResult:
             "terrain_contacts": sum(t.terrain_contacts for t in self.tracks),
             "waypoints_reached": sum(w.reached for w in self.waypoints),
             "waypoints_total": len(self.waypoints),
+            "photos_taken": sum(len(t.captures) for t in self.tracks),
+            "camera_image_captured_received": sum(self.images_received),
             "speedup": self.speedup,
             "achieved_speedup": round(self.achieved_speedup, 1),
             "wall_time_s": round(self.wall_time_s, 2),
@@ -208,7 +216,7 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
                   progress=None, fleet=None, dt_s: float = 0.05,
                   max_sim_time_s: Optional[float] = None, signing_key: Optional[bytes] = None,
                   wall_timeout_s: Optional[float] = None,
-                  link_timeout_s: Optional[float] = None) -> FlownResult:
+                  link_timeout_s: Optional[float] = None, camera=None) -> FlownResult:
     """Fly ``missions`` (types.Mission, one per UAV) in the simulator; see module docstring.
 
     ``vehicle`` is the models.Multirotor/FixedWing flown by every UAV; ``terrain`` gives the
@@ -216,6 +224,7 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
     vehicle cannot be reached, rejects its mission, or does not finish within
     ``max_sim_time_s`` simulated seconds (default: generous, from the mission length).
     ``link_timeout_s`` overrides the deadline of each mission transfer (``--link-timeout``).
+    ``camera`` (a models.Camera) is what each vehicle's MAVLink camera describes itself as.
     """
     m = len(missions)
     if m == 0:
@@ -244,7 +253,8 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
     for k, mis in enumerate(missions):
         v = SimVehicle(k + 1, vehicle, flavour=flavour, home_lat_deg=mis.home_lat_deg,
                        home_lon_deg=mis.home_lon_deg, home_amsl_m=mis.home_amsl_m,
-                       frame=frame, ground_amsl=ground, signing_key=signing_key)
+                       frame=frame, ground_amsl=ground, signing_key=signing_key,
+                       camera=camera)
         world.add_vehicle(v)
         sims.append(v)
     first = 1 if flavour == ARDUPILOT else 0   # vehicle seq of Mission item 0
@@ -308,12 +318,16 @@ def simulate_plan(missions: Sequence, terrain, vehicle, *, flavour: str = PX4,
                 world.resume()
         _fly_until_landed(world, sims, links, world.sim_t + max_sim_time_s,
                           wall0 + wall_timeout_s, progress)
+        _pump_all(links, 0.1, world)     # the last messages in flight
+        images = [len({m.image_index for m in ln.telemetry.images}) for ln in links]
     finally:
         for ln in links:
             ln.close()
         world.stop()
-    return _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, sync_t,
-                    time.monotonic() - wall0)
+    result = _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, sync_t,
+                      time.monotonic() - wall0)
+    result.images_received = images
+    return result
 
 
 def _pump_all(links, seconds: float, world: Optional[SimWorld] = None) -> None:
@@ -395,7 +409,9 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
         t_begin = sync_t if sync_t is not None else (min(nav_t) if nav_t else math.inf)
         window = (t_begin, max(nav_t) if nav_t else -math.inf)
         tracks.append(FlownTrack(mis.uav_id, arr[:, 0], xyz, xyz[:, 2] - g, reached,
-                                 v.start_t, v.landed_t, window, len(v.terrain_contacts)))
+                                 v.start_t, v.landed_t, window, len(v.terrain_contacts),
+                                 list(v.camera.captures),
+                                 [list(iv) for iv in v.camera.videos]))
         per_uav.append(math.nan if v.landed_t is None or v.start_t is None
                        else v.landed_t - v.start_t)
         for k in sorted(navs):
@@ -441,31 +457,85 @@ def tracks_for_certificate(result: FlownResult) -> list[np.ndarray]:
             for tr in result.tracks]
 
 
+#: a photo counts for coverage if the gimbal pointed this close to straight down (deg)
+NADIR_TOLERANCE_DEG = 1.0
+
+
+def capture_positions_m(result: FlownResult, terrain, *, with_heading: bool = False
+                        ) -> np.ndarray:
+    """(k, 3) x, y, altitude AGL of every nadir photo of the flight (oblique ones, taken with
+    the gimbal not pointed down, are left out: they do not show the footprint planned);
+    ``with_heading`` adds a fourth column, the heading in compass degrees."""
+    rows = [(c.x_m, c.y_m, c.z_amsl_m, math.degrees(c.heading_rad) % 360.0)
+            for tr in result.tracks for c in tr.captures
+            if abs(c.gimbal_pitch_deg + 90.0) <= NADIR_TOLERANCE_DEG]
+    p = np.array(rows, float).reshape(-1, 4)
+    if not with_heading:
+        p = p[:, :3].copy()
+    if len(p):
+        p[:, 2] -= np.asarray(terrain.ground_amsl(p[:, 0], p[:, 1]), float)
+    return p
+
+
+def video_tracks(result: FlownResult) -> list[np.ndarray]:
+    """The parts of the tracks (certificate layout) recorded on video."""
+    out = []
+    for tr, full in zip(result.tracks, tracks_for_certificate(result)):
+        for start, stop in tr.videos:
+            stop = tr.t_s[-1] if stop is None else stop
+            keep = (full[:, 0] >= start) & (full[:, 0] <= stop)
+            if keep.sum() >= 2:
+                out.append(full[keep])
+    return out
+
+
 def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
                          progress=None, link_timeout_s: Optional[float] = None) -> dict:
     """Fly a plan.SurveyPlan in the simulator; the report's ``flown`` section.
 
-    The flown coverage is the plan's own certifier applied to camera positions sampled
-    along the flown tracks (mission/coverage/flown.py), counting samples at or above the lowest
-    planned vantage altitude minus δ (take-off and landing below it do not count), spaced
-    max(0.5 m, min(2δ, R_min/10)) apart (R_min the smallest planned footprint radius: the
-    samples must be dense enough that one lies near every vantage point the UAV passed).
+    The flown coverage (``coverage_fraction``) is the plan's own certifier applied to the
+    photos the simulated cameras took (position and altitude of each, gimbal pointed down;
+    mission/coverage/flown.py): a picture not taken covers nothing. With video, the track
+    samples recorded on video are the camera positions instead. ``track_coverage_fraction``
+    is the same certifier on camera positions sampled along the whole flown tracks, counting
+    samples at or above the lowest planned vantage altitude minus δ (take-off and landing
+    below it do not count), spaced max(0.5 m, min(2δ, R_min/10)) apart (R_min the smallest
+    planned footprint radius): what the aircraft flew over, not what it photographed.
     """
-    from ..mission.coverage.flown import flown_certificate
+    from ..mission.coverage.flown import capture_certificate, flown_certificate
     from ..pipeline import choose_certifier
 
     result = simulate_plan(plan.missions, plan.terrain, plan.vehicle, flavour=flavour,
                            speedup=speedup, progress=progress, fleet=plan.fleet,
-                           link_timeout_s=link_timeout_s)
+                           link_timeout_s=link_timeout_s, camera=plan.camera)
     limits = plan.limits
     alts = np.asarray(plan.vantage.alt_m, float)
     radii = np.asarray(plan.vantage.footprint_radius_m, float)
     min_alt = float(alts.min()) - limits.delta_m if len(alts) else limits.min_alt_m
     r_min = float(radii.min()) if len(radii) else limits.delta_m
     spacing = max(0.5, min(2.0 * limits.delta_m, 0.1 * r_min))
-    cert = flown_certificate(tracks_for_certificate(result), plan.terrain, plan.camera,
-                             choose_certifier(plan.terrain), min_alt_m=min_alt,
-                             spacing_m=spacing)
+    certify = choose_certifier(plan.terrain)
+    track_cert = flown_certificate(tracks_for_certificate(result), plan.terrain, plan.camera,
+                                   certify, min_alt_m=min_alt, spacing_m=spacing)
+    photos = capture_positions_m(result, plan.terrain)
+    videos = video_tracks(result)
+    if videos and not len(photos):
+        cert = flown_certificate(videos, plan.terrain, plan.camera, certify,
+                                 min_alt_m=min_alt, spacing_m=spacing)
+        basis = "video"
+    elif getattr(plan.vantage, "yaw_deg", None) is not None:
+        # rectangle footprints: each photo's rectangle at its position, altitude and heading
+        from ..mission.coverage.rect import certify_rectangles
+        from ..mission.types import VantageSet
+        ph = capture_positions_m(result, plan.terrain, with_heading=True)
+        vs = VantageSet(xy_m=ph[:, :2].copy(), alt_m=ph[:, 2].copy(),
+                        footprint_radius_m=plan.camera.footprint_radius_m(1.0) * ph[:, 2],
+                        method="flown-captures", yaw_deg=ph[:, 3].copy())
+        cert = certify_rectangles(vs, plan.terrain, plan.camera)
+        basis = "photos"
+    else:
+        cert = capture_certificate(photos, plan.terrain, plan.camera, certify)
+        basis = "photos"
     from ..mission.safety.certificate import certify_flown_tracks
 
     out = result.to_report()
@@ -478,6 +548,10 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
         "coverage_certified": bool(cert.certified),
         "uncovered_area_m2": float(cert.uncovered_area_m2),
         "coverage_method": cert.method,
+        "coverage_basis": basis,
+        "nadir_photos": int(len(photos)),
+        "track_coverage_fraction": float(track_cert.fraction_seen),
+        "track_coverage_certified": bool(track_cert.certified),
         "coverage_sample_spacing_m": spacing,
         "coverage_min_alt_agl_m": min_alt,
         "mission_time_s": out["flown_mission_time_s"],

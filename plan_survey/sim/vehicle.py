@@ -20,7 +20,9 @@ Flavour behaviour modelled (documented simplifications in docs/mavlink.md):
 * ArduPilot's mission seq 0 is home; execution starts at seq 1.
 * A waypoint is reached when the 3-D distance is within its acceptance radius (param2, or
   the vehicle default if 0); hold time param1 is honoured; DO_CHANGE_SPEED sets the cruise
-  speed (capped at v_hor for a multirotor); DO_JUMP is honoured; other DO_ commands are
+  speed (capped at v_hor for a multirotor); DO_JUMP is honoured; the gimbal and camera items
+  (DO_GIMBAL_MANAGER_PITCHYAW, DO_MOUNT_CONTROL, IMAGE_START_CAPTURE, VIDEO_START/STOP_CAPTURE)
+  go to the vehicle's MAVLink camera (sim/camera.py, component 100); other DO_ commands are
   accepted and have no effect.
 * RTL: fly home at max(current altitude, home + ``rtl_min_alt_m``) then land (a fixed-wing
   spirals down over home at its turn radius and "lands" on touching the ground).
@@ -38,6 +40,8 @@ from ..mavlink.defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M, MAVLink,
                                is_nav_command,
                                iter_msgs, px4_custom_mode)
 from .dynamics import FixedWingDynamics, MultirotorDynamics, State, corner_speed_m_s
+from .camera import (CAMERA_COMMANDS, CAMERA_COMPONENT_ID, CAMERA_MESSAGES, GIMBAL_COMMANDS,
+                     SimCamera)
 from .frames import TangentPlaneFrame
 from .mission_server import Fault, MissionServer
 
@@ -87,11 +91,16 @@ def _arc_radius_m(v_m_s: float, a_hor_m_s2: float) -> float:
 
 def _closest_approach_m(a, b, p) -> float:
     """Least distance from point p to the segment a→b (3-D, metres)."""
+    return _closest_approach(a, b, p)[0]
+
+
+def _closest_approach(a, b, p) -> tuple[float, float]:
+    """(least distance from p to the segment a→b, its parameter t in [0, 1] along a→b)."""
     abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
     apx, apy, apz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
     den = abx * abx + aby * aby + abz * abz
     t = 0.0 if den <= 0.0 else max(0.0, min(1.0, (apx * abx + apy * aby + apz * abz) / den))
-    return math.sqrt((apx - t * abx) ** 2 + (apy - t * aby) ** 2 + (apz - t * abz) ** 2)
+    return (math.sqrt((apx - t * abx) ** 2 + (apy - t * aby) ** 2 + (apz - t * abz) ** 2), t)
 
 
 class SimVehicle:
@@ -109,7 +118,7 @@ class SimVehicle:
                  signing_key: Optional[bytes] = None, max_items: int = 2000,
                  fault: Optional[Fault] = None, default_acceptance_m: Optional[float] = None,
                  rtl_min_alt_m: float = 10.0, max_wall_rate_hz: float = 50.0,
-                 record_track: bool = True):
+                 record_track: bool = True, camera=None):
         if flavour not in (PX4, ARDUPILOT):
             raise ValueError(f"unknown flavour {flavour!r}")
         self.sysid = sysid
@@ -192,6 +201,10 @@ class SimVehicle:
         self.break_on_reach: Optional[int] = None
         self.break_hit = False
         self.landed_t: Optional[float] = None
+        #: (seq, t_s, x, y, z) where the last item was reached (within the physics step)
+        self._last_reached: Optional[tuple] = None
+        #: the MAVLink camera component (``camera``: a models.Camera for its description)
+        self.camera = SimCamera(self, camera)
 
     # ================================================================== basics
     def ground(self, x: float, y: float) -> float:
@@ -233,6 +246,15 @@ class SimVehicle:
         for a in list(self.partners):
             self.sendto(buf, a)
 
+    def send_as_camera(self, msg, addr=None) -> None:
+        """Send ``msg`` from the camera component (same system id, component 100)."""
+        own = self.mav.srcComponent
+        self.mav.srcComponent = CAMERA_COMPONENT_ID
+        try:
+            self._send(msg, addr)
+        finally:
+            self.mav.srcComponent = own
+
     def statustext(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
         self._send(self.mav.statustext_encode(severity, text.encode()[:50]))
 
@@ -262,6 +284,11 @@ class SimVehicle:
             return
         if t.startswith("MISSION_") and t != "MISSION_SET_CURRENT":
             self.server.handle(msg, addr, wall_now)
+        elif t in ("COMMAND_LONG", "COMMAND_INT") and self._for_camera(msg):
+            p = [msg.param1, msg.param2, msg.param3, msg.param4,
+                 *((msg.param5, msg.param6, msg.param7) if t == "COMMAND_LONG"
+                   else (msg.x, msg.y, msg.z))]
+            self._camera_command(msg, p, addr)
         elif t == "COMMAND_LONG":
             self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
                                         msg.param5, msg.param6, msg.param7], msg, addr,
@@ -275,6 +302,34 @@ class SimVehicle:
                       M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED, msg, addr)
         elif t == "MISSION_SET_CURRENT":
             self._set_current(int(msg.seq))
+
+    def _for_camera(self, msg) -> bool:
+        """A command for the camera component: addressed to it, or broadcast (component 0)
+        and one only a camera handles."""
+        tc = getattr(msg, "target_component", 0)
+        if tc == CAMERA_COMPONENT_ID:
+            return True
+        if tc != 0:
+            return False
+        return msg.command in CAMERA_COMMANDS or (
+            msg.command == M.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) in CAMERA_MESSAGES)
+
+    def _camera_command(self, msg, p, addr) -> None:
+        try:
+            result, after = self.camera.command(int(msg.command), [float(v) for v in p],
+                                                defer=True)
+        except (ValueError, OverflowError, TypeError) as exc:
+            self._log(f"camera command {msg.command} denied: {exc}")
+            result, after = M.MAV_RESULT_DENIED, None
+        self.send_as_camera(self.mav.command_ack_encode(
+            msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()), addr)
+        if after is not None:
+            reply = self.camera.message(after)
+            if reply is not None:
+                self.send_as_camera(reply, addr)
+        pending, self.camera.pending = self.camera.pending, []
+        for m in pending:   # CAMERA_IMAGE_CAPTURED to every ground station
+            self.send_as_camera(m)
 
     def _ack(self, command: int, result: int, msg, addr) -> None:
         self._send(self.mav.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(),
@@ -356,6 +411,8 @@ class SimVehicle:
                 result = U
         elif cmd == M.MAV_CMD_DO_SET_HOME:
             result = A
+        elif cmd in GIMBAL_COMMANDS:   # the autopilot's gimbal manager / mount
+            result, _ = self.camera.command(cmd, [float(v) for v in p])
         return result, after
 
     def _arm(self, arm: bool, force: bool) -> int:
@@ -520,6 +577,21 @@ class SimVehicle:
             if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
                 self._change_speed(it.param2)
                 seq += 1
+            elif cmd in CAMERA_COMMANDS or cmd in GIMBAL_COMMANDS:
+                # executed at the instant the item before it was reached (a waypoint's
+                # capture is taken where the waypoint was reached, inside the step)
+                last = self._last_reached
+                after_wp = last is not None and last[0] == seq - 1
+                at = last[1:] if after_wp else None
+                # a waypoint's yaw (param4): the multirotor faces it there (no yaw dynamics)
+                prev = items[seq - 1] if seq > 0 else None
+                heading = (math.radians(prev.param4) if after_wp and prev is not None
+                           and prev.command == M.MAV_CMD_NAV_WAYPOINT and not self.is_plane
+                           and math.isfinite(prev.param4) else None)
+                self.camera.command(cmd, [it.param1, it.param2, it.param3, it.param4,
+                                          float(it.x), float(it.y), it.z], position=at,
+                                    heading_rad=heading)
+                seq += 1
             elif cmd == M.MAV_CMD_DO_JUMP:
                 target, repeat = int(it.param1), int(it.param2)
                 left = self._jumps.get(seq, repeat)
@@ -594,9 +666,11 @@ class SimVehicle:
         self._nav = nav
         self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT)
 
-    def _item_reached(self, seq: int) -> None:
+    def _item_reached(self, seq: int, at: Optional[tuple] = None) -> None:
+        """``at`` (t_s, x, y, z): where within the step the item was reached (default: now)."""
         s = self.state
         self.reached.append((seq, self.sim_t, s.x, s.y, s.z))
+        self._last_reached = (seq, *(at if at is not None else (self.sim_t, s.x, s.y, s.z)))
         self._send(self.mav.mission_item_reached_encode(seq))
         if self.break_on_reach is not None and seq == self.break_on_reach:
             self.break_hit = True  # the world freezes its clock at this very step
@@ -880,7 +954,7 @@ class SimVehicle:
                     self._goto(tx, ty, tz, nav["pass"], dt, nav.get("from"), lead)
                 # closest approach during the step, not only at its end: at 10 m/s a step
                 # of 0.05 s is 0.5 m, more than a 0.2 m acceptance sphere flown through
-                d = _closest_approach_m((x0, y0, z0), (s.x, s.y, s.z), (tx, ty, tz))
+                d, frac = _closest_approach((x0, y0, z0), (s.x, s.y, s.z), (tx, ty, tz))
                 if nav.get("turning") and d > nav["accept"]:
                     # the arc must pass the corner within the acceptance radius; once it
                     # moves away without doing so, go back for the waypoint itself
@@ -895,7 +969,11 @@ class SimVehicle:
                     nav["reached"] = True
                     nav["hold_until"] = self.sim_t + nav["hold_s"]
                     if not nav["unlimited"] and nav["hold_s"] <= 0:
-                        self._item_reached(nav["seq"])
+                        at = None
+                        if d <= nav["accept"]:   # the instant of the closest approach
+                            at = (self.sim_t - dt * (1.0 - frac), x0 + frac * (s.x - x0),
+                                  y0 + frac * (s.y - y0), z0 + frac * (s.z - z0))
+                        self._item_reached(nav["seq"], at)
                         self._advance()
                 return
             self._hold_xyz = (tx, ty, tz)
@@ -939,6 +1017,9 @@ class SimVehicle:
         if wall_now - self._last_hb_wall >= 1.0:   # keep the link alive when paused
             self._last_hb_wall = wall_now
             self._send_message(M.MAVLINK_MSG_ID_HEARTBEAT)
+        if wall_now - getattr(self, "_last_camera_hb_wall", 0.0) >= 1.0:
+            self._last_camera_hb_wall = wall_now
+            self.send_as_camera(self.camera.heartbeat_msg())
 
     def _heartbeat_msg(self):
         base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED

@@ -1,9 +1,13 @@
 """Coverage and separation of flown tracks (from the simulator or a real flight log).
 
-Tracks are (k, 4) arrays of time (s), x, y (local frame, m) and altitude AGL (m). The flown
-coverage certificate treats every track sample as a camera position and hands them to the
-same certifier that proved the plan, so a flown 1.0 means the camera, as flown, saw every
-point of the area.
+Tracks are (k, 4) arrays of time (s), x, y (local frame, m) and altitude AGL (m). Two flown
+coverage certificates, both by the same certifier that proved the plan:
+
+* from the captures (:func:`capture_certificate`): every photo's camera position (x, y,
+  altitude AGL; its heading is recorded for rectangle footprints) is a vantage point; a
+  picture not taken covers nothing. This is the flown coverage.
+* from the track (:func:`flown_certificate`): every track sample is a camera position, as if
+  the camera filmed the whole flight — what the aircraft could have seen.
 """
 from __future__ import annotations
 
@@ -49,6 +53,26 @@ def flown_certificate(tracks: Sequence[np.ndarray], terrain: Terrain, camera: Ca
     """The certificate of what the camera saw along the flown tracks."""
     return certify(flown_vantage_set(tracks, camera, min_alt_m=min_alt_m, spacing_m=spacing_m),
                    terrain, camera)
+
+
+def capture_vantage_set(captures_m: np.ndarray, camera: Camera) -> VantageSet:
+    """The photos as a vantage set: ``captures_m`` (k, 3) is x, y (local frame, m) and the
+    camera's altitude AGL (m) at each capture."""
+    p = np.asarray(captures_m, float).reshape(-1, 3)
+    return VantageSet(xy_m=p[:, :2].copy(), alt_m=p[:, 2].copy(),
+                      footprint_radius_m=camera.footprint_radius_m(1.0) * p[:, 2],
+                      method="flown-captures")
+
+
+def capture_certificate(captures_m: np.ndarray, terrain: Terrain, camera: Camera,
+                        certify: Callable[..., CoverageCertificate]) -> CoverageCertificate:
+    """The certificate of what the photos see (no photo: nothing seen)."""
+    vs = capture_vantage_set(captures_m, camera)
+    if len(vs) == 0:
+        area = float(terrain.area_m2)
+        return CoverageCertificate(fraction_seen=0.0, uncovered_area_m2=area, area_m2=area,
+                                   method="no-captures")
+    return certify(vs, terrain, camera)
 
 
 def min_pairwise_separation_m(tracks: Sequence[np.ndarray], *, dt_s: float = 0.1,
