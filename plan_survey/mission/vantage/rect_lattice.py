@@ -10,14 +10,17 @@ area see all of it. The generator, as the hexagonal one (:mod:`.lattice`):
    offsets aligned with the area's extent in the rotated frame; fewest rectangles meeting the
    area wins (ties: the first).
 2. **Constraint 5.2**: a point off the allowed positions (off the area, near a no-fly zone) is
-   moved to the nearest allowed point.
+   moved, if it can be, to the nearest allowed point from which its rectangle still contains
+   its share of the area (the centres that do form a rectangle: the share's extent in the
+   rotated frame, shrunk from the footprint's); else to the nearest allowed point.
 3. **Repair**: while part of the area is unseen, a rectangle is added at a representative
    point of each unseen piece (moved inside the allowed positions).
 4. **Prune**: every rectangle whose share of the area is seen by the others is dropped,
    smallest share first.
 
 Planning uses rectangles smaller by a relative 1e-6 so that the full-size certificate
-(:func:`..coverage.rect.certify_rectangles`) holds with the rounding of GEOS. One yaw for the
+(:func:`..coverage.rect.certify_rectangles`) holds with the rounding of GEOS, on a lattice
+3e-6 tighter still, so that neighbours overlap rather than abut. One yaw for the
 whole set (written into each vantage waypoint's NAV_WAYPOINT param4).
 """
 from __future__ import annotations
@@ -91,7 +94,9 @@ def search_lattice(region, camera: Camera, alt_m: float, yaws_deg, *, restarts: 
     """(points, yaw, [(yaw, count), ...]): the fewest lattice rectangles meeting the area."""
     rng = np.random.default_rng(seed)
     w, h = camera.footprint_size_m(alt_m)
-    su, sv = w * (1.0 - PLAN_SHRINK), h * (1.0 - PLAN_SHRINK)
+    # spacing a little below the planning rectangles: neighbours overlap (by 2e-6 of a side)
+    # instead of abutting, where GEOS would leave rounding slivers between them
+    su, sv = w * (1.0 - 3 * PLAN_SHRINK), h * (1.0 - 3 * PLAN_SHRINK)
     best, best_yaw, tried = None, None, []
     for yaw in yaws_deg:
         psi = math.radians(yaw)
@@ -133,6 +138,34 @@ def _inside(p: np.ndarray, allowed) -> np.ndarray:
     return nudged if allowed.covers(shapely.Point(*nudged)) else np.array([q.x, q.y])
 
 
+def _move_keeping_share(p: np.ndarray, share, allowed, camera, alt, yaw) -> np.ndarray | None:
+    """The allowed centre nearest ``p`` whose (planning) rectangle contains ``share``, or
+    None if there is none."""
+    if share.is_empty:
+        return None
+    psi = math.radians(yaw)
+    right = np.array([math.cos(psi), -math.sin(psi)])
+    fwd = np.array([math.sin(psi), math.cos(psi)])
+    c = np.asarray(shapely.get_coordinates(share))
+    u, v = c @ right, c @ fwd
+    w, h = camera.footprint_size_m(alt)
+    a, b = w / 2 * (1 - PLAN_SHRINK), h / 2 * (1 - PLAN_SHRINK)
+    u0, u1, v0, v1 = u.max() - a, u.min() + a, v.max() - b, v.min() + b
+    if u0 > u1 or v0 > v1:
+        return None
+    corners = [(u0, v0), (u1, v0), (u1, v1), (u0, v1)]
+    feasible = shapely.Polygon([uu * right + vv * fwd for uu, vv in corners])
+    if u1 - u0 < 1e-9 or v1 - v0 < 1e-9:
+        feasible = feasible.buffer(0.0) if feasible.area > 0 else shapely.LineString(
+            [corners[0][0] * right + corners[0][1] * fwd, corners[2][0] * right
+             + corners[2][1] * fwd])
+    ok = feasible.intersection(allowed)
+    if ok.is_empty:
+        return None
+    q = nearest_points(ok, shapely.Point(*p))[0]
+    return np.array([q.x, q.y])
+
+
 def _prune(region, pts, alt, yaw, camera) -> np.ndarray:
     rects = rectangles(pts, np.full(len(pts), alt), np.full(len(pts), yaw), camera, PLAN_SHRINK)
     shares = shapely.intersection(rects, region)
@@ -169,11 +202,16 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
     yaws = [float(yaw_deg)] if yaw_deg is not None else candidate_yaws_deg(region)
     pts, yaw, tried = search_lattice(region, camera, alt, yaws, seed=seed)
     lattice_count = len(pts)
-    moved = 0
+    moved = kept_share = 0
     for k in range(len(pts)):
-        q = _inside(pts[k], allowed)
-        moved += int(not np.array_equal(q, pts[k]))
-        pts[k] = q
+        if allowed.covers(shapely.Point(*pts[k])):
+            continue
+        share = region.intersection(rectangles(pts[k:k + 1], [alt], [yaw], camera,
+                                               PLAN_SHRINK)[0])
+        q = _move_keeping_share(pts[k], share, allowed, camera, alt, yaw)
+        kept_share += int(q is not None)
+        pts[k] = q if q is not None else _inside(pts[k], allowed)
+        moved += 1
     added = 0
     rest = _uncovered(region, pts, alt, yaw, camera)
     while rest.area > 0.0 and added < max_repairs:
@@ -196,7 +234,8 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
     w, h = camera.footprint_size_m(alt)
     notes = dict(generator="rectangular lattice + move inside + repair + prune",
                  yaw_deg=yaw, yaws_tried=sorted({y for y, _ in tried}),
-                 lattice_count=lattice_count, moved_inside=moved, repair_added=added,
+                 lattice_count=lattice_count, moved_inside=moved,
+                 moved_keeping_share=kept_share, repair_added=added,
                  count=n, altitude_m=alt, footprint_m=[w, h], separation_ok=bool(sep_ok),
                  seed=seed, time_s=time.perf_counter() - t0)
     return VantageSet(xy_m=pts + origin, alt_m=np.full(n, alt),

@@ -1,0 +1,168 @@
+"""Photo counts of three ways to survey an area with a rectangular camera, at one GSD.
+
+    python bench/camera.py [--gsd-cm 1.5] [--square-km 0]
+
+For each area (the Katoomba example; with ``--square-km S`` also an S km × S km square) and
+each camera (DJI Phantom 4 RTK, DJI Zenmuse P1 35 mm), all at the altitude that gives the
+GSD at nadir (``Camera.height_for_gsd_m``), fixed, no δ margin (the same for all three):
+
+(a) cone   the hexagonal lattice generator with the cone inscribed in the footprint (what
+           plan-survey plans with ``--footprint cone``), certified by the exact disk union;
+(b) rect   the rectangular lattice (``--footprint rectangle``), certified by the exact
+           rectangle union;
+(c) qgc    a QGroundControl-style survey grid with zero overlap, reimplemented from QGC's
+           published Survey description: transects across the area's rotated bounding box,
+           spaced by the footprint width (the image's long side across the track, QGC's
+           landscape orientation), the first half a spacing in; each transect clipped to the
+           area, turnarounds inside it; distance triggering every footprint height from the
+           transect's entry, plus one at its exit if the last is more than half a footprint
+           before it. Its coverage is certified by the same rectangle union (it is not 1.0
+           at oblique edges: QGC does not promise it). Angle: the best of (b)'s yaw and 0°.
+
+Mission time (multirotor defaults): (a) and (b) stop at every photo, in the ETSP order
+plan-survey writes with ``--planner etsp``; (c) flies each transect from rest to rest (photos
+on the fly) and the connections between transects; all from and back to home (the area's
+centroid, at the survey altitude). Ratios are against (c) and (a) of the same run.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, box
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from plan_survey.io.geojson_in import load_terrain  # noqa: E402
+from plan_survey.mission.coverage.flat import certify_flat  # noqa: E402
+from plan_survey.mission.coverage.rect import certify_rectangles  # noqa: E402
+from plan_survey.mission.tours.registry import plan_etsp_waypoints, stop_and_go_time_s  # noqa: E402
+from plan_survey.mission.types import VantageSet  # noqa: E402
+from plan_survey.mission.vantage.lattice import lattice_vantage_set  # noqa: E402
+from plan_survey.mission.vantage.rect_lattice import rect_lattice_vantage_set  # noqa: E402
+from plan_survey.models import Limits, Multirotor, catalogue_camera  # noqa: E402
+from plan_survey.terrain.model import Terrain  # noqa: E402
+
+CAMERAS = ("phantom-4-rtk", "zenmuse-p1-35mm")
+VEHICLE = Multirotor()
+
+
+def qgc_grid(region, camera, alt_m: float, angle_deg: float) -> tuple[np.ndarray, list]:
+    """Trigger points (k, 2) and the transects [(a, b), ...] in flight order."""
+    w, h = camera.footprint_size_m(alt_m)
+    psi = math.radians(angle_deg)
+    fwd = np.array([math.sin(psi), math.cos(psi)])          # along the transects
+    right = np.array([math.cos(psi), -math.sin(psi)])      # across
+    c = np.asarray(shapely.get_coordinates(region))
+    u, v = c @ right, c @ fwd
+    pts, lanes = [], []
+    k = 0
+    uu = u.min() + w / 2
+    while uu - w / 2 < u.max():
+        a = uu * right + (v.min() - 1.0) * fwd
+        b = uu * right + (v.max() + 1.0) * fwd
+        cut = region.intersection(LineString([a, b]))
+        segs = [g for g in shapely.get_parts(cut) if g.length > 0]
+        segs.sort(key=lambda g: float(np.asarray(g.coords)[0] @ fwd))
+        if k % 2:
+            segs = [LineString(np.asarray(g.coords)[::-1]) for g in reversed(segs)]
+        for g in segs:
+            cc = np.asarray(g.coords)
+            if (cc[-1] - cc[0]) @ fwd * (1 if k % 2 == 0 else -1) < 0:
+                cc = cc[::-1]
+            p0, p1 = cc[0], cc[-1]
+            L = float(np.hypot(*(p1 - p0)))
+            d = (p1 - p0) / L
+            s = np.arange(0.0, L + 1e-9, h)
+            if L - s[-1] > h / 2:
+                s = np.append(s, L)
+            pts.extend(p0 + np.outer(s, d))
+            lanes.append((p0, p1))
+        uu += w
+        k += 1
+    return np.array(pts, float).reshape(-1, 2), lanes
+
+
+def run_case(name, terrain, camera, gsd_cm):
+    alt = camera.height_for_gsd_m(gsd_cm)
+    lim = Limits(altitude_m=min(alt, 10_000.0), min_alt_m=1.0, max_alt_m=max(alt, 1.0))
+    home = np.array([*terrain.home_xy_m, alt])
+    out = {"case": name, "camera": camera.name, "alt_m": alt}
+
+    t0 = time.perf_counter()
+    cone = lattice_vantage_set(terrain, camera, lim)
+    out["a_time_plan_s"] = time.perf_counter() - t0
+    out["a_n"] = len(cone)
+    out["a_cov"] = certify_flat(cone, terrain, camera).fraction_seen
+    out["a_mission_s"] = plan_etsp_waypoints(cone.points_m, home, VEHICLE, lim).time_s
+
+    t0 = time.perf_counter()
+    rect = rect_lattice_vantage_set(terrain, camera, lim)
+    out["b_time_plan_s"] = time.perf_counter() - t0
+    out["b_n"] = len(rect)
+    out["b_cov"] = certify_rectangles(rect, terrain, camera).fraction_seen
+    out["b_mission_s"] = plan_etsp_waypoints(rect.points_m, home, VEHICLE, lim).time_s
+    out["b_yaw"] = float(rect.notes["yaw_deg"])
+
+    best = None
+    for angle in sorted({out["b_yaw"], 0.0}):
+        pts, lanes = qgc_grid(terrain.region, camera, alt, angle)
+        if best is None or len(pts) < len(best[0]):
+            best = (pts, lanes, angle)
+    pts, lanes, angle = best
+    n = len(pts)
+    vs = VantageSet(xy_m=pts, alt_m=np.full(n, alt),
+                    footprint_radius_m=np.full(n, camera.footprint_radius_m(alt)),
+                    method="qgc-grid", yaw_deg=np.full(n, angle))
+    out["c_n"] = n
+    out["c_cov"] = certify_rectangles(vs, terrain, camera).fraction_seen
+    path = [home] + [np.array([*p, alt]) for a, b in lanes for p in (a, b)] + [home]
+    out["c_mission_s"] = stop_and_go_time_s(np.array(path), VEHICLE)
+    out["c_angle"] = angle
+    return out
+
+
+def square_terrain(km: float, like: Terrain) -> Terrain:
+    x0, y0 = like.home_xy_m
+    s = km * 1000.0
+    area = box(x0, y0, x0 + s, y0 + s)
+    return Terrain(source=f"{km:g} km square", frame=like.frame, areas=[area],
+                   home_xy_m=(x0 + s / 2, y0 + s / 2))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--gsd-cm", type=float, default=1.5)
+    ap.add_argument("--square-km", type=float, default=0.0,
+                    help="also an S km x S km square (0: skip; 5 takes long for (a))")
+    args = ap.parse_args(argv)
+    kat = load_terrain(str(Path(__file__).resolve().parents[1] / "examples"
+                           / "katoomba-700x900.geojson"))
+    cases = [("katoomba-700x900", kat)]
+    if args.square_km > 0:
+        cases.append((f"square-{args.square_km:g}km", square_terrain(args.square_km, kat)))
+    print(f"# bench/camera.py --gsd-cm {args.gsd_cm:g}  ({platform.machine()}, Python "
+          f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})")
+    print("| area | camera | alt m | (a) cone n | (b) rect n | (c) qgc n | b/a | b/c | "
+          "cov a / b / c | time a / b / c min | yaw b, angle c |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, terrain in cases:
+        for cam_name in CAMERAS:
+            r = run_case(name, terrain, catalogue_camera(cam_name), args.gsd_cm)
+            print(f"| {r['case']} | {r['camera']} | {r['alt_m']:.1f} | {r['a_n']} | {r['b_n']} | "
+                  f"{r['c_n']} | {r['b_n'] / r['a_n']:.3f} | {r['b_n'] / r['c_n']:.3f} | "
+                  f"{100 * r['a_cov']:.4f} / {100 * r['b_cov']:.4f} / {100 * r['c_cov']:.4f} % | "
+                  f"{r['a_mission_s'] / 60:.1f} / {r['b_mission_s'] / 60:.1f} / "
+                  f"{r['c_mission_s'] / 60:.1f} | {r['b_yaw']:.1f}°, {r['c_angle']:.1f}° |",
+                  flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
