@@ -168,3 +168,13 @@ def test_cli_simulate_with_photos_reports_both_coverages(tmp_path, capsys):
     flown = report["flown"]
     assert flown["coverage_fraction"] == 1.0 and flown["track_coverage_fraction"] == 1.0
     assert f"from {report['vantage_point_count']} photos" in text
+
+
+def test_video_mode_coverage_comes_from_the_recorded_part_of_the_track():
+    plan = _plan("holed-area", camera=Camera(fov_deg=90))
+    video = build_missions(plan.fleet.tours, plan.terrain, plan.vehicle, plan.limits,
+                           capture="video")
+    flown = simulate_and_certify(replace(plan, missions=video), speedup=200)
+    assert flown["photos_taken"] == 0 and flown["coverage_basis"] == "video"
+    # recording runs from the first vantage point to the last: every footprint is filmed
+    assert flown["coverage_fraction"] == 1.0
