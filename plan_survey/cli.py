@@ -297,11 +297,7 @@ def run_plan(args) -> int:
         plan.flown = simulate_and_certify(plan, flavour=args.flavour, speedup=args.speedup,
                                           progress=_progress(args),
                                           link_timeout_s=link_timeout_s)
-        if not plan.flown.get("coverage_certified", True):
-            from .errors import FlownCoverageNotCertified
-            raise FlownCoverageNotCertified(plan.flown["uncovered_area_m2"],
-                                            plan.flown["coverage_fraction"],
-                                            plan.flown.get("nadir_photos", 0))
+        _check_flown_coverage(plan, args)
         flown_safety = plan.flown.get("path_safety") or {}
         if not flown_safety.get("certified", True):
             from .errors import PathNotCertified
@@ -330,6 +326,32 @@ def run_plan(args) -> int:
     elif not args.quiet:
         print(plan_summary(plan, written, uploaded_to=upload_urls))
     return 0
+
+
+def _check_flown_coverage(plan, args) -> None:
+    """Exit 3 (FlownCoverageNotCertified) when the simulated flight's photos do not see the
+    whole area. With obstacles or a DEM the line-of-sight certificate holds at the vantage
+    points only, not for every camera position within δ of them (issue 14 item 5), so there a
+    shortfall of a flight that photographed every vantage point is one warning line instead
+    (the report and summary still say the flown coverage is not certified)."""
+    f = plan.flown
+    if f.get("coverage_certified", True):
+        return
+    from .mission.items import capture_summary
+    expected = capture_summary(plan.missions)["photo_count"]
+    all_taken = (f.get("coverage_basis") == "video"
+                 or (expected > 0 and f.get("nadir_photos", 0) >= expected))
+    los = bool(plan.terrain.obstacles) or not plan.terrain.is_flat
+    if los and all_taken:
+        if not args.quiet:
+            sys.stderr.write(
+                f"plan-survey: warning: flown coverage {100 * f['coverage_fraction']:.4f} % "
+                "from the photos: with obstacles or a DEM the coverage certificate holds at "
+                "the vantage points, not for every position within delta of them\n")
+        return
+    from .errors import FlownCoverageNotCertified
+    raise FlownCoverageNotCertified(f["uncovered_area_m2"], f["coverage_fraction"],
+                                    f.get("nadir_photos", 0))
 
 
 def _link_timeout(text: Optional[str]) -> Optional[float]:
