@@ -11,7 +11,9 @@ Douglas–Peucker pass in 3-D (x, y, altitude, metres) needs to stay within
 ``TOUR_MAX_VERTICES`` per tour (the tolerance doubles until the cap holds). The symmetric
 distance between the two lines is at most the tolerance, horizontally and in altitude. Each
 tour's ``simplified`` property states the method, the tolerance used and both vertex counts;
-``length_m`` is the full path's. The full path stays in the mission files.
+``length_m`` is the full path's. The full path stays in the mission files. Trigger points (``role="trigger"``) are the waypoints after
+which a mission takes a photo (IMAGE_START_CAPTURE), with ``uav``, ``photo`` (the capture
+sequence number) and ``mission_seq`` (the waypoint's item).
 """
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ import numpy as np
 import shapely
 from shapely.geometry import mapping
 
-from ..mission.types import Tour, VantageSet
+from ..mission.items import capture_points
+from ..mission.types import Mission, Tour, VantageSet
 from ..terrain.model import Terrain
 
 
@@ -87,7 +90,8 @@ def _feature(geometry: dict, **props) -> dict:
     return {"type": "Feature", "geometry": geometry, "properties": props}
 
 
-def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequence[Tour]) -> dict:
+def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequence[Tour],
+                            missions: Sequence[Mission] = ()) -> dict:
     feats = [_feature(mapping(_to_lonlat(terrain, a)), role="area") for a in terrain.areas]
     for ob in terrain.obstacles:
         feats.append(_feature(mapping(_to_lonlat(terrain, ob.footprint)), role="obstacle",
@@ -99,7 +103,9 @@ def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequen
         for i in range(len(vantage)):
             feats.append(_feature({"type": "Point", "coordinates": [float(lon[i]), float(lat[i])]},
                                   role="vantage", index=i, alt_m=float(vantage.alt_m[i]),
-                                  footprint_radius_m=float(vantage.footprint_radius_m[i])))
+                                  footprint_radius_m=float(vantage.footprint_radius_m[i]),
+                                  **({} if vantage.yaw_deg is None else
+                                     {"yaw_deg": float(vantage.yaw_deg[i])})))
     for k, tour in enumerate(tours):
         full = np.asarray(tour.path_m, float)
         p, tol = decimate_path(full)
@@ -111,9 +117,16 @@ def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequen
                               simplified={"method": "Douglas-Peucker (3-D, metres)",
                                           "tolerance_m": tol, "vertices": len(p),
                                           "path_vertices": len(full)}))
+    for m in missions:
+        for k, wp in enumerate(capture_points(m)):
+            feats.append(_feature({"type": "Point",
+                                   "coordinates": [float(wp.lon_deg), float(wp.lat_deg)]},
+                                  role="trigger", uav=m.uav_id, photo=k + 1,
+                                  mission_seq=wp.seq))
     return {"type": "FeatureCollection", "features": feats}
 
 
 def write_plan_geojson(path: Path, terrain: Terrain, vantage: VantageSet,
-                       tours: Sequence[Tour]) -> None:
-    Path(path).write_text(json.dumps(plan_feature_collection(terrain, vantage, tours)) + "\n")
+                       tours: Sequence[Tour], missions: Sequence[Mission] = ()) -> None:
+    Path(path).write_text(json.dumps(plan_feature_collection(terrain, vantage, tours,
+                                                             missions)) + "\n")

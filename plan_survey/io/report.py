@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Callable, Mapping, Optional
 
 import numpy as np
 
-from ..mission.items import launch_heading_deg
+from ..mission.items import capture_points, capture_summary, launch_heading_deg
 from ..version import __version__
 from .geojson_out import write_plan_geojson
 from .html_map import write_html_map
@@ -41,6 +41,7 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
                 None if tour.time_lower_bound_s is None
                 else round(float(tour.time_lower_bound_s), 3)),
             "item_count": len(mission.items),
+            "photo_count": len(capture_points(mission)),
             "vantage_points_visited": len(tour.order),
             "path_repair": tour.path_repair,
             "launch_heading_deg": launch_heading_deg(mission),
@@ -63,7 +64,8 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
         "planning_time_s": round(float(plan.planning_time_s), 4),
         "seed": plan.seed,
         "vehicle": plan.vehicle.model_dump(),
-        "camera": plan.camera.model_dump(),
+        "camera": camera_report(plan),
+        "capture": capture_summary(plan.missions),
         "limits": plan.limits.model_dump(),
         "fleet": {"mode": plan.fleet.mode,
                   "start_offsets_s": [round(float(t), 3) for t in plan.fleet.start_offsets_s],
@@ -76,6 +78,31 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
     if plan.flown is not None:
         report["flown"] = plan.flown
     return report
+
+
+def _firmware(mission) -> int:
+    from ..mavlink import enums as mav
+    return (mav.MAV_AUTOPILOT_ARDUPILOTMEGA if mission.flavour == "ardupilot"
+            else mav.MAV_AUTOPILOT_PX4)
+
+
+def camera_report(plan: "SurveyPlan") -> dict:
+    """The camera's parameters plus what the plan made of them: the footprint model it was
+    planned with, its fields of view and the nadir GSD at the vantage altitudes."""
+    cam, alt = plan.camera, np.asarray(plan.vantage.alt_m, float)
+    rect = getattr(plan.vantage, "yaw_deg", None) is not None
+    out = {**cam.model_dump(),
+           "footprint_model": "rectangle" if rect else cam.footprint_model}
+    if rect and len(plan.vantage):
+        out["footprint_yaw_deg"] = round(float(plan.vantage.yaw_deg[0]), 6)
+    if cam.is_rectangular:
+        out.update({"hfov_deg": round(cam.hfov_deg, 4), "vfov_deg": round(cam.vfov_deg, 4),
+                    "planned_fov_deg": round(cam.fov_deg, 4)})
+        if len(alt):
+            out["gsd_cm"] = {"min": round(cam.gsd_cm(float(alt.min())), 4),
+                             "max": round(cam.gsd_cm(float(alt.max())), 4),
+                             "reference": "nadir, at the vantage altitudes AGL"}
+    return out
 
 
 def write_plan_files(plan: "SurveyPlan", directory: Path,
@@ -93,10 +120,12 @@ def write_plan_files(plan: "SurveyPlan", directory: Path,
     files: dict[int, list[str]] = {}
     for m in plan.missions:
         plan_name, wpl_name = uav_file_names(m.uav_id)
-        writers[plan_name] = lambda p, m=m: write_qgc_plan(m, p, fence_polygons=fence)
+        writers[plan_name] = lambda p, m=m: write_qgc_plan(m, p, fence_polygons=fence,
+                                                           firmware_type=_firmware(m))
         writers[wpl_name] = lambda p, m=m: write_wpl(m, p)
         files[m.uav_id] = [plan_name, wpl_name]
-    writers["plan.geojson"] = lambda p: write_plan_geojson(p, t, plan.vantage, plan.fleet.tours)
+    writers["plan.geojson"] = lambda p: write_plan_geojson(p, t, plan.vantage, plan.fleet.tours,
+                                                           missions=plan.missions)
     writers["plan.html"] = lambda p: write_html_map(plan, p)  # offline interactive map
     writers.update(extra or {})
     report = build_report(plan, files)

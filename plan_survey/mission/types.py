@@ -42,11 +42,14 @@ class VantageSet:
     method: str
     status: PlannerStatus = PlannerStatus.EXACT
     notes: dict = field(default_factory=dict)
+    #: (n,) yaw of each footprint, compass degrees (rectangle footprints); None for disks
+    yaw_deg: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         n = len(self.xy_m)
         assert self.xy_m.shape == (n, 2), self.xy_m.shape
         assert self.alt_m.shape == (n,) and self.footprint_radius_m.shape == (n,)
+        assert self.yaw_deg is None or np.shape(self.yaw_deg) == (n,)
 
     def __len__(self) -> int:
         return len(self.xy_m)
@@ -198,6 +201,8 @@ class Mission:
     #: whether ``home_amsl_m`` is the real ground altitude (from a DEM or the Terrain's
     #: stated ground level) or the 0 m placeholder of terrain loaded without one
     home_amsl_known: bool = True
+    #: autopilot the items are written for ("px4" or "ardupilot": the gimbal command differs)
+    flavour: str = "px4"
 
 
 def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
