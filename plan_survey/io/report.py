@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Callable, Mapping, Optional
 
 import numpy as np
 
+from ..mission.flight_time import mission_flight_time_s
 from ..version import __version__
 from .geojson_out import write_plan_geojson
 from .html_map import write_html_map
@@ -35,6 +36,9 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
             "status": str(tour.status),
             "path_length_m": round(float(tour.length_m), 3),
             "mission_time_s": round(float(tour.time_s), 3),
+            # the whole flight from the written items: take-off, legs, return, landing
+            "flight_time_s": round(mission_flight_time_s(mission, plan.terrain,
+                                                         plan.vehicle), 3),
             # no tour through the same δ-balls is faster (multirotor, one UAV or partition)
             "mission_time_lower_bound_s": (
                 None if tour.notes.get("mission_time_lower_bound_s") is None

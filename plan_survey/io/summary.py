@@ -56,6 +56,8 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
                  uploaded_to: Optional[Sequence[str]] = None) -> str:
     """What was planned: area, vantage points, altitude range, coverage, per UAV length, time,
     items and altitude range, then the files written."""
+    from ..mission.flight_time import mission_flight_time_s
+
     t, v, c = plan.terrain, plan.vantage, plan.certificate
     alt = (f"{np.min(v.alt_m):.1f}–{np.max(v.alt_m):.1f} m AGL" if len(v) else "–")
     parts = len(t.areas)
@@ -95,10 +97,13 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
     for tour, m in zip(plan.fleet.tours, plan.missions):
         alts = [w.alt_m for w in tour.waypoints]
         rows.append([f"uav-{m.uav_id}", f"{tour.planner} ({tour.status})",
-                     f"{tour.length_m:,.0f}", f"{tour.time_s / 60.0:.1f}", str(len(m.items)),
+                     f"{tour.length_m:,.0f}", f"{tour.time_s / 60.0:.1f}",
+                     f"{mission_flight_time_s(m, plan.terrain, plan.vehicle) / 60.0:.1f}",
+                     str(len(m.items)),
                      f"{min(alts):.1f}–{max(alts):.1f}" if alts else "–"])
-    lines += table(["UAV", "planner", "length m", "time min", "items", "alt m AGL"], rows,
-                   right=(2, 3, 4))
+    # tour time (between the points above home) and the whole flight from the items
+    lines += table(["UAV", "planner", "length m", "tour min", "flight min", "items",
+                    "alt m AGL"], rows, right=(2, 3, 4, 5))
     lines += low_waypoint_warnings(plan)
     if plan.fleet.mode == "shared-loop" and plan.fleet.revisit_period_s:
         lines.append(f"  shared loop   revisit period {plan.fleet.revisit_period_s:.0f} s")
