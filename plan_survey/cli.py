@@ -72,6 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--a-hor", type=float, help="multirotor horizontal acceleration, m/s² (2)")
     g.add_argument("--v-ver", type=float, help="vertical speed limit, m/s (3)")
     g.add_argument("--a-ver", type=float, help="multirotor vertical acceleration, m/s² (1)")
+    g.add_argument("--endurance-min", type=float, metavar="M",
+                   help="flight time of a full battery, minutes: longer tours are split "
+                        "into sorties (default: unlimited, one flight per tour)")
+    g.add_argument("--reserve-pct", type=float, default=20.0, metavar="P",
+                   help="share of the endurance kept in reserve, %% (20)")
+    g.add_argument("--swap-min", type=float, default=2.0, metavar="S",
+                   help="battery swap between two sorties of one UAV, minutes (2)")
     g.add_argument("--seed", type=int, default=0,
                    help="seed of the randomised steps; the same input and seed give the same "
                         "files (0)")
@@ -117,6 +124,7 @@ def _models(args):
         else:
             vehicle = Multirotor(**only_given(v_hor_m_s=args.v_hor, a_hor_m_s2=args.a_hor,
                                               v_ver_m_s=args.v_ver, a_ver_m_s2=args.a_ver))
+        vehicle = _with_endurance(vehicle, args)
     except ValidationError as exc:
         err = exc.errors()[0]
         msg = err["msg"].removeprefix("Value error, ")
@@ -145,6 +153,23 @@ def _models(args):
     if note and not args.quiet:
         sys.stderr.write(f"plan-survey: {note}\n")
     return camera, vehicle, limits
+
+
+def _with_endurance(vehicle, args):
+    """--endurance-min, --reserve-pct, --swap-min checked and put on the vehicle."""
+    end = getattr(args, "endurance_min", None)
+    reserve = getattr(args, "reserve_pct", 20.0)
+    swap = getattr(args, "swap_min", 2.0)
+    if end is not None and not (math.isfinite(end) and 0 < end <= 48 * 60):
+        raise InputError("--endurance-min", f"must be minutes in (0, 2880], got {end}")
+    if not (math.isfinite(reserve) and 0 <= reserve < 100):
+        raise InputError("--reserve-pct", f"must be a percentage in [0, 100), got {reserve}")
+    if not (math.isfinite(swap) and 0 <= swap <= 24 * 60):
+        raise InputError("--swap-min", f"must be minutes in [0, 1440], got {swap}")
+    if end is None:
+        return vehicle
+    return vehicle.model_copy(update={"endurance_s": end * 60.0,
+                                      "reserve_fraction": reserve / 100.0})
 
 
 def _margins(args) -> tuple[float, float, float, Optional[str]]:
@@ -201,7 +226,8 @@ def run_plan(args) -> int:
     terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem)
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits, uavs=args.uavs,
                        fleet=args.fleet, method=args.method, planner=args.planner,
-                       alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args))
+                       alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args),
+                       swap_s=args.swap_min * 60.0)
     if upload_urls is not None and len(upload_urls) != len(plan.missions):
         raise InputError("--upload", f"{len(upload_urls)} URL(s) for {len(plan.missions)} "
                                      f"mission(s): give one URL per UAV")

@@ -61,6 +61,13 @@ class PathNotCertified(PlanSurveyError):
         self.unsafe_legs = unsafe_legs
 
 
+class EnduranceExceeded(PlanSurveyError):
+    """A vantage point (or a tour) cannot be flown within the usable endurance (exit code
+    3): the message names it and the times."""
+
+    exit_code = 3
+
+
 class LinkError(PlanSurveyError):
     """A MAVLink link or upload failed. Exit code 4. ``vehicle`` names the UAV/URL."""
 

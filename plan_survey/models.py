@@ -23,6 +23,21 @@ MAX_ACCEL_M_S2 = 100.0
 MIN_TURN_RADIUS_M = 1.0       #: fixed-wing ρ, given or from speed and bank
 MAX_UAVS = 64                 #: UAVs in one plan
 MAX_SEED = 2**32 - 1          #: seeds are unsigned 32-bit
+MAX_ENDURANCE_S = 48 * 3600.0  #: a battery (or tank) lasting two days is not a survey UAV
+
+
+class _Endurance:
+    """Endurance mixin (docs/endurance.md): ``endurance_s`` is the flight time of a full
+    battery (None: unlimited, one flight per tour as before); ``reserve_fraction`` of it is
+    kept for landing in wind, a go-around or a missed approach; ``climb_power_ratio`` is
+    the power drawn while climbing over that in level flight or hover (1: every second of
+    flight costs the same)."""
+
+    @property
+    def usable_endurance_s(self) -> float:
+        """Flight time a sortie may plan (s): endurance × (1 − reserve); inf if unlimited."""
+        e = getattr(self, "endurance_s", None)
+        return math.inf if e is None else float(e) * (1.0 - float(self.reserve_fraction))
 
 
 class _Model(BaseModel):
@@ -49,7 +64,7 @@ class Camera(_Model):
         return radius_m / self.half_angle_tan
 
 
-class Multirotor(_Model):
+class Multirotor(_Endurance, _Model):
     """A multirotor that can stop and turn on the spot; limits of the point-mass model."""
 
     kind: Literal["multirotor"] = "multirotor"
@@ -57,13 +72,16 @@ class Multirotor(_Model):
     a_hor_m_s2: float = Field(2.0, ge=MIN_ACCEL_M_S2, le=MAX_ACCEL_M_S2)
     v_ver_m_s: float = Field(3.0, ge=MIN_SPEED_M_S, le=MAX_SPEED_M_S)
     a_ver_m_s2: float = Field(1.0, ge=MIN_ACCEL_M_S2, le=MAX_ACCEL_M_S2)
+    endurance_s: Optional[float] = Field(None, gt=0.0, le=MAX_ENDURANCE_S)
+    reserve_fraction: float = Field(0.2, ge=0.0, lt=1.0)
+    climb_power_ratio: float = Field(1.0, ge=1.0, le=10.0)
 
     @property
     def cruise_speed_m_s(self) -> float:
         return self.v_hor_m_s
 
 
-class FixedWing(_Model):
+class FixedWing(_Endurance, _Model):
     """A fixed-wing UAV at constant ``speed_m_s`` with minimum turn radius ρ.
 
     Give either ``turn_radius_m`` or ``bank_deg``; then ρ = v²/(g·tan φ).
@@ -74,6 +92,9 @@ class FixedWing(_Model):
     turn_radius_m: Optional[float] = Field(None, ge=MIN_TURN_RADIUS_M)
     bank_deg: Optional[float] = Field(None, gt=0.0, lt=90.0)
     v_ver_m_s: float = Field(3.0, ge=MIN_SPEED_M_S, le=MAX_SPEED_M_S)
+    endurance_s: Optional[float] = Field(None, gt=0.0, le=MAX_ENDURANCE_S)
+    reserve_fraction: float = Field(0.2, ge=0.0, lt=1.0)
+    climb_power_ratio: float = Field(1.0, ge=1.0, le=10.0)
 
     @model_validator(mode="after")
     def _one_radius_source(self) -> "FixedWing":

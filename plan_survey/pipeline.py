@@ -193,11 +193,56 @@ def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrai
     return replace(fleet_plan, tours=tours)
 
 
+def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
+                 vehicle: Vehicle, limits: Limits, *, uavs: int, swap_s: float,
+                 planner: str, seed: int, alt_frame: str, repair_paths: bool) -> FleetPlan:
+    """Sorties within the vehicle's usable endurance (mission/sorties.py). A shared loop is
+    not split: its tours get ``notes['continuous_loop']`` (aircraft that keep it flown)."""
+    from .mission import sorties as sorties_stage
+
+    if fleet_plan.mode == "shared-loop":
+        return _shared_loop_endurance(fleet_plan, terrain, vehicle, limits, swap_s,
+                                      alt_frame)
+    points = vantage.points_m
+    home = home_pose_m(terrain, vantage)
+    _, plan_one = resolve_planner(vehicle, planner)
+
+    def repair(fp: FleetPlan) -> FleetPlan:
+        return repair_fleet(fp, terrain, vehicle, limits, points) if repair_paths else fp
+
+    def replan(idx):
+        return sorties_stage.remap_tour(plan_one(points[idx], home, vehicle, limits,
+                                                 seed=seed), idx)
+    return sorties_stage.plan_sorties(fleet_plan, terrain, vehicle, limits, vantage,
+                                      uavs=uavs, swap_s=swap_s, alt_frame=alt_frame,
+                                      repair=repair, replan=replan)
+
+
+def _shared_loop_endurance(fleet_plan, terrain, vehicle, limits, swap_s, alt_frame):
+    from .mission.flight_time import energy_s, mission_flight_time
+    from .mission.items import build_mission
+    from .mission.sorties import continuous_loop_aircraft
+
+    usable = vehicle.usable_endurance_s
+    loop_s = float(fleet_plan.tours[0].notes.get("loop_period_s", fleet_plan.tours[0].time_s))
+    worst_transit = 0.0
+    for t in fleet_plan.tours:   # each UAV's flight minus its lap: take-off, transits, landing
+        ft = mission_flight_time(build_mission(t, terrain, vehicle, limits,
+                                               alt_frame=alt_frame), terrain, vehicle)
+        worst_transit = max(worst_transit, energy_s(ft, vehicle) - loop_s)
+    need = continuous_loop_aircraft(loop_s, worst_transit, usable, swap_s,
+                                    len(fleet_plan.tours))
+    info = {"aircraft": need, "slots": len(fleet_plan.tours), "loop_period_s": loop_s,
+            "transit_s": worst_transit, "usable_endurance_s": usable, "swap_s": swap_s}
+    tours = [replace(t, notes={**t.notes, "continuous_loop": info}) for t in fleet_plan.tours]
+    return replace(fleet_plan, tours=tours)
+
+
 def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle = Multirotor(),
                 limits: Limits = Limits(), uavs: int = 1, fleet: str = "shared-loop",
                 method: str = "auto", planner: str = "auto", alt_frame: str = "relative",
                 seed: int = 0, progress: Progress = None, repair_paths: bool = True,
-                require_safe_path: bool = True) -> SurveyPlan:
+                require_safe_path: bool = True, swap_s: float = 0.0) -> SurveyPlan:
     """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
     cannot be certified, PathNotCertified if the flown path of a mission cannot.
 
@@ -208,6 +253,9 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     (:mod:`.mission.path_certificate`). ``repair_paths=False`` and
     ``require_safe_path=False`` exist for benchmarks that measure the repair itself: such a
     plan carries its (failed) certificate and must not be flown.
+    A vehicle with ``endurance_s`` gets its tours split into sorties within the usable
+    endurance, shared between the ``uavs`` aircraft with ``swap_s`` per battery swap
+    (:func:`with_sorties`); the shared loop is reported, not split.
     """
     if uavs < 1:
         raise InputError("--uavs", f"need at least one UAV, got {uavs}")
@@ -230,7 +278,12 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if repair_paths:
         say("safe paths")
         fleet_plan = repair_fleet(fleet_plan, terrain, vehicle, limits, vantage.points_m)
-    missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame)
+    if getattr(vehicle, "endurance_s", None) is not None:
+        fleet_plan = with_sorties(fleet_plan, vantage, terrain, vehicle, limits, uavs=uavs,
+                                  swap_s=swap_s, planner=planner, seed=seed,
+                                  alt_frame=alt_frame, repair_paths=repair_paths)
+    missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame,
+                              sorties=fleet_plan.sorties)
     say("path certificate")
     path_safety = certify_paths(missions, terrain, vehicle, limits)
     if not path_safety.certified and require_safe_path:

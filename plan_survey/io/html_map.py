@@ -290,6 +290,33 @@ def _path_safety_text(data: dict) -> str:
             f"{ps['min_clearance_m']:.1f} m{where}")
 
 
+def _timeline_svg(plan) -> str:
+    """The schedule of sorties as one bar per UAV (empty without sorties): each sortie a box
+    from its take-off to its landing, labelled with its number and battery share."""
+    sorties = list(plan.fleet.sorties)
+    if not sorties:
+        return ""
+    uavs = sorted({s.uav for s in sorties})
+    end = max(s.start_s + s.duration_s for s in sorties) or 1.0
+    w, row, left = 360.0, 18, 44
+    scale = (w - left - 4) / end
+    parts = []
+    for r, u in enumerate(uavs):
+        y = 14 + r * row
+        parts.append(f'<text x="0" y="{y + 11}">uav-{u}</text>')
+        for s in (s for s in sorties if s.uav == u):
+            x = left + s.start_s * scale
+            parts.append(
+                f'<rect class="sortie" x="{x:.1f}" y="{y}" width="{max(s.duration_s * scale, 1):.1f}"'
+                f' height="{row - 4}" fill="{uav_colour(u - 1)}"><title>uav-{u} sortie '
+                f'{s.index}: {s.start_s / 60:.1f}–{(s.start_s + s.duration_s) / 60:.1f} min, '
+                f'{100 * s.energy_fraction:.0f} % of a battery</title></rect>'
+                f'<text x="{x + 2:.1f}" y="{y + 11}" fill="#fff">{s.index}</text>')
+    h = 14 + len(uavs) * row + 4
+    return (f'<svg id="timeline" width="{w:.0f}" height="{h}" font-size="10">'
+            f'<text x="0" y="10">sorties, 0–{end / 60:.1f} min</text>{"".join(parts)}</svg>\n')
+
+
 def _summary_html(data: dict, plan) -> str:
     alts = [p["alt_m"] for p in data["vantage"]]
     alt = f"{min(alts):.1f}–{max(alts):.1f} m AGL" if alts else "–"
@@ -324,7 +351,7 @@ def _summary_html(data: dict, plan) -> str:
 <th>alt m AGL</th><th>planner</th></tr></thead>
 <tbody>{"".join(rows)}</tbody>
 </table>
-{warnings}<div id="legend"></div>
+{_timeline_svg(plan)}{warnings}<div id="legend"></div>
 <p class="note">Click a vantage point for what it sees; click a row to zoom to a tour.
 Altitudes above the ground beneath (AGL).</p>
 """

@@ -19,8 +19,32 @@ if TYPE_CHECKING:
     from ..plan import SurveyPlan
 
 
-def uav_file_names(uav_id: int) -> list[str]:
-    return [f"uav-{uav_id}.plan", f"uav-{uav_id}.waypoints"]
+def uav_file_names(uav_id: int, sortie: Optional[int] = None) -> list[str]:
+    """uav-<k>.plan/.waypoints, or uav-<k>-sortie-<s>.* for one of a UAV's several flights."""
+    stem = f"uav-{uav_id}" if sortie is None else f"uav-{uav_id}-sortie-{sortie}"
+    return [f"{stem}.plan", f"{stem}.waypoints"]
+
+
+def _mission_files(files: dict, mission) -> list[str]:
+    key = (mission.uav_id, mission.sortie)
+    if key in files:
+        return files[key]
+    if mission.sortie is None and mission.uav_id in files:
+        return files[mission.uav_id]
+    return uav_file_names(mission.uav_id, mission.sortie)
+
+
+def sorties_report(plan: "SurveyPlan", files: dict) -> list[dict]:
+    """report.json's ``sorties``: the schedule of flights (empty without an endurance)."""
+    out = []
+    for s in plan.fleet.sorties:
+        m = plan.missions[s.tour]
+        out.append({"uav": s.uav, "index": s.index, "start_s": round(float(s.start_s), 3),
+                    "duration_s": round(float(s.duration_s), 3),
+                    "energy_fraction": round(float(s.energy_fraction), 4),
+                    "vantage_indices": [int(v) for v in s.vantage_indices],
+                    "files": _mission_files(files, m)})
+    return out
 
 
 def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = None) -> dict:
@@ -46,8 +70,10 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
             "item_count": len(mission.items),
             "vantage_points_visited": len(tour.order),
             "path_repair": tour.notes.get("path_repair"),
-            "files": files.get(mission.uav_id, uav_file_names(mission.uav_id)),
+            "files": _mission_files(files, mission),
         })
+        if mission.sortie is not None:
+            uavs[-1]["sortie"] = mission.sortie
     report = {
         "plan_survey_version": __version__,
         "terrain": plan.terrain.source,
@@ -73,6 +99,16 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
                                        else round(float(plan.fleet.revisit_period_s), 3))},
         "uavs": uavs,
     }
+    if getattr(plan.vehicle, "endurance_s", None) is not None:
+        report["sorties"] = sorties_report(plan, files)
+        report["schedule_makespan_s"] = (
+            None if not plan.fleet.sorties else round(float(max(
+                s.start_s + s.duration_s for s in plan.fleet.sorties)), 3))
+        loop = plan.fleet.tours[0].notes.get("continuous_loop") if plan.fleet.tours else None
+        if loop is not None:
+            report["fleet"]["continuous_loop"] = {
+                k: (round(v, 3) if isinstance(v, float) and v == v and abs(v) != float("inf")
+                    else (None if isinstance(v, float) else v)) for k, v in loop.items()}
     if plan.path_safety is not None:
         report["path_safety"] = plan.path_safety.as_report()
     if plan.flown is not None:
@@ -92,12 +128,12 @@ def write_plan_files(plan: "SurveyPlan", directory: Path,
         lon, lat = t.frame.to_wgs84(np.asarray(xs), np.asarray(ys))
         fence.append(list(zip(np.asarray(lat).tolist(), np.asarray(lon).tolist())))
     writers = {}
-    files: dict[int, list[str]] = {}
+    files: dict = {}
     for m in plan.missions:
-        plan_name, wpl_name = uav_file_names(m.uav_id)
+        plan_name, wpl_name = uav_file_names(m.uav_id, m.sortie)
         writers[plan_name] = lambda p, m=m: write_qgc_plan(m, p, fence_polygons=fence)
         writers[wpl_name] = lambda p, m=m: write_wpl(m, p)
-        files[m.uav_id] = [plan_name, wpl_name]
+        files[(m.uav_id, m.sortie)] = [plan_name, wpl_name]
     writers["plan.geojson"] = lambda p: write_plan_geojson(p, t, plan.vantage, plan.fleet.tours)
     writers["plan.html"] = lambda p: write_html_map(plan, p)  # offline interactive map
     writers.update(extra or {})

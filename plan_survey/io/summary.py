@@ -52,6 +52,32 @@ def low_waypoint_warnings(plan: "SurveyPlan") -> list[str]:
     return out
 
 
+def sortie_lines(plan: "SurveyPlan") -> list[str]:
+    """The schedule of sorties (one line per UAV) and, for a shared loop with an endurance,
+    how many aircraft keep it flown."""
+    out = []
+    by_uav: dict[int, list] = {}
+    for s in plan.fleet.sorties:
+        by_uav.setdefault(s.uav, []).append(s)
+    if by_uav:
+        usable = plan.vehicle.usable_endurance_s
+        out.append(f"  sorties       {len(plan.fleet.sorties)} flight(s) within "
+                   f"{usable / 60.0:.1f} min usable endurance, makespan "
+                   f"{max(s.start_s + s.duration_s for s in plan.fleet.sorties) / 60.0:.1f} min")
+        for uav, ss in sorted(by_uav.items()):
+            parts = ", ".join(f"{s.index}: {s.start_s / 60.0:.1f}+{s.duration_s / 60.0:.1f} min "
+                              f"{100.0 * s.energy_fraction:.0f} %" for s in ss)
+            out.append(f"    uav-{uav}     {parts}")
+    loop = plan.fleet.tours[0].notes.get("continuous_loop") if plan.fleet.tours else None
+    if loop is not None:
+        need = loop["aircraft"]
+        out.append("  endurance     " + (
+            f"{need} aircraft keep the {loop['slots']} loop position(s) flown continuously "
+            f"(swap {loop['swap_s'] / 60.0:.1f} min)" if need is not None else
+            "one battery cannot reach the loop and return: no continuous loop"))
+    return out
+
+
 def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
                  uploaded_to: Optional[Sequence[str]] = None) -> str:
     """What was planned: area, vantage points, altitude range, coverage, per UAV length, time,
@@ -96,7 +122,8 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
     rows = []
     for tour, m in zip(plan.fleet.tours, plan.missions):
         alts = [w.alt_m for w in tour.waypoints]
-        rows.append([f"uav-{m.uav_id}", f"{tour.planner} ({tour.status})",
+        label = f"uav-{m.uav_id}" + (f" sortie {m.sortie}" if m.sortie is not None else "")
+        rows.append([label, f"{tour.planner} ({tour.status})",
                      f"{tour.length_m:,.0f}", f"{tour.time_s / 60.0:.1f}",
                      f"{mission_flight_time_s(m, plan.terrain, plan.vehicle) / 60.0:.1f}",
                      str(len(m.items)),
@@ -105,6 +132,7 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
     lines += table(["UAV", "planner", "length m", "tour min", "flight min", "items",
                     "alt m AGL"], rows, right=(2, 3, 4, 5))
     lines += low_waypoint_warnings(plan)
+    lines += sortie_lines(plan)
     if plan.fleet.mode == "shared-loop" and plan.fleet.revisit_period_s:
         lines.append(f"  shared loop   revisit period {plan.fleet.revisit_period_s:.0f} s")
     if plan.flown:

@@ -271,3 +271,47 @@ def _fixed_wing_time(legs, items, speed_into, vehicle: FixedWing, terrain) -> Fl
 def mission_flight_time_s(mission: "Mission", terrain: "Terrain", vehicle) -> float:
     """:func:`mission_flight_time`'s total (s)."""
     return mission_flight_time(mission, terrain, vehicle).total_s
+
+
+# ------------------------------------------------------------------------ energy
+
+def energy_s(flight: FlightTime, vehicle) -> float:
+    """Battery use of a flight in seconds of level flight (docs/endurance.md): the time-based
+    model charges every second alike, climbing at ``climb_power_ratio`` times that."""
+    ratio = float(getattr(vehicle, "climb_power_ratio", 1.0))
+    return flight.total_s + (ratio - 1.0) * flight.climb_s
+
+
+def energy_fraction(flight: FlightTime, vehicle) -> "float | None":
+    """Share of a full battery a flight uses (None when the endurance is unlimited)."""
+    e = getattr(vehicle, "endurance_s", None)
+    return None if e is None else energy_s(flight, vehicle) / float(e)
+
+
+def climb_out_s(vehicle, climb_m: float, to_first_m: float) -> float:
+    """Take-off to the top of the climb and on to a first waypoint ``to_first_m`` away
+    horizontally (the same rules as :func:`mission_flight_time`), s."""
+    from .tours.multirotor.velocity import rest_to_rest_time_s
+
+    climb_m = max(float(climb_m), 0.0)
+    if isinstance(vehicle, Multirotor):
+        return (rest_to_rest_time_s(climb_m, vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
+                + rest_to_rest_time_s(to_first_m, vehicle.v_hor_m_s, vehicle.a_hor_m_s2))
+    v = float(vehicle.cruise_speed_m_s)
+    t = climb_m / vehicle.v_ver_m_s
+    run = v * t
+    if run > to_first_m:
+        return t + (run - to_first_m + math.pi * vehicle.min_turn_radius_m) / v
+    return t + (to_first_m - run) / v
+
+
+def home_and_land_s(vehicle, back_m: float, drop_m: float, speed_m_s=None) -> float:
+    """From a stop at the last waypoint: straight home ``back_m`` and down ``drop_m``, s."""
+    from .tours.multirotor.velocity import rest_to_rest_time_s
+
+    if isinstance(vehicle, Multirotor):
+        v = vehicle.v_hor_m_s if speed_m_s is None else min(speed_m_s, vehicle.v_hor_m_s)
+        return (rest_to_rest_time_s(back_m, v, vehicle.a_hor_m_s2)
+                + rest_to_rest_time_s(max(drop_m, RTL_MIN_ALT_M), vehicle.v_ver_m_s,
+                                      vehicle.a_ver_m_s2))
+    return back_m / vehicle.cruise_speed_m_s + max(drop_m, 0.0) / vehicle.v_ver_m_s

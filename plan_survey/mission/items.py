@@ -11,7 +11,7 @@ Position frame: GLOBAL_RELATIVE_ALT_INT (altitude above home) unless another is 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -29,7 +29,8 @@ ALT_FRAMES = FRAMES
 
 
 def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
-                  uav_id: int = 1, alt_frame: str = "relative") -> Mission:
+                  uav_id: int = 1, alt_frame: str = "relative",
+                  sortie: Optional[int] = None) -> Mission:
     """MAVLink items for one UAV's tour (see the module docstring for the layout)."""
     wps = list(tour.waypoints)
     xs = np.array([w.x_m for w in wps] + [terrain.home_xy_m[0]], float)
@@ -67,11 +68,20 @@ def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits
         alt_frame=alt_frame,
         # a GeoJSON loaded without --dem leaves the ground at the 0.0 default: unknown
         home_amsl_known=terrain.elevation is not None or terrain.ground_amsl_m != 0.0,
+        sortie=sortie,
     )
 
 
 def build_missions(tours: Sequence[Tour], terrain: Terrain, vehicle: Vehicle, limits: Limits,
-                   *, alt_frame: str = "relative") -> list[Mission]:
-    """One mission per tour, UAV ids from 1."""
-    return [build_mission(t, terrain, vehicle, limits, uav_id=k + 1, alt_frame=alt_frame)
-            for k, t in enumerate(tours)]
+                   *, alt_frame: str = "relative", sorties: Sequence = ()) -> list[Mission]:
+    """One mission per tour, UAV ids from 1; with ``sorties`` (types.Sortie, one per tour)
+    the UAV and sortie numbers come from them (no sortie number for a UAV's only flight)."""
+    if not sorties:
+        return [build_mission(t, terrain, vehicle, limits, uav_id=k + 1, alt_frame=alt_frame)
+                for k, t in enumerate(tours)]
+    count: dict[int, int] = {}
+    for s in sorties:
+        count[s.uav] = count.get(s.uav, 0) + 1
+    return [build_mission(tours[s.tour], terrain, vehicle, limits, uav_id=s.uav,
+                          alt_frame=alt_frame, sortie=s.index if count[s.uav] > 1 else None)
+            for s in sorties]

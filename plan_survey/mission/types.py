@@ -117,6 +117,25 @@ class Tour:
 
 
 @dataclass(frozen=True)
+class Sortie:
+    """One flight of one aircraft in a schedule of sorties (mission/sorties.py).
+
+    ``uav`` and ``index`` count from 1; ``tour`` indexes ``FleetPlan.tours`` (and the
+    missions); ``start_s`` is when it takes off, from the start of the schedule (each
+    aircraft flies its sorties back to back with a battery swap between two);
+    ``duration_s`` its whole-flight time from its written items; ``energy_fraction`` the
+    share of a full battery it uses; ``vantage_indices`` the vantage points it visits."""
+
+    uav: int
+    index: int
+    tour: int
+    start_s: float
+    duration_s: float
+    energy_fraction: float
+    vantage_indices: tuple = ()
+
+
+@dataclass(frozen=True)
 class FleetPlan:
     """One tour per UAV. ``mode`` is ``single``, ``shared-loop``, ``partition`` or ``per-area``.
 
@@ -129,6 +148,8 @@ class FleetPlan:
     mode: str
     start_offsets_s: Sequence[float] = ()
     revisit_period_s: Optional[float] = None
+    #: with an endurance: the flights, one per tour (empty: each tour is one UAV's flight)
+    sorties: Sequence[Sortie] = ()
 
 
 @dataclass(frozen=True)
@@ -169,6 +190,8 @@ class Mission:
     #: whether ``home_amsl_m`` is the real ground altitude (from a DEM or the Terrain's
     #: stated ground level) or the 0 m placeholder of terrain loaded without one
     home_amsl_known: bool = True
+    #: the flight's number among its UAV's sorties (from 1); None: the UAV's only flight
+    sortie: Optional[int] = None
 
 
 def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
