@@ -204,6 +204,8 @@ class Telemetry:
     home: object = None
     statustext: list = field(default_factory=list)
     reached: list = field(default_factory=list)
+    battery: object = None      # BATTERY_STATUS
+    sys_status: object = None   # SYS_STATUS (battery_remaining, %)
 
     @property
     def armed(self) -> bool:
@@ -364,6 +366,10 @@ class MavlinkLink:
             tel.mission_current = m
         elif t == "EXTENDED_SYS_STATE":
             tel.extended_sys_state = m
+        elif t == "BATTERY_STATUS":
+            tel.battery = m
+        elif t == "SYS_STATUS":
+            tel.sys_status = m
         elif t == "GLOBAL_POSITION_INT":
             tel.position = m
         elif t == "HOME_POSITION":

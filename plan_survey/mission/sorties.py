@@ -32,6 +32,11 @@ from .flight_time import (climb_out_s, energy_fraction, energy_s, home_and_land_
 from .types import FleetPlan, Sortie, Tour
 
 
+#: share of the usable endurance kept for the error of the whole-flight time model (the
+#: simulator flew the examples 1-4 % longer than planned)
+TIME_MODEL_MARGIN = 0.05
+
+
 @dataclass(frozen=True)
 class SplitResult:
     runs: list            # [(i, j)] waypoint index ranges, inclusive
@@ -258,6 +263,9 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
     usable = vehicle.usable_endurance_s
     if not math.isfinite(usable):
         return fleet_plan
+    # the planned time is within a few % of the flown one (tests/test_flight_time.py):
+    # sorties are planned to fit with that error to spare, so that it eats no reserve
+    usable = usable * (1.0 - TIME_MODEL_MARGIN)
     home = home_pose_m(terrain, vantage)
 
     def exact_s(t: Tour) -> float:

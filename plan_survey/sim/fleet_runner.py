@@ -68,6 +68,10 @@ class FlownTrack:
     survey_window_s: tuple
     #: simulated instants at which the UAV was below the ground (a plan into the terrain)
     terrain_contacts: int = 0
+    #: lowest battery fraction in flight (1.0 with an unlimited endurance), and the
+    #: simulated second of the low-battery RTL failsafe (None: not triggered)
+    battery_min_fraction: float = 1.0
+    battery_failsafe_t_s: Optional[float] = None
 
 
 @dataclass
@@ -395,7 +399,8 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
         t_begin = sync_t if sync_t is not None else (min(nav_t) if nav_t else math.inf)
         window = (t_begin, max(nav_t) if nav_t else -math.inf)
         tracks.append(FlownTrack(mis.uav_id, arr[:, 0], xyz, xyz[:, 2] - g, reached,
-                                 v.start_t, v.landed_t, window, len(v.terrain_contacts)))
+                                 v.start_t, v.landed_t, window, len(v.terrain_contacts),
+                                 v.battery_min_fraction, v.battery_failsafe_t))
         per_uav.append(math.nan if v.landed_t is None or v.start_t is None
                        else v.landed_t - v.start_t)
         for k in sorted(navs):
@@ -435,6 +440,65 @@ def _analyse(missions, sims, terrain, frame, flavour, speedup, world, uploads, s
                        wall_time_s=wall_s, uploads=uploads, sync_start_t_s=sync_t)
 
 
+def simulate_schedule(plan, *, flavour: str = PX4, speedup: float = 50.0, progress=None,
+                      link_timeout_s: Optional[float] = None) -> FlownResult:
+    """Fly a plan's schedule of sorties (``plan.fleet.sorties``): round r flies every UAV's
+    r-th sortie with :func:`simulate_plan` (uploaded, started, flown, landed and disarmed;
+    launches from the shared home staggered as there), each round on fresh simulated
+    vehicles, i.e. with a swapped, full battery. The result holds every sortie's track
+    (times shifted to the schedule's take-off of each sortie), all waypoint checks, the
+    separation within each round (sorties of different rounds are not flown at once here,
+    so pairs across rounds are not measured) and ``mission_time_s`` the flown makespan:
+    per UAV its sorties' flown times plus the planned swaps."""
+    sorties = list(plan.fleet.sorties)
+    rounds = sorted({s.index for s in sorties})
+    swap_s = {}
+    for s in sorties:   # the planned swap: gap between a UAV's consecutive sorties
+        swap_s.setdefault(s.uav, [])
+        swap_s[s.uav].append(s)
+    tracks, checks, per_uav, uploads = [], [], [], []
+    sep, sep_air = math.inf, math.inf
+    flown_by_uav: dict[int, float] = {}
+    wall, ach = 0.0, []
+    for r in rounds:
+        group = [s for s in sorties if s.index == r]
+        missions = [plan.missions[s.tour] for s in group]
+        res = simulate_plan(missions, plan.terrain, plan.vehicle, flavour=flavour,
+                            speedup=speedup, progress=progress, link_timeout_s=link_timeout_s)
+        wall += res.wall_time_s
+        ach.append(res.achieved_speedup)
+        uploads += res.uploads
+        checks += res.waypoints
+        sep = min(sep, res.min_separation_m)
+        sep_air = min(sep_air, res.min_separation_airborne_m)
+        for s, tr, t in zip(group, res.tracks, res.per_uav_time_s):
+            shift = s.start_s - (tr.start_t_s or 0.0)
+            tracks.append(FlownTrack(tr.uav_id, tr.t_s + shift, tr.xyz_m, tr.alt_agl_m,
+                                     [(k, tt + shift, *rest) for k, tt, *rest in tr.reached],
+                                     None if tr.start_t_s is None else tr.start_t_s + shift,
+                                     None if tr.landed_t_s is None else tr.landed_t_s + shift,
+                                     tuple(w + shift for w in tr.survey_window_s),
+                                     tr.terrain_contacts, tr.battery_min_fraction,
+                                     None if tr.battery_failsafe_t_s is None
+                                     else tr.battery_failsafe_t_s + shift))
+            per_uav.append(t)
+            flown_by_uav[s.uav] = flown_by_uav.get(s.uav, 0.0) + t
+    n_by_uav: dict[int, int] = {}
+    for s in sorties:
+        n_by_uav[s.uav] = n_by_uav.get(s.uav, 0) + 1
+    gaps = {}
+    for u, ss in swap_s.items():
+        ss.sort(key=lambda s: s.index)
+        gaps[u] = sum(b.start_s - (a.start_s + a.duration_s) for a, b in zip(ss, ss[1:]))
+    makespan = max(flown_by_uav[u] + gaps.get(u, 0.0) for u in flown_by_uav)
+    return FlownResult(tracks=tracks, mission_time_s=makespan, per_uav_time_s=per_uav,
+                       min_separation_m=sep, min_separation_airborne_m=sep_air,
+                       min_separation_rule=SEPARATION_RULE + " (within each round of sorties)",
+                       waypoints=checks, flavour=flavour, speedup=speedup,
+                       achieved_speedup=float(np.mean(ach)) if ach else 0.0,
+                       wall_time_s=wall, uploads=uploads)
+
+
 def tracks_for_certificate(result: FlownResult) -> list[np.ndarray]:
     """Tracks as (k, 4) arrays t_s, x_m, y_m, alt_agl_m (mission/coverage/flown.py's layout)."""
     return [np.column_stack([tr.t_s, tr.xyz_m[:, 0], tr.xyz_m[:, 1], tr.alt_agl_m])
@@ -454,9 +518,17 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     from ..mission.coverage.flown import flown_certificate
     from ..pipeline import choose_certifier
 
-    result = simulate_plan(plan.missions, plan.terrain, plan.vehicle, flavour=flavour,
-                           speedup=speedup, progress=progress, fleet=plan.fleet,
-                           link_timeout_s=link_timeout_s)
+    counts: dict[int, int] = {}
+    for s in plan.fleet.sorties:
+        counts[s.uav] = counts.get(s.uav, 0) + 1
+    scheduled = any(c > 1 for c in counts.values())
+    if scheduled:   # several flights per UAV: fly the schedule, round by round
+        result = simulate_schedule(plan, flavour=flavour, speedup=speedup, progress=progress,
+                                   link_timeout_s=link_timeout_s)
+    else:
+        result = simulate_plan(plan.missions, plan.terrain, plan.vehicle, flavour=flavour,
+                               speedup=speedup, progress=progress, fleet=plan.fleet,
+                               link_timeout_s=link_timeout_s)
     limits = plan.limits
     alts = np.asarray(plan.vantage.alt_m, float)
     radii = np.asarray(plan.vantage.footprint_radius_m, float)
@@ -483,4 +555,15 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
         "mission_time_s": out["flown_mission_time_s"],
         "uploads_verified": [bool(u.ok and u.verified) for u in result.uploads],
     })
+    if getattr(plan.vehicle, "endurance_s", None) is not None:
+        out["battery_min_fraction"] = round(min(tr.battery_min_fraction
+                                                for tr in result.tracks), 4)
+        out["battery_failsafes"] = sum(tr.battery_failsafe_t_s is not None
+                                       for tr in result.tracks)
+        if scheduled:
+            out["sorties_flown"] = [
+                {"uav": tr.uav_id, "flown_s": None if not math.isfinite(t) else round(t, 3),
+                 "battery_min_fraction": round(tr.battery_min_fraction, 4),
+                 "battery_failsafe": tr.battery_failsafe_t_s is not None}
+                for tr, t in zip(result.tracks, result.per_uav_time_s)]
     return out

@@ -176,7 +176,18 @@ class SimVehicle:
             M.MAVLINK_MSG_ID_MISSION_CURRENT: [1.0, 0.0, 0.0],
             M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: [1.0, 0.0, 0.0],
             M.MAVLINK_MSG_ID_HOME_POSITION: [5.0, 0.0, 0.0],
+            M.MAVLINK_MSG_ID_BATTERY_STATUS: [1.0, 0.0, 0.0],
         }
+        # battery: the planner's time-based model (docs/endurance.md): every airborne second
+        # drains 1/endurance, climbing ones climb_power_ratio times that
+        self.endurance_s = getattr(vehicle, "endurance_s", None)
+        self.climb_power_ratio = float(getattr(vehicle, "climb_power_ratio", 1.0))
+        self.battery_used_s = 0.0
+        #: remaining fraction at which the vehicle returns home by itself (ArduPilot
+        #: BATT_LOW_* -> RTL, PX4 COM_LOW_BAT_ACT): None disables the failsafe
+        self.battery_failsafe_fraction: Optional[float] = 0.10
+        self.battery_failsafe_t: Optional[float] = None
+        self.battery_min_fraction = 1.0
         self._last_hb_wall = 0.0
         self.bad_packets = 0
         # analysis records (sim time)
@@ -192,6 +203,35 @@ class SimVehicle:
         self.break_on_reach: Optional[int] = None
         self.break_hit = False
         self.landed_t: Optional[float] = None
+
+    # ================================================================== battery
+    @property
+    def battery_remaining_fraction(self) -> float:
+        """Share of a full battery left (1.0 when the endurance is unlimited)."""
+        if self.endurance_s is None:
+            return 1.0
+        return max(0.0, 1.0 - self.battery_used_s / float(self.endurance_s))
+
+    def swap_battery(self) -> None:
+        """A full battery (on the ground, between two sorties)."""
+        self.battery_used_s = 0.0
+        self.battery_failsafe_t = None
+        self._log("battery swapped")
+
+    def _drain(self, dt: float) -> None:
+        if self.endurance_s is None or self.landed or not self.armed:
+            return
+        climbing = self.state.vz > 0.1
+        self.battery_used_s += dt * (self.climb_power_ratio if climbing else 1.0)
+        rem = self.battery_remaining_fraction
+        self.battery_min_fraction = min(self.battery_min_fraction, rem)
+        if (self.battery_failsafe_fraction is not None and self.battery_failsafe_t is None
+                and rem <= self.battery_failsafe_fraction and self.mode not in (RTL, LAND)):
+            self.battery_failsafe_t = self.sim_t
+            self.statustext(f"Battery failsafe: {100 * rem:.0f}% left, RTL",
+                            M.MAV_SEVERITY_CRITICAL)
+            self._log("battery failsafe: RTL")
+            self._enter(RTL)
 
     # ================================================================== basics
     def ground(self, x: float, y: float) -> float:
@@ -643,6 +683,7 @@ class SimVehicle:
                 self._record()
                 return
         self._fly(dt)
+        self._drain(dt)
         g = self.ground(s.x, s.y)
         if s.z < g - 1e-6:
             # flew into the ground (a plan below the terrain): recorded, then held on it
@@ -965,8 +1006,21 @@ class SimVehicle:
             present = (0x3F | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_AHRS
                        | M.MAV_SYS_STATUS_PREARM_CHECK)
             health = present | M.MAV_SYS_STATUS_GEOFENCE
-            msg = mav.sys_status_encode(present, present, health, 200, 16800, -1, 100, 0, 0,
-                                        0, 0, 0, 0)
+            rem = self.battery_remaining_fraction
+            msg = mav.sys_status_encode(present, present, health, 200,
+                                        int(14000 + 2800 * rem), -1, int(round(100 * rem)),
+                                        0, 0, 0, 0, 0, 0)
+        elif mid == M.MAVLINK_MSG_ID_BATTERY_STATUS:
+            rem = self.battery_remaining_fraction
+            left = (-1 if self.endurance_s is None else
+                    int(max(0.0, float(self.endurance_s) - self.battery_used_s)))
+            cell = int(3500 + 700 * rem)   # 4S LiPo, mV per cell, linear in the charge
+            msg = mav.battery_status_encode(
+                0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767,
+                [cell] * 4 + [65535] * 6, -1, -1, -1, int(round(100 * rem)), left,
+                M.MAV_BATTERY_CHARGE_STATE_OK if rem > 0.2 else
+                M.MAV_BATTERY_CHARGE_STATE_LOW if rem > 0.1 else
+                M.MAV_BATTERY_CHARGE_STATE_CRITICAL)
         elif mid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             lon, lat = self.frame.to_wgs84(s.x, s.y)
             hdg = int(round(math.degrees(s.heading) * 100)) % 36000
