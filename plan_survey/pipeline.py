@@ -207,8 +207,18 @@ def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
     home = home_pose_m(terrain, vantage)
     _, plan_one = resolve_planner(vehicle, planner)
 
+    # open flat ground has nothing to repair (the path certificate still checks every leg)
+    needs_repair = repair_paths and (_needs_line_of_sight(terrain) or bool(terrain.no_fly))
+
     def repair(fp: FleetPlan) -> FleetPlan:
-        return repair_fleet(fp, terrain, vehicle, limits, points) if repair_paths else fp
+        return repair_fleet(fp, terrain, vehicle, limits, points) if needs_repair else fp
+
+    if fleet_plan.mode == "partition" and not sorties_stage.fleet_fits(
+            fleet_plan, terrain, vehicle, limits, alt_frame=alt_frame):
+        # sorties are shared out by the schedule: split the one-UAV tour rather than each
+        # part (each split part ends in a short sortie of its own)
+        one = plan_one(points, home, vehicle, limits, seed=seed)
+        fleet_plan = repair(fleet_stage.single(one))
 
     def replan(idx):
         return sorties_stage.remap_tour(plan_one(points[idx], home, vehicle, limits,

@@ -104,41 +104,48 @@ def _vertical_transit_s(vehicle, dz_m: float, h_m: float) -> float:
 def split_runs(t_out: np.ndarray, C: np.ndarray, t_back: np.ndarray, budget_s: float,
                cuttable: Optional[np.ndarray] = None) -> SplitResult:
     """Fewest runs of consecutive waypoints, then least total time, each run's estimate
-    ≤ ``budget_s`` (dynamic programme over the cut points; O(n·w), w the longest run).
-    ``cuttable[k]``: a run may start at waypoint k (default: everywhere). Raises
-    ValueError(k) with the first waypoint k that no run can hold."""
+    ≤ ``budget_s`` (dynamic programme over the cut points; O(n·w), w the longest run, the
+    runs from one start vectorised). ``cuttable[k]``: a run may start at waypoint k
+    (default: everywhere). Raises ValueError(k) with the first waypoint k that no run can
+    hold."""
+    t_out = np.asarray(t_out, float)
+    t_back = np.asarray(t_back, float)
+    C = np.asarray(C, float)
     n = len(t_out)
-    INF = (math.inf, math.inf)
-    best = [INF] * (n + 1)       # best[j]: (runs, time) covering waypoints 0..j-1
-    back = [-1] * (n + 1)
-    best[0] = (0, 0.0)
+    # (runs, time) lexicographic as one number: runs·BIG + time (times are far below BIG)
+    big = 4.0 * (float(np.sum(t_out) + np.sum(t_back) + C[-1]) + 1.0) if n else 1.0
+    best = np.full(n + 1, np.inf)
+    back = np.full(n + 1, -1, int)
+    best[0] = 0.0
     ok = np.ones(n, bool) if cuttable is None else np.asarray(cuttable, bool)
-    for i in range(n):           # a run starting at waypoint i
-        if best[i] == INF or not ok[i]:
+    # a run may end at j only if the next run can start at j + 1 (or j is the last)
+    can_end = np.append(ok[1:], True)
+    for i in range(n):           # runs starting at waypoint i
+        if not np.isfinite(best[i]) or not ok[i]:
             continue
-        base_n, base_t = best[i]
-        for j in range(i, n):
-            inner = C[j] - C[i]
-            if t_out[i] + inner > budget_s:
-                break            # longer runs from i only add legs
-            est = t_out[i] + inner + t_back[j]
-            if est > budget_s:
-                continue
-            if j + 1 < n and not ok[j + 1]:
-                continue         # the next run could not start there
-            cand = (base_n + 1, base_t + est)
-            if cand < best[j + 1]:
-                best[j + 1] = cand
-                back[j + 1] = i
-    if best[n] == INF:
-        reach = max(k for k in range(n + 1) if best[k] != INF)
+        # legs only add time: the run from i cannot reach past where out + inner > budget
+        stop = int(np.searchsorted(C, budget_s - t_out[i] + C[i], side="right"))
+        if stop <= i:
+            continue
+        j = np.arange(i, stop)
+        est = t_out[i] + C[i:stop] - C[i] + t_back[i:stop]
+        good = (est <= budget_s) & can_end[i:stop]
+        if not good.any():
+            continue
+        j, est = j[good], est[good]
+        key = best[i] + big + est
+        better = key < best[j + 1]
+        best[j[better] + 1] = key[better]
+        back[j[better] + 1] = i
+    if not np.isfinite(best[n]):
+        reach = int(max(k for k in range(n + 1) if np.isfinite(best[k])))
         raise ValueError(reach)
     runs, est = [], []
     j = n
     while j > 0:
-        i = back[j]
+        i = int(back[j])
         runs.append((i, j - 1))
-        est.append(t_out[i] + C[j - 1] - C[i] + t_back[j - 1])
+        est.append(float(t_out[i] + C[j - 1] - C[i] + t_back[j - 1]))
         j = i
     return SplitResult(runs=runs[::-1], estimate_s=est[::-1])
 
@@ -246,6 +253,20 @@ def continuous_loop_aircraft(loop_s: float, transit_s: float, usable_s: float,
     return slots * int(math.ceil((usable_s + swap_s) / on_station - 1e-9))
 
 
+def fleet_fits(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limits, *,
+               alt_frame: str = "relative") -> bool:
+    """Whether every tour's whole flight fits the sortie budget (usable endurance less the
+    model margin)."""
+    from .items import build_mission
+
+    budget = vehicle.usable_endurance_s * (1.0 - TIME_MODEL_MARGIN)
+    for t in fleet_plan.tours:
+        m = build_mission(t, terrain, vehicle, limits, alt_frame=alt_frame)
+        if energy_s(mission_flight_time(m, terrain, vehicle), vehicle) > budget:
+            return False
+    return True
+
+
 def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limits,
                  vantage, *, uavs: int, swap_s: float = 0.0, alt_frame: str = "relative",
                  repair: Optional[Callable[[FleetPlan], FleetPlan]] = None,
@@ -315,7 +336,8 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
             tours.append(t)
             start += ft.total_s + swap_s
     makespan = max((r.start_s + r.duration_s for r in records), default=0.0)
-    return FleetPlan(tours=tours, mode=fleet_plan.mode, start_offsets_s=[r.start_s for r in records],
+    mode = "partition" if len(groups) > 1 else fleet_plan.mode
+    return FleetPlan(tours=tours, mode=mode, start_offsets_s=[r.start_s for r in records],
                      revisit_period_s=makespan, sorties=tuple(records))
 
 
