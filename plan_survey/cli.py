@@ -3,6 +3,7 @@
   plan-survey TERRAIN [options]      plan, certify, write files; optionally upload or simulate
   plan-survey sim --uavs N ...       run simulated MAVLink vehicles until interrupted
   plan-survey inspect FILE           validate and summarise a .plan or .waypoints file
+  plan-survey resume PLAN_DIR ...    plan the rest after an aborted flight
 
 Exit codes: 0 ok, 2 bad input, 3 coverage not certified, 4 upload or link failure.
 Errors are one line on stderr; ``--debug`` shows the traceback.
@@ -319,6 +320,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if argv and argv[0] == "sim":
             from .sim.cli import run_sim
             return int(run_sim(argv[1:]) or 0)
+        if argv and argv[0] == "resume":
+            from .io.resume import run_resume
+            return int(run_resume(argv[1:]) or 0)
         if argv and argv[0] == "inspect":
             from .io.inspect import run_inspect
             return int(run_inspect(argv[1:]) or 0)

@@ -252,7 +252,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
                 limits: Limits = Limits(), uavs: int = 1, fleet: str = "shared-loop",
                 method: str = "auto", planner: str = "auto", alt_frame: str = "relative",
                 seed: int = 0, progress: Progress = None, repair_paths: bool = True,
-                require_safe_path: bool = True, swap_s: float = 0.0) -> SurveyPlan:
+                require_safe_path: bool = True, swap_s: float = 0.0,
+                vantage_set: Optional[tuple] = None) -> SurveyPlan:
     """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
     cannot be certified, PathNotCertified if the flown path of a mission cannot.
 
@@ -265,7 +266,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     plan carries its (failed) certificate and must not be flown.
     A vehicle with ``endurance_s`` gets its tours split into sorties within the usable
     endurance, shared between the ``uavs`` aircraft with ``swap_s`` per battery swap
-    (:func:`with_sorties`); the shared loop is reported, not split.
+    (:func:`with_sorties`); the shared loop is reported, not split. ``vantage_set`` =
+    (VantageSet, CoverageCertificate) skips the vantage stage (``plan-survey resume``).
     """
     if uavs < 1:
         raise InputError("--uavs", f"need at least one UAV, got {uavs}")
@@ -277,8 +279,11 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say("vantage points")
-    vantage, certificate = certified_vantage_set(terrain, camera, limits, method=method,
-                                                 seed=seed, progress=progress)
+    if vantage_set is not None:   # given (resume: the points left, the union's certificate)
+        vantage, certificate = vantage_set
+    else:
+        vantage, certificate = certified_vantage_set(terrain, camera, limits, method=method,
+                                                     seed=seed, progress=progress)
     if not certificate.certified:
         raise CoverageNotCertified(certificate.uncovered_area_m2, certificate.fraction_seen)
     say("tours")

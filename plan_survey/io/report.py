@@ -109,6 +109,8 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
             report["fleet"]["continuous_loop"] = {
                 k: (round(v, 3) if isinstance(v, float) and v == v and abs(v) != float("inf")
                     else (None if isinstance(v, float) else v)) for k, v in loop.items()}
+    if plan.notes.get("resume") is not None:
+        report["resume"] = plan.notes["resume"]
     if plan.path_safety is not None:
         report["path_safety"] = plan.path_safety.as_report()
     if plan.flown is not None:
