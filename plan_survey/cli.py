@@ -229,8 +229,10 @@ def run_plan(args) -> int:
                        fleet=args.fleet, method=args.method, planner=args.planner,
                        alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args),
                        swap_s=args.swap_min * 60.0)
-    if upload_urls is not None and len(upload_urls) != len(plan.missions):
-        raise InputError("--upload", f"{len(upload_urls)} URL(s) for {len(plan.missions)} "
+    # with sorties, each UAV gets its first flight; the next ones are uploaded after a swap
+    first_flights = [m for m in plan.missions if m.sortie in (None, 1)]
+    if upload_urls is not None and len(upload_urls) != len(first_flights):
+        raise InputError("--upload", f"{len(upload_urls)} URL(s) for {len(first_flights)} "
                                      f"mission(s): give one URL per UAV")
     if args.simulate:
         from .sim.fleet_runner import simulate_and_certify
@@ -257,7 +259,7 @@ def run_plan(args) -> int:
     written = write_plan(plan, Path(args.out), extra=extra)
     if upload_urls is not None:
         from .mavlink.link import upload_missions
-        upload_missions(upload_urls, plan.missions, signing_key=signing_key,
+        upload_missions(upload_urls, first_flights, signing_key=signing_key,
                         progress=_progress(args), link_timeout_s=link_timeout_s)
     close_cli_progress(args)
     if args.json:

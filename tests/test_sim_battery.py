@@ -89,3 +89,31 @@ def test_schedule_of_sorties_is_flown_with_full_coverage(tmp_path):
     # never into the reserve (20 %), and no failsafe
     assert flown["battery_min_fraction"] >= 0.2 - 0.02
     assert flown["battery_failsafes"] == 0
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["holed-area.geojson", "two-areas-600x600.geojson",
+                                  "urban-block.geojson"])
+def test_examples_split_at_five_minutes_never_fly_into_the_reserve(name, tmp_path):
+    out = tmp_path / "out"
+    assert main([str(EXAMPLES / name), "--out", str(out), "--endurance-min", "5",
+                 "--simulate", "--speedup", "1000", "--quiet"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    flown = report["flown"]
+    assert flown["coverage_fraction"] == 1.0
+    assert flown["battery_min_fraction"] >= 0.2, flown.get("sorties_flown")
+    assert flown["battery_failsafes"] == 0
+
+
+@pytest.mark.slow
+def test_katoomba_at_five_minutes_names_the_point_out_of_reach(tmp_path, capsys):
+    """Its far corner is ~965 m from home: out, back, the climb to 115 m and the descent
+    take more than the 4 minutes (less the model margin) a 5-minute battery leaves."""
+    out = tmp_path / "out"
+    assert main([str(EXAMPLES / "katoomba-700x900.geojson"), "--out", str(out),
+                 "--endurance-min", "5", "--quiet"]) == 3
+    assert "vantage point" in capsys.readouterr().err
+    assert not out.exists()
