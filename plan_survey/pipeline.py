@@ -228,6 +228,26 @@ def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
                                       repair=repair, replan=replan)
 
 
+def _one_tour_if_no_part_can_fit(vantage, terrain, vehicle, limits, uavs, *, planner, seed,
+                                 alt_frame) -> Optional[FleetPlan]:
+    """With an endurance and a partition fleet: the one-UAV tour (as a single-tour fleet)
+    when its whole flight exceeds ``uavs`` batteries — then the parts of a partition cannot
+    all fit either and the sorties split the one tour anyway; None otherwise."""
+    from .mission.flight_time import energy_s, mission_flight_time
+    from .mission.items import build_mission
+
+    _, plan_one = resolve_planner(vehicle, planner)
+    if isinstance(vehicle, FixedWing):
+        return None   # the fixed-wing fleet stage plans per area
+    one = plan_one(vantage.points_m, home_pose_m(terrain, vantage), vehicle, limits,
+                   seed=seed)
+    ft = mission_flight_time(build_mission(one, terrain, vehicle, limits,
+                                           alt_frame=alt_frame), terrain, vehicle)
+    if energy_s(ft, vehicle) > uavs * vehicle.usable_endurance_s:
+        return fleet_stage.single(one)
+    return None
+
+
 def _shared_loop_endurance(fleet_plan, terrain, vehicle, limits, swap_s, alt_frame):
     from .mission.flight_time import energy_s, mission_flight_time
     from .mission.items import build_mission
@@ -287,8 +307,14 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if not certificate.certified:
         raise CoverageNotCertified(certificate.uncovered_area_m2, certificate.fraction_seen)
     say("tours")
-    fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
-                            fleet=fleet, seed=seed, repair_paths=repair_paths)
+    fleet_plan = None
+    if getattr(vehicle, "endurance_s", None) is not None and fleet == "partition" and uavs > 1:
+        fleet_plan = _one_tour_if_no_part_can_fit(vantage, terrain, vehicle, limits, uavs,
+                                                  planner=planner, seed=seed,
+                                                  alt_frame=alt_frame)
+    if fleet_plan is None:
+        fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
+                                fleet=fleet, seed=seed, repair_paths=repair_paths)
     fleet_plan = with_time_bounds(fleet_plan, vantage, terrain, vehicle, limits)
     if repair_paths:
         say("safe paths")
