@@ -46,9 +46,11 @@ def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequen
         p = np.asarray(tour.path_m, float)
         lon, lat = terrain.frame.to_wgs84(p[:, 0], p[:, 1])
         coords = [[float(a), float(b), float(c)] for a, b, c in zip(lon, lat, p[:, 2])]
+        extra = ({"sortie": int(tour.notes["sortie"])} if tour.notes.get("sortie") is not None
+                 else {})   # one of a UAV's several flights (mission/sorties.py)
         feats.append(_feature({"type": "LineString", "coordinates": coords}, role="tour",
-                              uav=k + 1, planner=tour.planner, length_m=tour.length_m,
-                              mission_time_s=tour.time_s))
+                              uav=int(tour.notes.get("uav", k)) + 1, planner=tour.planner,
+                              length_m=tour.length_m, mission_time_s=tour.time_s, **extra))
     return {"type": "FeatureCollection", "features": feats}
 
 

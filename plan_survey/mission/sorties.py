@@ -325,7 +325,8 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
             m = build_mission(sorties[k], terrain, vehicle, limits, alt_frame=alt_frame)
             ft = mission_flight_time(m, terrain, vehicle)
             t = replace(sorties[k], notes={**sorties[k].notes, "uav": u,
-                                           "flight_time_s": ft.total_s})
+                                           "flight_time_s": ft.total_s,
+                                           "sortie": n_k + 1 if len(group) > 1 else None})
             if not math.isfinite(t.time_s):
                 # a split run: its tour time between the points above home, from its items
                 t = replace(t, time_s=ft.legs_s + ft.return_s)
@@ -384,8 +385,9 @@ def _unreachable(tour, k, t_out, t_back, usable, terrain):
             else f"waypoint {kk} ({where})")
     return EnduranceExceeded(f"{what} cannot be reached and returned from within the usable "
                              f"endurance ({need:.0f} s needed from home and back, "
-                             f"{usable:.0f} s usable): raise --endurance-min or lower "
-                             f"--reserve-pct")
+                             f"{usable:.0f} s to plan with: the usable endurance less "
+                             f"{100 * TIME_MODEL_MARGIN:g} % model margin): raise "
+                             f"--endurance-min or lower --reserve-pct")
 
 
 def _improve(sorties, home, vehicle, usable, exact_s, repair, replan) -> list[Tour]:
