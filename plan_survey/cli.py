@@ -4,6 +4,7 @@
   plan-survey sim --uavs N ...       run simulated MAVLink vehicles until interrupted
   plan-survey inspect FILE           validate and summarise a .plan or .waypoints file
   plan-survey upload PLAN --to URL   upload written missions (home checked, verified)
+  plan-survey resume PLAN_DIR ...    plan the rest after an aborted flight
 
 Exit codes: 0 ok, 2 bad input, 3 coverage not certified, 4 upload or link failure.
 Errors are one line on stderr; ``--debug`` shows the traceback.
@@ -117,6 +118,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--a-hor", type=float, help="multirotor horizontal acceleration, m/s² (2)")
     g.add_argument("--v-ver", type=float, help="vertical speed limit, m/s (3)")
     g.add_argument("--a-ver", type=float, help="multirotor vertical acceleration, m/s² (1)")
+    g.add_argument("--endurance-min", type=float, metavar="M",
+                   help="flight time of a full battery, minutes: longer tours are split "
+                        "into sorties (default: unlimited, one flight per tour)")
+    g.add_argument("--reserve-pct", type=float, default=20.0, metavar="P",
+                   help="share of the endurance kept in reserve, %% (20)")
+    g.add_argument("--swap-min", type=float, default=2.0, metavar="S",
+                   help="battery swap between two sorties of one UAV, minutes (2)")
     g.add_argument("--seed", type=int, default=0,
                    help="seed of the randomised steps; the same input and seed give the same "
                         "files (0)")
@@ -167,6 +175,7 @@ def _models(args):
         else:
             vehicle = Multirotor(**only_given(v_hor_m_s=args.v_hor, a_hor_m_s2=args.a_hor,
                                               v_ver_m_s=args.v_ver, a_ver_m_s2=args.a_ver))
+        vehicle = _with_endurance(vehicle, args)
     except ValidationError as exc:
         err = exc.errors()[0]
         msg = err["msg"].removeprefix("Value error, ")
@@ -257,6 +266,23 @@ def _gsd_ceiling(args, camera) -> float:
     return min(args.max_alt, ceiling)
 
 
+def _with_endurance(vehicle, args):
+    """--endurance-min, --reserve-pct, --swap-min checked and put on the vehicle."""
+    end = getattr(args, "endurance_min", None)
+    reserve = getattr(args, "reserve_pct", 20.0)
+    swap = getattr(args, "swap_min", 2.0)
+    if end is not None and not (math.isfinite(end) and 0 < end <= 48 * 60):
+        raise InputError("--endurance-min", f"must be minutes in (0, 2880], got {end}")
+    if not (math.isfinite(reserve) and 0 <= reserve < 100):
+        raise InputError("--reserve-pct", f"must be a percentage in [0, 100), got {reserve}")
+    if not (math.isfinite(swap) and 0 <= swap <= 24 * 60):
+        raise InputError("--swap-min", f"must be minutes in [0, 1440], got {swap}")
+    if end is None:
+        return vehicle
+    return vehicle.model_copy(update={"endurance_s": end * 60.0,
+                                      "reserve_fraction": reserve / 100.0})
+
+
 def _margins(args) -> tuple[float, float, float, Optional[str]]:
     """δ, c1, c2 from the flags. Without --delta they are the defaults (2, 5, 3 m) or what was
     given. With --delta and without --separation/--clearance, the missing ones follow δ so
@@ -320,10 +346,13 @@ def run_plan(args) -> int:
                        fleet=args.fleet, method=args.method, planner=args.planner,
                        alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args),
                        capture=args.capture, flavour=args.flavour,
-                       footprint=args.footprint, yaw_deg=_yaw(args))
+                       footprint=args.footprint, yaw_deg=_yaw(args),
+                       swap_s=args.swap_min * 60.0)
     _check_capacity(args, plan.missions)
-    if upload_urls is not None and len(upload_urls) != len(plan.missions):
-        raise InputError("--upload", f"{len(upload_urls)} URL(s) for {len(plan.missions)} "
+    # with sorties, each UAV gets its first flight; the next ones are uploaded after a swap
+    first_flights = [m for m in plan.missions if m.sortie in (None, 1)]
+    if upload_urls is not None and len(upload_urls) != len(first_flights):
+        raise InputError("--upload", f"{len(upload_urls)} URL(s) for {len(first_flights)} "
                                      f"mission(s): give one URL per UAV")
     if args.simulate:
         from .sim.fleet_runner import simulate_and_certify
@@ -351,7 +380,7 @@ def run_plan(args) -> int:
     written = write_plan(plan, Path(args.out), extra=extra)
     if upload_urls is not None:
         from .mavlink.link import upload_missions
-        upload_missions(upload_urls, plan.missions, signing_key=signing_key,
+        upload_missions(upload_urls, first_flights, signing_key=signing_key,
                         progress=_progress(args), link_timeout_s=link_timeout_s)
     close_cli_progress(args)
     if args.json:
@@ -453,6 +482,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if argv and argv[0] == "sim":
             from .sim.cli import run_sim
             return int(run_sim(argv[1:]) or 0)
+        if argv and argv[0] == "resume":
+            from .io.resume_cli import run_resume
+            return int(run_resume(argv[1:]) or 0)
         if argv and argv[0] == "inspect":
             from .io.inspect import run_inspect
             return int(run_inspect(argv[1:]) or 0)

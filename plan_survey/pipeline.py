@@ -230,13 +230,89 @@ def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrai
     return replace(fleet_plan, tours=tours)
 
 
+def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
+                 vehicle: Vehicle, limits: Limits, *, uavs: int, swap_s: float,
+                 planner: str, seed: int, alt_frame: str, repair_paths: bool) -> FleetPlan:
+    """Sorties within the vehicle's usable endurance (mission/sorties.py). A shared loop is
+    not split: its tours get ``notes['continuous_loop']`` (aircraft that keep it flown)."""
+    from .mission import sorties as sorties_stage
+
+    if fleet_plan.mode == "shared-loop":
+        return _shared_loop_endurance(fleet_plan, terrain, vehicle, limits, swap_s,
+                                      alt_frame)
+    points = vantage.points_m
+    home = home_pose_m(terrain, vantage)
+    _, plan_one = resolve_planner(vehicle, planner)
+
+    # open flat ground has nothing to repair (the path certificate still checks every leg)
+    needs_repair = repair_paths and (_needs_line_of_sight(terrain) or bool(terrain.no_fly))
+
+    def repair(fp: FleetPlan) -> FleetPlan:
+        return repair_fleet(fp, terrain, vehicle, limits, points) if needs_repair else fp
+
+    if fleet_plan.mode == "partition" and not sorties_stage.fleet_fits(
+            fleet_plan, terrain, vehicle, limits, alt_frame=alt_frame):
+        # sorties are shared out by the schedule: split the one-UAV tour rather than each
+        # part (each split part ends in a short sortie of its own)
+        one = plan_one(points, home, vehicle, limits, seed=seed)
+        fleet_plan = repair(fleet_stage.single(one))
+
+    def replan(idx):
+        return sorties_stage.remap_tour(plan_one(points[idx], home, vehicle, limits,
+                                                 seed=seed), idx)
+    return sorties_stage.plan_sorties(fleet_plan, terrain, vehicle, limits, vantage,
+                                      uavs=uavs, swap_s=swap_s, alt_frame=alt_frame,
+                                      repair=repair, replan=replan)
+
+
+def _one_tour_if_no_part_can_fit(vantage, terrain, vehicle, limits, uavs, *, planner, seed,
+                                 alt_frame) -> Optional[FleetPlan]:
+    """With an endurance and a partition fleet: the one-UAV tour (as a single-tour fleet)
+    when its whole flight exceeds ``uavs`` batteries — then the parts of a partition cannot
+    all fit either and the sorties split the one tour anyway; None otherwise."""
+    from .mission.flight_time import energy_s, mission_flight_time
+    from .mission.items import build_mission
+
+    _, plan_one = resolve_planner(vehicle, planner)
+    if isinstance(vehicle, FixedWing):
+        return None   # the fixed-wing fleet stage plans per area
+    one = plan_one(vantage.points_m, home_pose_m(terrain, vantage), vehicle, limits,
+                   seed=seed)
+    ft = mission_flight_time(build_mission(one, terrain, vehicle, limits,
+                                           alt_frame=alt_frame), terrain, vehicle)
+    if energy_s(ft, vehicle) > uavs * vehicle.usable_endurance_s:
+        return fleet_stage.single(one)
+    return None
+
+
+def _shared_loop_endurance(fleet_plan, terrain, vehicle, limits, swap_s, alt_frame):
+    from .mission.flight_time import energy_s, mission_flight_time
+    from .mission.items import build_mission
+    from .mission.sorties import continuous_loop_aircraft
+
+    usable = vehicle.usable_endurance_s
+    loop_s = float(fleet_plan.tours[0].notes.get("loop_period_s", fleet_plan.tours[0].time_s))
+    worst_transit = 0.0
+    for t in fleet_plan.tours:   # each UAV's flight minus its lap: take-off, transits, landing
+        ft = mission_flight_time(build_mission(t, terrain, vehicle, limits,
+                                               alt_frame=alt_frame), terrain, vehicle)
+        worst_transit = max(worst_transit, energy_s(ft, vehicle) - loop_s)
+    need = continuous_loop_aircraft(loop_s, worst_transit, usable, swap_s,
+                                    len(fleet_plan.tours))
+    info = {"aircraft": need, "slots": len(fleet_plan.tours), "loop_period_s": loop_s,
+            "transit_s": worst_transit, "usable_endurance_s": usable, "swap_s": swap_s}
+    tours = [replace(t, notes={**t.notes, "continuous_loop": info}) for t in fleet_plan.tours]
+    return replace(fleet_plan, tours=tours)
+
+
 def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle = Multirotor(),
                 limits: Limits = Limits(), uavs: int = 1, fleet: str = "shared-loop",
                 method: str = "auto", planner: str = "auto", alt_frame: str = "relative",
                 seed: int = 0, progress: Progress = None, repair_paths: bool = True,
                 require_safe_path: bool = True, capture: str = "photo",
                 flavour: str = "px4", footprint: str = "cone",
-                yaw_deg: Optional[float] = None) -> SurveyPlan:
+                yaw_deg: Optional[float] = None, swap_s: float = 0.0,
+                vantage_set: Optional[tuple] = None) -> SurveyPlan:
     """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
     cannot be certified, PathNotCertified if the flown path of a mission cannot.
 
@@ -251,6 +327,10 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     (:mod:`.mission.items`). ``footprint="rectangle"`` plans a rectangular camera's real
     footprints (:func:`certified_rect_vantage_set`; ``yaw_deg`` fixes their yaw, else it is
     searched); ``"cone"`` plans the cone (inscribed in a rectangular camera's footprint).
+    A vehicle with ``endurance_s`` gets its tours split into sorties within the usable
+    endurance, shared between the ``uavs`` aircraft with ``swap_s`` per battery swap
+    (:func:`with_sorties`); the shared loop is reported, not split. ``vantage_set`` =
+    (VantageSet, CoverageCertificate) skips the vantage stage (``plan-survey resume``).
     """
     if uavs < 1:
         raise InputError("uavs", f"need at least one UAV, got {uavs}")
@@ -271,7 +351,9 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say("vantage points")
-    if footprint == "rectangle":
+    if vantage_set is not None:   # given (resume: the points left, the union's certificate)
+        vantage, certificate = vantage_set
+    elif footprint == "rectangle":
         vantage, certificate = certified_rect_vantage_set(
             terrain, camera, limits, vehicle=vehicle, yaw_deg=yaw_deg, seed=seed,
             progress=progress)
@@ -281,14 +363,25 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if not certificate.certified:
         raise CoverageNotCertified(certificate.uncovered_area_m2, certificate.fraction_seen)
     say("tours")
-    fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
-                            fleet=fleet, seed=seed, repair_paths=repair_paths)
+    fleet_plan = None
+    if getattr(vehicle, "endurance_s", None) is not None and fleet == "partition" and uavs > 1:
+        fleet_plan = _one_tour_if_no_part_can_fit(vantage, terrain, vehicle, limits, uavs,
+                                                  planner=planner, seed=seed,
+                                                  alt_frame=alt_frame)
+    if fleet_plan is None:
+        fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
+                                fleet=fleet, seed=seed, repair_paths=repair_paths)
     fleet_plan = with_time_bounds(fleet_plan, vantage, terrain, vehicle, limits)
     if repair_paths:
         say("safe paths")
         fleet_plan = repair_fleet(fleet_plan, terrain, vehicle, limits, vantage.points_m)
+    if getattr(vehicle, "endurance_s", None) is not None:
+        fleet_plan = with_sorties(fleet_plan, vantage, terrain, vehicle, limits, uavs=uavs,
+                                  swap_s=swap_s, planner=planner, seed=seed,
+                                  alt_frame=alt_frame, repair_paths=repair_paths)
     missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame,
-                              capture=capture, flavour=flavour, yaw_deg=vantage.yaw_deg)
+                              capture=capture, flavour=flavour, yaw_deg=vantage.yaw_deg,
+                              sorties=fleet_plan.sorties)
     say("path certificate")
     path_safety = certify_paths(missions, terrain, vehicle, limits)
     if not path_safety.certified and require_safe_path:

@@ -60,7 +60,8 @@ def vantage_waypoint_indices(tour: Tour) -> list[int]:
 
 def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
                   uav_id: int = 1, alt_frame: str = "relative", capture: str = "photo",
-                  flavour: str = "px4", yaw_deg: Optional[np.ndarray] = None) -> Mission:
+                  flavour: str = "px4", yaw_deg: Optional[np.ndarray] = None,
+                  sortie: Optional[int] = None) -> Mission:
     """MAVLink items for one UAV's tour (see the module docstring for the layout)."""
     if capture not in CAPTURE_MODES:
         raise ValueError(f"capture {capture!r} is not one of {CAPTURE_MODES}")
@@ -133,6 +134,7 @@ def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits
         alt_frame=alt_frame, flavour=flavour,
         # a GeoJSON loaded without --dem leaves the ground at the 0.0 default: unknown
         home_amsl_known=terrain.elevation is not None or terrain.ground_amsl_m != 0.0,
+        sortie=sortie,
     )
 
 
@@ -152,13 +154,21 @@ def launch_heading_deg(mission) -> Optional[float]:
 
 def build_missions(tours: Sequence[Tour], terrain: Terrain, vehicle: Vehicle, limits: Limits,
                    *, alt_frame: str = "relative", capture: str = "photo",
-                   flavour: str = "px4", yaw_deg: Optional[np.ndarray] = None
-                   ) -> list[Mission]:
+                   flavour: str = "px4", yaw_deg: Optional[np.ndarray] = None,
+                   sorties: Sequence = ()) -> list[Mission]:
     """One mission per tour, UAV ids from 1; ``yaw_deg`` (per vantage point) for rectangle
-    footprints."""
-    return [build_mission(t, terrain, vehicle, limits, uav_id=k + 1, alt_frame=alt_frame,
-                          capture=capture, flavour=flavour, yaw_deg=yaw_deg)
-            for k, t in enumerate(tours)]
+    footprints; with ``sorties`` (types.Sortie, one per tour) the UAV and sortie numbers come
+    from them (no sortie number for a UAV's only flight)."""
+    kw = dict(alt_frame=alt_frame, capture=capture, flavour=flavour, yaw_deg=yaw_deg)
+    if not sorties:
+        return [build_mission(t, terrain, vehicle, limits, uav_id=k + 1, **kw)
+                for k, t in enumerate(tours)]
+    count: dict[int, int] = {}
+    for s in sorties:
+        count[s.uav] = count.get(s.uav, 0) + 1
+    return [build_mission(tours[s.tour], terrain, vehicle, limits, uav_id=s.uav,
+                          sortie=s.index if count[s.uav] > 1 else None, **kw)
+            for s in sorties]
 
 
 def capture_points(mission: Mission) -> list[MissionItem]:

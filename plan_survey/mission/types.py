@@ -149,6 +149,25 @@ class Tour:
 
 
 @dataclass(frozen=True)
+class Sortie:
+    """One flight of one aircraft in a schedule of sorties (mission/sorties.py).
+
+    ``uav`` and ``index`` count from 1; ``tour`` indexes ``FleetPlan.tours`` (and the
+    missions); ``start_s`` is when it takes off, from the start of the schedule (each
+    aircraft flies its sorties back to back with a battery swap between two);
+    ``duration_s`` its whole-flight time from its written items; ``energy_fraction`` the
+    share of a full battery it uses; ``vantage_indices`` the vantage points it visits."""
+
+    uav: int
+    index: int
+    tour: int
+    start_s: float
+    duration_s: float
+    energy_fraction: float
+    vantage_indices: tuple = ()
+
+
+@dataclass(frozen=True)
 class FleetPlan:
     """One tour per UAV. ``mode`` is ``single``, ``shared-loop``, ``partition`` or ``per-area``.
 
@@ -161,6 +180,8 @@ class FleetPlan:
     mode: str
     start_offsets_s: Sequence[float] = ()
     revisit_period_s: Optional[float] = None
+    #: with an endurance: the flights, one per tour (empty: each tour is one UAV's flight)
+    sorties: Sequence[Sortie] = ()
 
 
 @dataclass(frozen=True)
@@ -203,6 +224,8 @@ class Mission:
     home_amsl_known: bool = True
     #: autopilot the items are written for ("px4" or "ardupilot": the gimbal command differs)
     flavour: str = "px4"
+    #: the flight's number among its UAV's sorties (from 1); None: the UAV's only flight
+    sortie: Optional[int] = None
 
 
 def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
