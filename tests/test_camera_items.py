@@ -19,7 +19,7 @@ from pymavlink import mavwp
 from pymavlink.dialects.v20 import common
 
 from plan_survey.io.geojson_in import load_terrain
-from plan_survey.io.qgc_plan import items_from_plan_document
+from plan_survey.io.inspect import read_plan_document
 from plan_survey.io.report import write_plan
 from plan_survey.io.wpl import parse_wpl
 from plan_survey.mission.items import build_missions
@@ -111,7 +111,7 @@ def test_written_missions_hold_one_capture_per_vantage_point(case, flavour, tmp_
         assert doc["mission"]["firmwareType"] == (common.MAV_AUTOPILOT_ARDUPILOTMEGA
                                                   if flavour == "ardupilot"
                                                   else common.MAV_AUTOPILOT_PX4)
-        from_plan = _check_capture_layout(items_from_plan_document(doc), vantage_lonlat,
+        from_plan = _check_capture_layout(read_plan_document(doc).items, vantage_lonlat,
                                           flavour, plan.limits.delta_m)
         _, wpl_items = parse_wpl((out / f"uav-{m.uav_id}.waypoints").read_text())
         assert _check_capture_layout(wpl_items, vantage_lonlat, flavour, plan.limits.delta_m) == from_plan

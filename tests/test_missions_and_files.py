@@ -10,7 +10,8 @@ import pytest
 from pymavlink import mavutil, mavwp
 from shapely.geometry import box
 
-from plan_survey.io.qgc_plan import items_from_plan_document, plan_document
+from plan_survey.io.inspect import read_plan_document
+from plan_survey.io.qgc_plan import plan_document
 from plan_survey.io.wpl import parse_wpl, wpl_text
 from plan_survey.mavlink import enums as mav
 from plan_survey.mission.items import build_mission
@@ -128,7 +129,7 @@ def test_plan_document_has_the_documented_keys_and_round_trips():
         assert {"command", "frame", "autoContinue", "doJumpId"} <= set(item)
     assert doc["geoFence"]["polygons"][0]["inclusion"] is False
     assert set(doc["rallyPoints"]) == {"version", "points"}
-    back = items_from_plan_document(doc)
+    back = read_plan_document(doc).items
     assert [(b.command, b.frame, b.lat_deg) for b in back] == \
         [(i.command, i.frame, i.lat_deg) for i in m.items]
 

@@ -104,6 +104,13 @@ def _read_plan(path: str, text: str) -> MissionFile:
     except json.JSONDecodeError as exc:
         raise InputError(path, f"not valid JSON: {exc.msg} (line {exc.lineno}, "
                                f"column {exc.colno})") from None
+    return read_plan_document(doc, path)
+
+
+def read_plan_document(doc, path: str = "<plan>") -> MissionFile:
+    """A parsed QGroundControl ``.plan`` document (the one reader of the format): its items
+    (SimpleItems, and the saved items of transect-style ComplexItems), home and info;
+    InputError naming ``path`` for anything malformed."""
     if not isinstance(doc, dict):
         raise InputError(path, f"not a QGroundControl plan: the top level is a "
                                f"{type(doc).__name__}, not an object")

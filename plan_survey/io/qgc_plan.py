@@ -1,4 +1,5 @@
-"""QGroundControl ``.plan`` (JSON) writer and reader for plain SimpleItem missions.
+"""QGroundControl ``.plan`` (JSON) writer for plain SimpleItem missions (the reader of the
+format is :func:`.inspect.read_plan_document`).
 
 Format: QGC dev guide, "Plan File Format". NaN params (e.g. "keep yaw") are JSON null, as QGC
 writes them. ``AltitudeMode``: 1 relative to home, 2 AMSL, 3 above terrain.
@@ -11,7 +12,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ..mavlink import enums as mav
-from ..mission.types import Mission, MissionItem
+from ..mission.types import Mission
 
 _ALTITUDE_MODE = {"relative": 1, "amsl": 2, "terrain": 3}
 _FRAME_ALT_FRAME = {mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: "relative",
@@ -23,10 +24,6 @@ _VEHICLE_TYPE = {"multirotor": mav.MAV_TYPE_QUADROTOR, "fixed-wing": mav.MAV_TYP
 
 def _json_float(value: float) -> Any:
     return None if math.isnan(value) else value
-
-
-def _from_json_float(value: Any) -> float:
-    return math.nan if value is None else float(value)
 
 
 def plan_document(mission: Mission, *, fence_polygons: Sequence[Sequence[tuple[float, float]]] = (),
@@ -80,19 +77,3 @@ def plan_document(mission: Mission, *, fence_polygons: Sequence[Sequence[tuple[f
 
 def write_plan(mission: Mission, path: Path, **kwargs) -> None:
     Path(path).write_text(json.dumps(plan_document(mission, **kwargs), indent=2) + "\n")
-
-
-def items_from_plan_document(doc: dict) -> list[MissionItem]:
-    """SimpleItems of a .plan document as MissionItems (raises KeyError/ValueError if malformed)."""
-    out = []
-    for k, item in enumerate(doc["mission"]["items"]):
-        if item.get("type") != "SimpleItem":
-            raise ValueError(f"mission item {k} is a {item.get('type')!r}, not a SimpleItem")
-        p = [_from_json_float(v) for v in item["params"]]
-        if len(p) != 7:
-            raise ValueError(f"mission item {k} has {len(p)} params, not 7")
-        out.append(MissionItem(seq=k, frame=int(item["frame"]), command=int(item["command"]),
-                               param1=p[0], param2=p[1], param3=p[2], param4=p[3],
-                               lat_deg=p[4], lon_deg=p[5], z_m=p[6],
-                               autocontinue=int(bool(item.get("autoContinue", True)))))
-    return out
