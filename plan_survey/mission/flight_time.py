@@ -21,7 +21,9 @@ the flight an autopilot flies from the MAVLink items, independently of the plann
 * **return and landing** — NAV_RETURN_TO_LAUNCH flies straight home at the altitude it
   has (climbing first to ``rtl_min_alt_m`` above home if lower), stops over home and
   descends to the ground rest to rest (multirotor); a fixed wing flies home at cruise speed
-  and spirals down at v_ver on its loiter circle.
+  and spirals down at v_ver on its loiter circle. A fixed wing's NAV_LAND (plan-survey's own
+  fixed-wing missions end with one) is the straight glide from the last waypoint to the
+  touchdown point, at cruise speed and at most v_ver down.
 
 Frames: items are read back through the path certificate's leg builder (lat/lon → local
 frame, altitude frame → AMSL), so a flight time and a path certificate describe the same
@@ -235,6 +237,7 @@ def _fixed_wing_time(legs, items, speed_into, vehicle: FixedWing, terrain) -> Fl
     takeoff = [lg for lg in legs if lg.kind == "takeoff"]
     flown = [lg for lg in legs if lg.kind == "leg"]
     ret = [lg for lg in legs if lg.kind == "return"]
+    glide = [lg for lg in legs if lg.kind in ("approach", "landing")]
     climb_s = 0.0
     t_takeoff = 0.0
     for lg in takeoff:
@@ -264,6 +267,8 @@ def _fixed_wing_time(legs, items, speed_into, vehicle: FixedWing, terrain) -> Fl
         hx, hy = ret[0].b_m[:2]
         ground = float(terrain.ground_amsl(hx, hy))
         t_land = max(float(ret[0].b_m[2]) - ground, 0.0) / v_ver
+    for lg in glide:   # NAV_LAND: the straight glide to the touchdown point
+        t_land += max(lg.length_2d_m / v, abs(float(lg.b_m[2] - lg.a_m[2])) / v_ver)
     return FlightTime(takeoff_s=t_takeoff, legs_s=float(sum(times)), return_s=t_return,
                       landing_s=t_land, climb_s=climb_s, leg_times_s=tuple(times))
 
