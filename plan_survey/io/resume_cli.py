@@ -191,7 +191,9 @@ def run_resume(argv: Sequence[str]) -> int:
     geo = _read_json(plan_dir / "plan.geojson", "PLAN_DIR")
     terrain = load_terrain(report["terrain"], dem_path=args.dem)
     vehicle = _vehicle(report["vehicle"])
-    camera, limits = Camera(**report["camera"]), Limits(**report["limits"])
+    # report.json's camera also says how it was planned (footprint_model): the model's fields
+    camera = Camera(**{k: v for k, v in report["camera"].items() if k in Camera.model_fields})
+    limits = Limits(**report["limits"])
     vantage = _vantage_from_geojson(geo, terrain)
     if len(vantage) != report.get("vantage_point_count"):
         raise InputError("PLAN_DIR", "plan.geojson and report.json disagree on the vantage "

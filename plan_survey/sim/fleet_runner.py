@@ -612,7 +612,7 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     scheduled = any(c > 1 for c in counts.values())
     if scheduled:   # several flights per UAV: fly the schedule, round by round
         result = simulate_schedule(plan, flavour=flavour, speedup=speedup, progress=progress,
-                                   link_timeout_s=link_timeout_s, camera=plan.camera)
+                                   link_timeout_s=link_timeout_s)   # flies plan.camera
     else:
         result = simulate_plan(plan.missions, plan.terrain, plan.vehicle, flavour=flavour,
                                speedup=speedup, progress=progress, fleet=plan.fleet,
