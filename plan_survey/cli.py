@@ -436,20 +436,6 @@ def _check_flown_coverage(plan, args) -> None:
                                     f.get("nadir_photos", 0))
 
 
-def _link_timeout(text: Optional[str]) -> Optional[float]:
-    """--link-timeout S: a finite number of seconds > 0 (None: the size-derived default)."""
-    if text is None:
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError("--link-timeout", f"expected seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise InputError("--link-timeout", f"must be a finite number of seconds > 0, "
-                                           f"got {text}")
-    return value
-
-
 def _check_alt_frame(args) -> None:
     """Altitude frames a real autopilot would misread are refused before planning."""
     if args.alt_frame == "terrain" and args.flavour == "px4":

@@ -52,3 +52,16 @@ def write(tmp_path, data, name="terrain.geojson"):
 def local_xy(x_m, y_m):
     """Offsets (m) from ORIGIN_M -> absolute local coordinates in FRAME."""
     return ORIGIN_M[0] + x_m, ORIGIN_M[1] + y_m
+
+
+def small_area_file(tmp, name="small.geojson", d=0.0004):
+    """A 2d x 1.6d degree area (d = 0.0004: about 74 m x 71 m) near Katoomba, in WGS84: the
+    small terrain the upload, capacity, progress and map tests plan quickly."""
+    from pathlib import Path
+    ring_ = [[150.31, -33.71], [150.31 + 2 * d, -33.71], [150.31 + 2 * d, -33.71 + 1.6 * d],
+             [150.31, -33.71 + 1.6 * d], [150.31, -33.71]]
+    path = Path(tmp) / name
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"role": "area"},
+         "geometry": {"type": "Polygon", "coordinates": [ring_]}}]}))
+    return path

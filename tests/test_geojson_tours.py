@@ -4,7 +4,6 @@ and the written line (brought back to the local frame), and a brute-force 3-D po
 segment distance written here."""
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pytest
@@ -16,17 +15,11 @@ from plan_survey.io.geojson_out import (TOUR_TOLERANCE_M, decimate_path,
                                         plan_feature_collection)
 from plan_survey.models import Camera, Limits, Multirotor
 from plan_survey.pipeline import plan_survey
+from terrain_files import small_area_file
 
 
 def _area(tmp):
-    d = 0.0006
-    ring = [[150.31, -33.71], [150.31 + 2 * d, -33.71], [150.31 + 2 * d, -33.71 + 1.6 * d],
-            [150.31, -33.71 + 1.6 * d], [150.31, -33.71]]
-    p = tmp / "area.geojson"
-    p.write_text(json.dumps({"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"role": "area"},
-         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}))
-    return p
+    return small_area_file(tmp, "area.geojson", d=0.0006)
 
 
 def _max_3d_distance(points: np.ndarray, line: np.ndarray) -> float:

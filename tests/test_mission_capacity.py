@@ -18,17 +18,11 @@ from plan_survey.mavlink import enums
 from plan_survey.mavlink.link import connect
 from plan_survey.sim.cli import _add_arguments, build_world, run_sim
 from simhelpers import LAT0, LON0, make_mission, make_terrain
+from terrain_files import small_area_file
 
 
 def _area(tmp: Path) -> Path:
-    d = 0.0004
-    ring = [[150.31, -33.71], [150.31 + 2 * d, -33.71], [150.31 + 2 * d, -33.71 + 1.6 * d],
-            [150.31, -33.71 + 1.6 * d], [150.31, -33.71]]
-    p = tmp / "small.geojson"
-    p.write_text(json.dumps({"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"role": "area"},
-         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}))
-    return p
+    return small_area_file(tmp)
 
 
 ARGS = ["--uavs", "2", "--altitude", "30", "--quiet"]

@@ -7,13 +7,13 @@ CI or ``| tee log``; the lines are parsed here with a regular expression of thei
 from __future__ import annotations
 
 import io
-import json
 import re
 import subprocess
 import sys
 from pathlib import Path
 
 from plan_survey.progress import PlainReporter, track
+from terrain_files import small_area_file
 
 LINE = re.compile(r"^plan-survey: \[ *(?P<t>\d+\.\d) s\] (?P<text>.+)$")
 STEP = re.compile(r"^(?P<desc>.+): (?:(?P<pct>\d+) % \((?P<done>[\d,.]+)/(?P<total>[\d,.]+)\)"
@@ -22,14 +22,7 @@ ANSI = re.compile(r"\x1b\[")
 
 
 def _area(tmp: Path) -> Path:
-    d = 0.0004
-    ring = [[150.31, -33.71], [150.31 + 2 * d, -33.71], [150.31 + 2 * d, -33.71 + 1.6 * d],
-            [150.31, -33.71 + 1.6 * d], [150.31, -33.71]]
-    p = tmp / "small.geojson"
-    p.write_text(json.dumps({"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"role": "area"},
-         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}))
-    return p
+    return small_area_file(tmp)
 
 
 def _run(tmp: Path, *extra: str) -> subprocess.CompletedProcess:

@@ -22,19 +22,13 @@ from plan_survey.models import Multirotor
 from plan_survey.sim.frames import TangentPlaneFrame
 from plan_survey.sim.vehicle import SimVehicle
 from plan_survey.sim.world import SimWorld
+from terrain_files import small_area_file
 
 HOME_AMSL_M = 420.0
 
 
 def _area(tmp: Path) -> Path:
-    d = 0.0004
-    ring = [[150.31, -33.71], [150.31 + 2 * d, -33.71], [150.31 + 2 * d, -33.71 + 1.6 * d],
-            [150.31, -33.71 + 1.6 * d], [150.31, -33.71]]
-    p = tmp / "small.geojson"
-    p.write_text(json.dumps({"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"role": "area"},
-         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}))
-    return p
+    return small_area_file(tmp)
 
 
 @pytest.fixture(scope="module")
