@@ -871,13 +871,30 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
     key = signing_key
     if key is None and signing_key_path is not None:
         key = load_signing_key(signing_key_path)
-    results: list[Optional[UploadResult]] = [None] * len(urls)
+    def upload_one(k: int, cb) -> UploadResult:
+        name = f"uav-{missions[k].uav_id} ({urls[k]})"
+        with connect(urls[k], signing_key=key, timeout_s=heartbeat_timeout_s,
+                     name=name, link_timeout_s=link_timeout_s) as link:
+            res = link.upload_mission(missions[k], progress=cb)
+            res.url = urls[k]
+            return res
+
+    names = [f"uav-{m.uav_id} ({u})" for m, u in zip(missions, urls)]
+    return _upload_concurrently(missions, list(urls), names, upload_one, progress,
+                                raise_on_error)
+
+
+def _upload_concurrently(missions: Sequence, urls: Sequence[str], names: Sequence[str],
+                         upload_one, progress, raise_on_error: bool) -> list[UploadResult]:
+    """``upload_one(k, progress_cb) -> UploadResult`` for every mission k, one thread each,
+    items acknowledged counted in one progress step; a vehicle's LinkError (or any error:
+    a thread never dies silently) becomes its failed result."""
+    results: list[Optional[UploadResult]] = [None] * len(missions)
     total = sum(len(m.items) for m in missions)
     lock = threading.Lock()
 
     def work(k: int, step) -> None:
-        mission, url = missions[k], urls[k]
-        name = f"uav-{mission.uav_id} ({url})"
+        mission = missions[k]
         t0 = time.monotonic()
         done = [0]
 
@@ -887,22 +904,20 @@ def upload_missions(urls: Sequence[str], missions: Sequence, signing_key_path=No
                 done[0] = max(done[0], min(d, len(mission.items)))
 
         try:
-            with connect(url, signing_key=key, timeout_s=heartbeat_timeout_s,
-                         name=name, link_timeout_s=link_timeout_s) as link:
-                res = link.upload_mission(mission, progress=cb)
-                res.url = url
-                results[k] = res
+            results[k] = upload_one(k, cb)
         except LinkError as exc:
-            results[k] = UploadResult(uav_id=mission.uav_id, url=url, ok=False,
+            results[k] = UploadResult(uav_id=mission.uav_id, url=urls[k], ok=False,
                                       error=str(exc), elapsed_s=time.monotonic() - t0)
         except Exception as exc:  # never let a thread die silently
-            results[k] = UploadResult(uav_id=mission.uav_id, url=url, ok=False,
-                                      error=f"{name}: {exc!r}", elapsed_s=time.monotonic() - t0)
+            results[k] = UploadResult(uav_id=mission.uav_id, url=urls[k], ok=False,
+                                      error=f"{names[k]}: {exc!r}",
+                                      elapsed_s=time.monotonic() - t0)
 
     from ..progress import track
-    with track(progress, f"uploading {len(urls)} mission(s) (items)", total=total) as step:
+    with track(progress, f"uploading {len(missions)} mission(s) (items)",
+               total=total) as step:
         threads = [threading.Thread(target=work, args=(k, step), name=f"upload-{k}",
-                                    daemon=True) for k in range(len(urls))]
+                                    daemon=True) for k in range(len(missions))]
         for t in threads:
             t.start()
         for t in threads:
@@ -934,36 +949,7 @@ def upload_on_links(links: Sequence[MavlinkLink], missions: Sequence, progress=N
     errors as :func:`upload_missions`; the links stay open (the caller closes them)."""
     if len(links) != len(missions):
         raise ValueError(f"{len(links)} links for {len(missions)} missions")
-    results: list[Optional[UploadResult]] = [None] * len(links)
-    total = sum(len(m.items) for m in missions)
-    lock = threading.Lock()
-
-    def work(k: int, step) -> None:
-        link, mission = links[k], missions[k]
-        t0 = time.monotonic()
-        done = [0]
-
-        def cb(d: int, n: int) -> None:
-            with lock:
-                step.advance(max(0, min(d, len(mission.items)) - done[0]))
-                done[0] = max(done[0], min(d, len(mission.items)))
-
-        try:
-            results[k] = link.upload_mission(mission, progress=cb)
-        except LinkError as exc:
-            results[k] = UploadResult(uav_id=mission.uav_id, url=link.url, ok=False,
-                                      error=str(exc), elapsed_s=time.monotonic() - t0)
-        except Exception as exc:  # never let a thread die silently
-            results[k] = UploadResult(uav_id=mission.uav_id, url=link.url, ok=False,
-                                      error=f"{link.name}: {exc!r}",
-                                      elapsed_s=time.monotonic() - t0)
-
-    from ..progress import track
-    with track(progress, f"uploading {len(links)} mission(s) (items)", total=total) as step:
-        threads = [threading.Thread(target=work, args=(k, step), name=f"upload-{k}",
-                                    daemon=True) for k in range(len(links))]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-    return _results_or_raise(results, raise_on_error)
+    return _upload_concurrently(
+        missions, [lk.url for lk in links], [lk.name for lk in links],
+        lambda k, cb: links[k].upload_mission(missions[k], progress=cb), progress,
+        raise_on_error)
