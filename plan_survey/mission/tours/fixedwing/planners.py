@@ -530,8 +530,6 @@ def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, 
     ``fleet.partition`` split by mission time. Otherwise, several disjoint areas and ``uavs``
     ≥ their number: one UAV per area (``per-area``); else one loop over everything, flown by
     one UAV (``single``) or shared by all evenly spaced (``fleet.shared_loop``)."""
-    from ... import fleet as fleet_stage
-
     check_fixed_wing_feasible(terrain, vehicle, limits)
     pts = vantage.points_m
     launch = home_pose_m(terrain, vantage)
@@ -548,13 +546,16 @@ def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, 
         float(terrain.ground_amsl(*top_xy))
     home = np.array([top_xy[0], top_xy[1], top_agl])
     fleet_plan = _fixed_wing_fleet_from(vantage, terrain, vehicle, limits, plan_one, uavs,
-                                        fleet, seed, home, heading, fleet_stage)
+                                        fleet, seed, home, heading)
     return replace(fleet_plan, tours=[with_landing(t, home, heading, vehicle)
                                       for t in fleet_plan.tours])
 
 
 def _fixed_wing_fleet_from(vantage, terrain, vehicle, limits, plan_one, uavs, fleet, seed,
-                           home, heading, fleet_stage) -> FleetPlan:
+                           home, heading) -> FleetPlan:
+    """The fleet of tours anchored at ``home`` (the climb-out top) on ``heading``."""
+    from ... import fleet as fleet_stage
+
     pts = vantage.points_m
 
     def one(p, h, v, lim, *, seed=0):
