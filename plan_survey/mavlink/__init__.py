@@ -4,7 +4,11 @@
   import; a bottom-layer module that terrain, mission and io may use);
 * :mod:`.defs`: the pymavlink v20 dialect, flavours, custom modes, result names, the wire
   form of a mission item (shared by the ground-station link and the simulator);
-* :mod:`.link`: the ground-station link (connect, upload, verify, start).
+* the ground-station link in three layers, each a class on the one below:
+  :mod:`.transport` (socket, framing, signing, telemetry, one retrying request helper),
+  :mod:`.mission_protocol` (upload, download, clear, verified upload), :mod:`.commands`
+  (COMMAND_LONG, arming, modes, start); :mod:`.link` joins them (``MavlinkLink``,
+  ``connect``, uploads to several vehicles at once).
 
 io (the CLI's upload) and sim (the simulator's vehicles and fleet runner) import from here;
 this package imports neither. Nothing is imported at package level, so
