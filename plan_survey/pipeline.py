@@ -184,30 +184,8 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
         raise InputError("fleet", f"unknown fleet mode '{fleet}'; choose from "
                                     f"{', '.join(FLEET_MODES)}")
     name, plan_one = resolve_planner(vehicle, planner)
-    points = vantage.points_m
-    home = home_pose_m(terrain, vantage)
-    if isinstance(vehicle, FixedWing):
-        from .mission.tours.fixedwing import planners as tours_fixedwing
-        fw_fleet = getattr(fleet_stage, "plan_fixed_wing_fleet",
-                           tours_fixedwing.plan_fixed_wing_fleet)
-        return fw_fleet(vantage, terrain, vehicle, limits, plan_one=plan_one, uavs=uavs,
-                        fleet=fleet, seed=seed)
-    if uavs == 1:
-        return fleet_stage.single(plan_one(points, home, vehicle, limits, seed=seed))
-    if fleet == "partition":
-        return fleet_stage.partition(points, home, uavs, plan_one, vehicle, limits, seed=seed)
-    tour = plan_one(points, home, vehicle, limits, seed=seed)
-    # the loop itself is made safe before it is shared, so that its timing (and so the
-    # spacing of the UAVs along it) includes its detours; transits are repaired afterwards
-    if repair_paths:
-        from .mission.safety.repair import KeepOut, repair_tour
-        tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
-                              vehicle, points)
-    # straight transits to and from the loop: quicker (3 UAVs on a 260 m x 180 m box: 421 s
-    # against 639 s along the loop). Transits along the loop once came within 0.3 m in the
-    # simulator, while it still circled back for overshot waypoints and so drifted off the
-    # planned timing; since it tracks legs and turns on arcs they keep 44 m there too
-    return fleet_stage.shared_loop(tour, uavs, vehicle, limits, transit="straight")
+    return fleet_stage.plan(vantage, terrain, vehicle, limits, plan_one=plan_one, uavs=uavs,
+                            fleet=fleet, seed=seed, repair_paths=repair_paths)
 
 
 def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,

@@ -212,23 +212,6 @@ def test_feasibility_check():
         T.check_fixed_wing_feasible((0, 0, 100, 100), bad, LIM)
 
 
-def test_several_areas_one_uav_each_or_one_for_all():
-    a = _points(8, 1, w=150, h=150)
-    b = _points(9, 2, w=200, h=250) + np.array([400.0, 350.0, 0.0])
-    pts = np.vstack([a, b])
-    labels = [0] * len(a) + [1] * len(b)
-    home = np.array([250.0, 200.0, 80.0])
-    per = T.plan_areas(pts, labels, home, VEH, LIM, uavs=2, planner="csa")
-    assert per.mode == "per-area" and len(per.tours) == 2
-    assert sorted(per.tours[0].order) == list(range(8))
-    assert sorted(per.tours[1].order) == list(range(8, 17))
-    for t in per.tours:
-        line = LineString(t.path_m[:, :2])
-        assert max(line.distance(Point(pts[i, :2])) for i in t.order) <= LIM.delta_m + 1e-9
-    one = T.plan_areas(pts, labels, home, VEH, LIM, uavs=1, planner="csa")
-    assert one.mode == "single" and sorted(one.tours[0].order) == list(range(17))
-
-
 EXAMPLES = __import__("pathlib").Path(__file__).resolve().parent.parent / "examples"
 
 

@@ -1,4 +1,6 @@
-"""Fleet stage: one tour per UAV, from a single loop (shared loop) or from a partition.
+"""Fleet stage, for both kinds of vehicle: one tour per UAV, from a single loop (shared loop)
+or from a partition. :func:`plan` is the stage (what the pipeline calls); the fixed wing's
+launch, climb-out and landing glide around its tours are :func:`fixed_wing_fleet`.
 
 Two methods of §5.3.2.2:
 
@@ -23,7 +25,7 @@ Two methods of §5.3.2.2:
   The first metres after the start are flown from hover, which delays every UAV by about
   the same start-up time; ``notes['startup_skew_s']`` states the largest difference.
   The timing works for a fixed wing too (constant speed), but it cannot hover: its hold
-  at q_k has to be a loiter, which is the fixed-wing fleet stage's business.
+  at q_k has to be a loiter (:func:`fixed_wing_fleet`).
 * :func:`partition` — the vantage set is split into m parts balanced by mission time
   (min–max objective: OR-Tools routing with a global span cost on a time dimension, and
   the split of the one-UAV tour into m time-balanced runs from home; the better is kept),
@@ -37,8 +39,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..models import Limits, Multirotor
-from .types import FleetPlan, LoopSlot, PlannerStatus, Tour, TourWaypoint
+from ..models import FixedWing, Limits, Multirotor
+from .types import FleetPlan, LoopSlot, PlannerStatus, Tour, TourWaypoint, home_pose_m
 
 
 def single(tour: Tour) -> FleetPlan:
@@ -483,3 +485,103 @@ def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Cal
                            else status))
     return FleetPlan(tours=out, mode="partition", start_offsets_s=[0.0] * m,
                      revisit_period_s=makespan)
+
+
+# --------------------------------------------------------------------------- the decision
+
+def plan(vantage, terrain, vehicle, limits: Limits, *, plan_one: Callable, uavs: int = 1,
+         fleet: str = "shared-loop", seed: int = 0, repair_paths: bool = True) -> FleetPlan:
+    """The fleet stage, for both kinds of vehicle: tours for ``uavs`` UAVs from
+    ``plan_one`` (a planner of the tours registry).
+
+    Fixed wing: :func:`fixed_wing_fleet`. Multirotor: one tour (``single``), a time-balanced
+    :func:`partition`, or one loop shared evenly spaced (:func:`shared_loop`); a shared loop
+    is made safe (``repair_paths``: detours around obstacles and no-fly zones) before it is
+    shared, so that its timing, and so the spacing of the UAVs along it, includes them."""
+    if isinstance(vehicle, FixedWing):
+        return fixed_wing_fleet(vantage, terrain, vehicle, limits, plan_one=plan_one,
+                                uavs=uavs, fleet=fleet, seed=seed)
+    points = vantage.points_m
+    home = home_pose_m(terrain, vantage)
+    if uavs == 1:
+        return single(plan_one(points, home, vehicle, limits, seed=seed))
+    if fleet == "partition":
+        return partition(points, home, uavs, plan_one, vehicle, limits, seed=seed)
+    tour = plan_one(points, home, vehicle, limits, seed=seed)
+    if repair_paths:
+        from .safety.repair import KeepOut, repair_tour
+        tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
+                              vehicle, points)
+    # straight transits to and from the loop: quicker (3 UAVs on a 260 m x 180 m box: 421 s
+    # against 639 s along the loop). Transits along the loop once came within 0.3 m in the
+    # simulator, while it still circled back for overshot waypoints and so drifted off the
+    # planned timing; since it tracks legs and turns on arcs they keep 44 m there too
+    return shared_loop(tour, uavs, vehicle, limits, transit="straight")
+
+
+# --------------------------------------------------------------------------- fixed wing
+
+def fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, *,
+                     plan_one: Callable, uavs: int = 1, fleet: str = "shared-loop",
+                     seed: int = 0) -> FleetPlan:
+    """The fleet for a fixed wing.
+
+    Checks the vehicle against the area (:func:`check_fixed_wing_feasible`). The aircraft is
+    launched on a heading towards the area (or the nearest one whose straight climb-out is
+    clear) and climbs straight to the lowest vantage altitude; every tour starts and ends at
+    the top of that climb on the launch heading (:func:`climb_out_top_m`), and ends with the
+    turn back onto the landing glide (:func:`with_landing`). ``fleet='partition'``:
+    ``fleet.partition`` split by mission time. Otherwise, several disjoint areas and ``uavs``
+    ≥ their number: one UAV per area (``per-area``); else one loop over everything, flown by
+    one UAV (``single``) or shared by all evenly spaced (``fleet.shared_loop``)."""
+    from .tours.fixedwing.planners import (check_fixed_wing_feasible, climb_out_top_m,
+                                           default_home_heading_rad, with_landing)
+
+    check_fixed_wing_feasible(terrain, vehicle, limits)
+    pts = vantage.points_m
+    launch = home_pose_m(terrain, vantage)
+    climb_agl = float(launch[2])
+    heading = default_home_heading_rad(pts, launch)
+    if terrain.no_fly or terrain.obstacles or not terrain.is_flat:
+        # the take-off climbs straight ahead: point it where the climb-out is clear
+        from .safety.repair import KeepOut, safe_take_off_heading_rad
+        heading = safe_take_off_heading_rad(terrain.home_xy_m, climb_agl, heading,
+                                            KeepOut.build(terrain, vehicle, limits), vehicle)
+    top_xy = climb_out_top_m(terrain.home_xy_m, climb_agl, heading, vehicle)
+    # the tour's altitudes are above the ground below them: the top's, from the climb's AMSL
+    top_agl = climb_agl + float(terrain.ground_amsl(*terrain.home_xy_m)) - \
+        float(terrain.ground_amsl(*top_xy))
+    home = np.array([top_xy[0], top_xy[1], top_agl])
+    fleet_plan = _fixed_wing_fleet_from(vantage, terrain, vehicle, limits, plan_one, uavs,
+                                        fleet, seed, home, heading)
+    return replace(fleet_plan, tours=[with_landing(t, home, heading, vehicle)
+                                      for t in fleet_plan.tours])
+
+
+def _fixed_wing_fleet_from(vantage, terrain, vehicle, limits, plan_one, uavs, fleet, seed,
+                           home, heading) -> FleetPlan:
+    """The fleet of tours anchored at ``home`` (the climb-out top) on ``heading``."""
+    from .tours.fixedwing.planners import area_labels
+
+    pts = vantage.points_m
+
+    def one(p, h, v, lim, *, seed=0):
+        return plan_one(p, h, v, lim, seed=seed, home_heading_rad=heading)
+
+    if fleet == "partition" and uavs > 1:
+        return partition(pts, home, uavs, one, vehicle, limits, seed=seed)
+    areas = list(getattr(terrain, "areas", []) or [])
+    if len(areas) > 1 and uavs >= len(areas):
+        labels = area_labels(pts[:, :2], areas)
+        tours = []
+        for a in range(len(areas)):
+            idx = np.flatnonzero(labels == a)
+            if len(idx) == 0:
+                continue
+            tours.append(_remap(one(pts[idx], home, vehicle, limits, seed=seed), idx))
+        return FleetPlan(tours=tours, mode="per-area", start_offsets_s=[0.0] * len(tours),
+                         revisit_period_s=max(t.time_s for t in tours))
+    tour = one(pts, home, vehicle, limits, seed=seed)
+    if uavs <= 1:
+        return single(tour)
+    return shared_loop(tour, uavs, vehicle, limits)

@@ -47,7 +47,7 @@ from ....errors import InputError
 from ....models import FixedWing, Limits
 from . import dtsp, dubins
 from .dubins import ARC_WAYPOINT_STEP_RAD, path_waypoints  # noqa: F401 (re-export)
-from ...types import FleetPlan, PlannerStatus, Tour, TourWaypoint, home_pose_m
+from ...types import PlannerStatus, Tour, TourWaypoint
 
 #: margin (m) by which a loop may leave the area's bounding box while turning
 DEFAULT_TURN_MARGIN_M = 100.0
@@ -411,57 +411,6 @@ def check_fixed_wing_feasible(terrain_or_region_bounds, vehicle: FixedWing, limi
                          f"{height:.0f} m bounds plus a {margin_m:.0f} m margin")
 
 
-# --------------------------------------------------------------------------- several areas
-
-def _remap(t: Tour, idx: np.ndarray) -> Tour:
-    wps = [TourWaypoint(w.x_m, w.y_m, w.alt_m,
-                        None if w.vantage_index is None else int(idx[w.vantage_index]),
-                        w.speed_m_s, w.acceptance_radius_m) for w in t.waypoints]
-    notes = dict(t.notes)
-    notes["missed"] = [int(idx[i]) for i in t.notes.get("missed", [])]
-    return Tour(path_m=t.path_m, waypoints=wps, order=[int(idx[i]) for i in t.order],
-                length_m=t.length_m, time_s=t.time_s, planner=t.planner, status=t.status,
-                notes=notes)
-
-
-def plan_areas(points_m: np.ndarray, area_labels: Sequence[int], home_m: np.ndarray,
-               vehicle: FixedWing, limits: Limits, uavs: int, *, planner: str = "auto",
-               seed: int = 0, home_heading_rad: float = 0.0) -> FleetPlan:
-    """Several disjoint areas (§5.2.3.2): with ``uavs`` ≥ number of areas, one UAV per area
-    (mode ``per-area``, each tour from home over its area's points, remaining UAVs idle);
-    otherwise one UAV tours all areas (mode ``single``). Vantage indices in the tours refer
-    to ``points_m`` rows."""
-    pts = np.asarray(points_m, float).reshape(-1, 3)
-    labels = np.asarray(area_labels)
-    fn = plan_auto if planner == "auto" else FIXED_WING_PLANNERS[planner]
-    areas = list(dict.fromkeys(labels.tolist()))
-    if uavs >= len(areas) and len(areas) > 1:
-        tours = []
-        for a in areas:
-            idx = np.flatnonzero(labels == a)
-            t = fn(pts[idx], home_m, vehicle, limits, seed=seed, home_heading_rad=home_heading_rad)
-            tours.append(_remap(t, idx))
-        return FleetPlan(tours=tours, mode="per-area", start_offsets_s=[0.0] * len(tours),
-                         revisit_period_s=max(t.time_s for t in tours))
-    t = fn(pts, home_m, vehicle, limits, seed=seed, home_heading_rad=home_heading_rad)
-    return FleetPlan(tours=[t], mode="single", start_offsets_s=[0.0], revisit_period_s=t.time_s)
-
-
-def plan_partition(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing,
-                   limits: Limits, uavs: int, *, planner: str = "auto", seed: int = 0,
-                   home_heading_rad: float = 0.0) -> FleetPlan:
-    """``--fleet partition`` for a fixed wing: the generic time-balanced split of
-    ``fleet.partition`` with this module's planner for each part."""
-    from ...fleet import partition
-
-    fn = plan_auto if planner == "auto" else FIXED_WING_PLANNERS[planner]
-
-    def plan_one(p, h, v, lim, *, seed=0):
-        return fn(p, h, v, lim, seed=seed, home_heading_rad=home_heading_rad)
-
-    return partition(points_m, home_m, uavs, plan_one, vehicle, limits, seed=seed)
-
-
 def default_home_heading_rad(points_m: np.ndarray, home_m: np.ndarray) -> float:
     """Heading from home towards the centroid of the vantage points (0 if none or on top):
     the loop starts and ends with the aircraft pointing at the area."""
@@ -515,66 +464,3 @@ def with_landing(tour: Tour, top_m: np.ndarray, heading_rad: float,
     return replace(tour, waypoints=wps, path_m=path, length_m=tour.length_m + turn.length_m,
                    time_s=tour.time_s + turn.length_m / vehicle.speed_m_s,
                    take_off_top_m=np.array([q0[0], q0[1], alt]))
-
-
-def plan_fixed_wing_fleet(vantage, terrain, vehicle: FixedWing, limits: Limits, *,
-                          plan_one: Callable, uavs: int = 1, fleet: str = "shared-loop",
-                          seed: int = 0) -> FleetPlan:
-    """The fleet stage for a fixed wing (what ``pipeline.plan_fleet`` calls).
-
-    Checks the vehicle against the area (:func:`check_fixed_wing_feasible`). The aircraft is
-    launched on a heading towards the area (or the nearest one whose straight climb-out is
-    clear) and climbs straight to the lowest vantage altitude; every tour starts and ends at
-    the top of that climb on the launch heading (:func:`climb_out_top_m`), and ends with the
-    turn back onto the landing glide (:func:`with_landing`). ``fleet='partition'``:
-    ``fleet.partition`` split by mission time. Otherwise, several disjoint areas and ``uavs``
-    ≥ their number: one UAV per area (``per-area``); else one loop over everything, flown by
-    one UAV (``single``) or shared by all evenly spaced (``fleet.shared_loop``)."""
-    check_fixed_wing_feasible(terrain, vehicle, limits)
-    pts = vantage.points_m
-    launch = home_pose_m(terrain, vantage)
-    climb_agl = float(launch[2])
-    heading = default_home_heading_rad(pts, launch)
-    if terrain.no_fly or terrain.obstacles or not terrain.is_flat:
-        # the take-off climbs straight ahead: point it where the climb-out is clear
-        from ...safety.repair import KeepOut, safe_take_off_heading_rad
-        heading = safe_take_off_heading_rad(terrain.home_xy_m, climb_agl, heading,
-                                            KeepOut.build(terrain, vehicle, limits), vehicle)
-    top_xy = climb_out_top_m(terrain.home_xy_m, climb_agl, heading, vehicle)
-    # the tour's altitudes are above the ground below them: the top's, from the climb's AMSL
-    top_agl = climb_agl + float(terrain.ground_amsl(*terrain.home_xy_m)) - \
-        float(terrain.ground_amsl(*top_xy))
-    home = np.array([top_xy[0], top_xy[1], top_agl])
-    fleet_plan = _fixed_wing_fleet_from(vantage, terrain, vehicle, limits, plan_one, uavs,
-                                        fleet, seed, home, heading)
-    return replace(fleet_plan, tours=[with_landing(t, home, heading, vehicle)
-                                      for t in fleet_plan.tours])
-
-
-def _fixed_wing_fleet_from(vantage, terrain, vehicle, limits, plan_one, uavs, fleet, seed,
-                           home, heading) -> FleetPlan:
-    """The fleet of tours anchored at ``home`` (the climb-out top) on ``heading``."""
-    from ... import fleet as fleet_stage
-
-    pts = vantage.points_m
-
-    def one(p, h, v, lim, *, seed=0):
-        return plan_one(p, h, v, lim, seed=seed, home_heading_rad=heading)
-
-    if fleet == "partition" and uavs > 1:
-        return fleet_stage.partition(pts, home, uavs, one, vehicle, limits, seed=seed)
-    areas = list(getattr(terrain, "areas", []) or [])
-    if len(areas) > 1 and uavs >= len(areas):
-        labels = area_labels(pts[:, :2], areas)
-        tours = []
-        for a in range(len(areas)):
-            idx = np.flatnonzero(labels == a)
-            if len(idx) == 0:
-                continue
-            tours.append(_remap(one(pts[idx], home, vehicle, limits, seed=seed), idx))
-        return FleetPlan(tours=tours, mode="per-area", start_offsets_s=[0.0] * len(tours),
-                         revisit_period_s=max(t.time_s for t in tours))
-    tour = one(pts, home, vehicle, limits, seed=seed)
-    if uavs <= 1:
-        return fleet_stage.single(tour)
-    return fleet_stage.shared_loop(tour, uavs, vehicle, limits)
