@@ -1,4 +1,12 @@
-"""One simulated autopilot: flight modes, commands, mission execution, telemetry.
+"""One simulated autopilot: its MAVLink face — flight modes, commands, telemetry, signing.
+
+The vehicle is three objects along the seams of an autopilot: this MAVLink face
+(:class:`SimVehicle`: datagrams, commands, modes, telemetry, heartbeat, signing, battery),
+the mission executor that owns item sequencing (sim/executor.py: the current item, DO_
+items, jumps, when an item is reached) and the per-kind guidance that flies one physics
+step of what it is told and says "reached" / "done" / "landed" (sim/guidance.py:
+:class:`~.guidance.MultirotorGuidance`, :class:`~.guidance.FixedWingGuidance`, over the
+point-mass dynamics of sim/dynamics.py).
 
 The vehicle is driven by :class:`plan_survey.sim.world.SimWorld`, which owns the sockets and
 the clock: it calls :meth:`SimVehicle.handle_datagram` for every UDP datagram received on
@@ -33,16 +41,18 @@ import math
 import time
 from typing import Callable, Optional
 
-from ..mavlink.defs import (AMSL_FRAMES, ARDUPILOT, GLOBAL_FRAMES, M, MAVLink,
-                               PX4, PX4_AUTO_LAND, PX4_AUTO_LOITER,
-                               PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_TAKEOFF, PX4_POSCTL,
-                               LOCATION_ALT_MAX_M, RELATIVE_FRAMES, TERRAIN_FRAMES, WireItem,
-                               is_nav_command,
-                               iter_msgs, px4_custom_mode)
-from .dynamics import FixedWingDynamics, MultirotorDynamics, State, corner_speed_m_s
-from .camera import (CAMERA_COMMANDS, CAMERA_COMPONENT_ID, CAMERA_MESSAGES, GIMBAL_COMMANDS,
-                     SimCamera)
+from ..mavlink.defs import (ARDUPILOT, M, MAVLink, PX4, PX4_AUTO_LAND, PX4_AUTO_LOITER,
+                            PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_TAKEOFF, PX4_POSCTL,
+                            LOCATION_ALT_MAX_M, WireItem, iter_msgs, px4_custom_mode)
+from .camera import CAMERA_COMMANDS, CAMERA_COMPONENT_ID, CAMERA_MESSAGES, GIMBAL_COMMANDS, \
+    SimCamera
+from .dynamics import State
+from .executor import MissionExecutor, change_speed
+# MISSION_CURRENT's mission states, re-exported (the executor's)
+from .executor import ACTIVE, COMPLETE, MISSION_STATE_UNKNOWN, NO_MISSION  # noqa: F401
+from .executor import NOT_STARTED, PAUSED  # noqa: F401
 from .frames import TangentPlaneFrame
+from .guidance import FLYING, LANDED, Land, Rtl, Takeoff, guidance_for
 from .mission_server import Fault, MissionServer
 
 # internal flight modes
@@ -80,29 +90,6 @@ _COMMAND_PARAMS = {
     M.MAV_CMD_SET_MESSAGE_INTERVAL: ((0, 1), ()),
 }
 
-MISSION_STATE_UNKNOWN, NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 0, 1, 2, 3, 4, 5
-
-
-def _arc_radius_m(v_m_s: float, a_hor_m_s2: float) -> float:
-    """Corner arc radius at speed v: 80 % of a_hor for the centripetal part leaves some to
-    hold the circle."""
-    return v_m_s * v_m_s / (0.8 * a_hor_m_s2)
-
-
-def _closest_approach_m(a, b, p) -> float:
-    """Least distance from point p to the segment a→b (3-D, metres)."""
-    return _closest_approach(a, b, p)[0]
-
-
-def _closest_approach(a, b, p) -> tuple[float, float]:
-    """(least distance from p to the segment a→b, its parameter t in [0, 1] along a→b)."""
-    abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-    apx, apy, apz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
-    den = abx * abx + aby * aby + abz * abz
-    t = 0.0 if den <= 0.0 else max(0.0, min(1.0, (apx * abx + apy * aby + apz * abz) / den))
-    return (math.sqrt((apx - t * abx) ** 2 + (apy - t * aby) ** 2 + (apz - t * abz) ** 2), t)
-
-
 class SimVehicle:
     """A point-mass autopilot speaking MAVLink 2 (see module docstring).
 
@@ -126,19 +113,7 @@ class SimVehicle:
         self.flavour = flavour
         self.vehicle = vehicle
         self.is_plane = getattr(vehicle, "kind", "multirotor") == "fixed-wing"
-        if self.is_plane:
-            # the aircraft can turn 1/0.8 tighter than the planner's radius: the margin a
-            # path follower needs to hold a turn planned at the minimum radius
-            self.dyn = FixedWingDynamics(vehicle.speed_m_s, 0.8 * vehicle.min_turn_radius_m,
-                                         vehicle.v_ver_m_s)
-            self.default_acceptance_m = default_acceptance_m or 10.0
-        else:
-            self.dyn = MultirotorDynamics(vehicle.v_hor_m_s, vehicle.a_hor_m_s2,
-                                          vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
-            self.default_acceptance_m = default_acceptance_m or 2.0
-        self.cruise_speed = self.dyn.max_speed()
-        #: (x, y, acceptance radius) of the last waypoint begun: the next leg starts there
-        self._leg_start: Optional[tuple[float, float, float]] = None
+        self.default_acceptance_m = default_acceptance_m or (10.0 if self.is_plane else 2.0)
         self.frame = frame if frame is not None else TangentPlaneFrame(home_lon_deg,
                                                                        home_lat_deg)
         self._ground = ground_amsl
@@ -147,19 +122,17 @@ class SimVehicle:
         hx, hy = self.frame.to_local(home_lon_deg, home_lat_deg)
         self.home_xy = (float(hx), float(hy))
         self.home_latlon = (float(home_lat_deg), float(home_lon_deg))
-        self.state = State(self.home_xy[0], self.home_xy[1], self.ground(*self.home_xy))
+        #: how the airframe flies (sim/guidance.py): owns the state, the dynamics, the
+        #: cruise speed, the hold point and the take-off / RTL / land sub-behaviour
+        self.guidance = guidance_for(vehicle, State(self.home_xy[0], self.home_xy[1],
+                                                    self.ground(*self.home_xy)), self.ground)
         self.armed = False
         self.landed = True
         self.mode = MANUAL   # PX4 POSCTL, ArduPilot STABILIZE/MANUAL at boot
         self.landed_since = None
         self.sim_t = 0.0
-        # mission execution
-        self.current_seq = 1 if flavour == ARDUPILOT else 0
-        self.mission_state = NO_MISSION
-        self._nav: Optional[dict] = None
-        self._jumps: dict[int, int] = {}
-        self._sub: Optional[dict] = None     # takeoff / rtl / land sub-behaviour
-        self._hold_xyz: Optional[tuple] = None
+        #: item sequencing of the stored mission (sim/executor.py)
+        self.executor = MissionExecutor(self)
         # MAVLink
         self.mav = MAVLink(None, srcSystem=sysid, srcComponent=self.compid)
         self.mav.robust_parsing = True
@@ -212,10 +185,49 @@ class SimVehicle:
         self.break_on_reach: Optional[int] = None
         self.break_hit = False
         self.landed_t: Optional[float] = None
-        #: (seq, t_s, x, y, z) where the last item was reached (within the physics step)
-        self._last_reached: Optional[tuple] = None
         #: the MAVLink camera component (``camera``: a models.Camera for its description)
         self.camera = SimCamera(self, camera)
+
+    # ================================================================== delegated state
+    @property
+    def state(self) -> State:
+        """The point-mass state (local frame; the guidance's)."""
+        return self.guidance.state
+
+    @state.setter
+    def state(self, value: State) -> None:
+        self.guidance.state = value
+
+    @property
+    def dyn(self):
+        """The point-mass dynamics (sim/dynamics.py)."""
+        return self.guidance.dyn
+
+    @property
+    def cruise_speed(self) -> float:
+        """Commanded horizontal speed (m/s): DO_CHANGE_SPEED sets it."""
+        return self.guidance.cruise_speed
+
+    @cruise_speed.setter
+    def cruise_speed(self, value: float) -> None:
+        self.guidance.cruise_speed = value
+
+    @property
+    def current_seq(self) -> int:
+        return self.executor.current_seq
+
+    @current_seq.setter
+    def current_seq(self, value: int) -> None:
+        self.executor.current_seq = value
+
+    @property
+    def mission_state(self) -> int:
+        """MISSION_CURRENT's MISSION_STATE (the executor's)."""
+        return self.executor.mission_state
+
+    @mission_state.setter
+    def mission_state(self, value: int) -> None:
+        self.executor.mission_state = value
 
     # ================================================================== battery
     @property
@@ -495,20 +507,19 @@ class SimVehicle:
                 self.statustext("No mission available", M.MAV_SEVERITY_CRITICAL)
                 return M.MAV_RESULT_FAILED
             self.mode = MISSION
-            self._sub = None
-            if self.mission_state in (NOT_STARTED, COMPLETE, NO_MISSION):
-                self._begin_item(self.current_seq)
-            self.mission_state = ACTIVE
+            self.guidance.sub = None
+            self.executor.resume()
             return M.MAV_RESULT_ACCEPTED
-        self._sub = None
-        self._hold_xyz = None
-        if self.mode == MISSION and self.mission_state == ACTIVE:
-            self.mission_state = PAUSED
+        self.guidance.sub = None
+        self.guidance.hold_xyz = None
+        if self.mode == MISSION:
+            self.executor.pause()
         self.mode = mode
         if mode == RTL:
             self._start_rtl()
         elif mode == LAND:
-            self._sub = {"kind": "land", "x": self.state.x, "y": self.state.y}
+            self.guidance.sub = self.guidance.land_sub(self.state.x, self.state.y,
+                                                       from_mission=False)
         return M.MAV_RESULT_ACCEPTED
 
     def _takeoff_cmd(self, alt: float) -> int:
@@ -525,7 +536,7 @@ class SimVehicle:
         else:
             tz = self.home_amsl + float(alt)         # ArduPilot: relative to home
         self.mode = TAKEOFF if self.flavour == PX4 or self.is_plane else GUIDED
-        self._sub = {"kind": "takeoff", "z": tz}
+        self.guidance.sub = Takeoff(tz)
         self.landed = False
         return M.MAV_RESULT_ACCEPTED
 
@@ -535,12 +546,7 @@ class SimVehicle:
         if self.flavour == ARDUPILOT and not self.armed:
             self.statustext("Mission start: not armed", M.MAV_SEVERITY_WARNING)
             return M.MAV_RESULT_FAILED
-        if first is not None and self.first_seq <= first < len(self.server.mission):
-            self.current_seq = first
-        if self.mission_state == COMPLETE:
-            self.current_seq = self.first_seq
-        self.mission_state = NOT_STARTED
-        self._jumps = {}
+        self.executor.restart(first)
         r = self._enter(MISSION)
         if r == M.MAV_RESULT_ACCEPTED and self.start_t is None:
             self.start_t = self.sim_t
@@ -551,193 +557,43 @@ class SimVehicle:
         if not (self.first_seq <= seq < n):
             self.statustext(f"Set current: seq {seq} not in mission", M.MAV_SEVERITY_WARNING)
             return False
-        self.current_seq = seq
-        if self.mode == MISSION and self.mission_state == ACTIVE:
-            self._begin_item(seq)
-        elif self.mission_state == COMPLETE:
-            self.mission_state = NOT_STARTED
+        self.executor.set_current(seq, active=self.mode == MISSION)
         self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT)
         return True
 
     def _change_speed(self, speed: float) -> None:
-        if speed is None or not math.isfinite(speed) or speed <= 0:
-            return
-        self.cruise_speed = min(speed, self.dyn.max_speed()) if not self.is_plane else speed
+        change_speed(self.guidance, speed)
 
     def _on_new_mission(self) -> None:
-        self.current_seq = self.first_seq
-        self._jumps = {}
-        n = len(self.server.mission)
-        self.mission_state = NOT_STARTED if n > self.first_seq else NO_MISSION
+        self.executor.on_new_mission()
         if self.mode == MISSION:
             self.mode = HOLD
-            self._nav = None
+            self.executor.nav = None
 
     # ================================================================== mission execution
-    def _target_of(self, it: WireItem) -> tuple[float, float, float]:
-        s = self.state
-        if it.frame in GLOBAL_FRAMES and (it.x != 0 or it.y != 0):
-            x, y = self.frame.to_local(it.y / 1e7, it.x / 1e7)
-            x, y = float(x), float(y)
-        else:
-            x, y = s.x, s.y
-        if it.frame in AMSL_FRAMES:
-            z = it.z
-        elif it.frame in RELATIVE_FRAMES:
-            z = self.home_amsl + it.z
-        elif it.frame in TERRAIN_FRAMES:
-            z = self.ground(x, y) + it.z
-        else:
-            z = s.z
-        return x, y, z
+    # (item sequencing is sim/executor.py's; these are what it tells the vehicle)
+    def mission_items(self) -> list:
+        return self.server.mission
 
-    def _next_position(self, seq: int) -> Optional[tuple]:
-        items = self.server.mission
-        for it in items[seq + 1:]:
-            if it.command == M.MAV_CMD_NAV_WAYPOINT:
-                return self._target_of(it)
-            if is_nav_command(it.command):
-                return None
-        return None
-
-    def _begin_item(self, seq: int) -> None:
-        """Make ``seq`` the current item; runs DO_ items at once until a NAV item."""
-        items = self.server.mission
-        guard = 0
-        while True:
-            guard += 1
-            if seq >= len(items) or guard > 10 * len(items) + 10:
-                self._mission_complete()
-                return
-            it = items[seq]
-            self.current_seq = seq
-            cmd = it.command
-            if is_nav_command(cmd):
-                break
-            if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
-                self._change_speed(it.param2)
-                seq += 1
-            elif cmd in CAMERA_COMMANDS or cmd in GIMBAL_COMMANDS:
-                # executed at the instant the item before it was reached (a waypoint's
-                # capture is taken where the waypoint was reached, inside the step)
-                last = self._last_reached
-                after_wp = last is not None and last[0] == seq - 1
-                at = last[1:] if after_wp else None
-                # a waypoint's yaw (param4): the multirotor faces it there (no yaw dynamics)
-                prev = items[seq - 1] if seq > 0 else None
-                heading = (math.radians(prev.param4) if after_wp and prev is not None
-                           and prev.command == M.MAV_CMD_NAV_WAYPOINT and not self.is_plane
-                           and math.isfinite(prev.param4) else None)
-                self.camera.command(cmd, [it.param1, it.param2, it.param3, it.param4,
-                                          float(it.x), float(it.y), it.z], position=at,
-                                    heading_rad=heading)
-                seq += 1
-            elif cmd == M.MAV_CMD_DO_JUMP:
-                target, repeat = int(it.param1), int(it.param2)
-                left = self._jumps.get(seq, repeat)
-                if left != 0 and self.first_seq <= target < len(items):
-                    self._jumps[seq] = left - 1 if left > 0 else left
-                    seq = target
-                else:
-                    seq += 1
-            else:
-                seq += 1  # accepted, no effect in the simulator
-        s = self.state
-        nav = {"seq": seq, "cmd": it.command, "item": it, "hold_until": None,
-               "reached": False}
-        tx, ty, tz = self._target_of(it)
-        if it.command == M.MAV_CMD_NAV_TAKEOFF:
-            if self.is_plane and s.z <= self.ground(s.x, s.y) + 0.5 and \
-                    math.hypot(tx - s.x, ty - s.y) > 1.0:
-                # launched towards the take-off item's position (PX4's climb-out line; an
-                # ArduPilot crew launches on the heading the plan states)
-                s.heading = math.atan2(tx - s.x, ty - s.y) % (2 * math.pi)
-            tx, ty = s.x, s.y
-            nav["accept"] = 1.0
-        elif it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self._start_rtl()
-        elif it.command == M.MAV_CMD_NAV_LAND:
-            self._sub = {"kind": "land", "x": tx, "y": ty}
-            if self.is_plane:   # a straight glide from here to the touchdown point
-                self._sub["glide_from"] = (s.x, s.y, s.z)
-        else:
-            nav["accept"] = it.param2 if it.param2 > 0 else self.default_acceptance_m
-            hold = it.param1 if it.command in (M.MAV_CMD_NAV_WAYPOINT,
-                                               M.MAV_CMD_NAV_LOITER_TIME) else 0.0
-            if it.command == M.MAV_CMD_NAV_LOITER_TURNS:
-                r = max(abs(it.param3), 5.0)
-                hold = abs(it.param1) * 2 * math.pi * r / max(self.cruise_speed, 0.1)
-            nav["hold_s"] = max(0.0, hold)
-            nav["unlimited"] = it.command == M.MAV_CMD_NAV_LOITER_UNLIM
-            nxt = self._next_position(seq)
-            # the leg flown: from the last waypoint begun (the vehicle tracks the line), or
-            # from where the vehicle is when it is far from that one (a jump, a set-current)
-            prev = self._leg_start
-            near = prev[2] + (max(5.0, self.dyn.turn_radius(self.cruise_speed))
-                              if self.is_plane else 5.0) if prev is not None else 0.0
-            if prev is not None and math.hypot(s.x - prev[0], s.y - prev[1]) > near:
-                prev = None   # not coming from there (a jump, a resume after a hold)
-            ox, oy = (prev[0], prev[1]) if prev is not None else (s.x, s.y)
-            if prev is not None and math.hypot(tx - ox, ty - oy) > 1e-6 and \
-                    (not self.is_plane or it.command == M.MAV_CMD_NAV_WAYPOINT):
-                nav["from"] = (ox, oy)
-            if self.is_plane and nxt is not None and nav["hold_s"] <= 0 \
-                    and not nav["unlimited"]:
-                nav["path_next"] = nxt
-            if nxt is None or nav["hold_s"] > 0 or nav["unlimited"]:
-                nav["pass"] = 0.0
-            else:
-                ax, ay = tx - ox, ty - oy
-                bx, by = nxt[0] - tx, nxt[1] - ty
-                na, nb = math.hypot(ax, ay), math.hypot(bx, by)
-                cos_t = (ax * bx + ay * by) / (na * nb) if na > 1e-6 and nb > 1e-6 else 1.0
-                if self.is_plane:
-                    nav["pass"] = self.cruise_speed * max(0.0, cos_t)
-                elif na <= 1e-6 or nb <= 1e-6:
-                    # a repeated waypoint or a climb on the spot: the turn is unknown, stop
-                    nav["pass"] = 0.0
-                else:   # turn the corner inside the acceptance sphere
-                    turn = math.acos(max(-1.0, min(1.0, cos_t)))
-                    # the arc (radius v²/(0.8·a_hor), see _corner_turn) must also fit on
-                    # half of the shorter leg, or it overshoots the next waypoint
-                    fit = math.inf
-                    if turn > 1e-3:
-                        fit = math.sqrt(0.8 * self.dyn.a_hor * 0.5 * min(na, nb)
-                                        / math.tan(0.5 * turn))
-                    nav["pass"] = min(self.cruise_speed, fit, corner_speed_m_s(
-                        turn, 0.5 * nav["accept"], self.dyn.a_hor))
-                    if nb > 1e-6 and 1e-3 < turn < 0.5 * math.pi:
-                        nav["next"], nav["turn"] = nxt, turn
-        nav["target"] = (tx, ty, tz)
-        self._leg_start = (tx, ty, nav.get("accept", 0.0))   # x, y, acceptance radius
-        self._nav = nav
+    def send_mission_current(self) -> None:
         self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT)
 
-    def _item_reached(self, seq: int, at: Optional[tuple] = None) -> None:
-        """``at`` (t_s, x, y, z): where within the step the item was reached (default: now)."""
+    def on_item_reached(self, seq: int) -> None:
         s = self.state
         self.reached.append((seq, self.sim_t, s.x, s.y, s.z))
-        self._last_reached = (seq, *(at if at is not None else (self.sim_t, s.x, s.y, s.z)))
         self._send(self.mav.mission_item_reached_encode(seq))
         if self.break_on_reach is not None and seq == self.break_on_reach:
             self.break_hit = True  # the world freezes its clock at this very step
 
-    def _advance(self) -> None:
-        self._nav = None
-        self._begin_item(self.current_seq + 1)
-
-    def _mission_complete(self) -> None:
-        self.mission_state = COMPLETE
-        self._nav = None
-        self.current_seq = max(self.first_seq, len(self.server.mission) - 1)
+    def on_mission_complete(self) -> None:
         self._log("mission complete")
         self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT)
         if self.mode == MISSION and not self.landed:
-            self._hold_xyz = (self.state.x, self.state.y, self.state.z)
+            self.guidance.hold_xyz = (self.state.x, self.state.y, self.state.z)
 
     def _start_rtl(self) -> None:
         z = max(self.state.z, self.home_amsl + self.rtl_min_alt_m)
-        self._sub = {"kind": "rtl", "phase": "climb", "z": z}
+        self.guidance.sub = Rtl(z)
 
     # ================================================================== physics
     def step(self, dt: float, sim_t: float) -> None:
@@ -752,10 +608,9 @@ class SimVehicle:
                 return
         if self.landed:
             s.vx = s.vy = s.vz = 0.0
-            if self.armed and self.mode == MISSION and self.mission_state == ACTIVE \
-                    and self._nav is not None:
+            if self.armed and self.mode == MISSION and self.executor.flying:
                 self.landed = False           # AUTO on the ground, armed: take off
-            elif self._sub and self._sub["kind"] == "takeoff":
+            elif isinstance(self.guidance.sub, Takeoff):
                 self.landed = False
             else:
                 if self.armed and self.landed_since is not None and \
@@ -780,121 +635,7 @@ class SimVehicle:
             s = self.state
             self.track.append((self.sim_t, s.x, s.y, s.z))
 
-    def _plane_carrot_heading(self, nav: dict) -> float:
-        """Heading (rad, clockwise from north) to a carrot a quarter turn radius (≥ 5 m)
-        ahead along the polyline from the leg's start through the target to the next
-        waypoint (pure pursuit: with the aircraft able to turn tighter than the planned
-        radius, it tracks the sampled Dubins arcs instead of overshooting each waypoint and
-        circling back)."""
-        s = self.state
-        ax, ay = nav["from"]
-        tx, ty, _ = nav["target"]
-        lx, ly = tx - ax, ty - ay
-        leg = math.hypot(lx, ly)
-        ux, uy = lx / leg, ly / leg
-        along = (s.x - ax) * ux + (s.y - ay) * uy
-        ahead = max(5.0, 0.25 * self.dyn.turn_radius(self.cruise_speed))
-        c = max(along, 0.0) + ahead
-        if c <= leg or "path_next" not in nav:
-            c = min(c, leg)
-            cx, cy = ax + c * ux, ay + c * uy
-        else:
-            nx, ny, _ = nav["path_next"]
-            wx, wy = nx - tx, ny - ty
-            wl = math.hypot(wx, wy)
-            e = min(c - leg, wl)
-            cx, cy = (tx + e * wx / wl, ty + e * wy / wl) if wl > 1e-9 else (tx, ty)
-        return math.atan2(cx - s.x, cy - s.y)
-
-    def _past_finish_line(self, nav: dict) -> bool:
-        """Beyond the line through the target perpendicular to the leg from ``nav['from']``."""
-        s = self.state
-        tx, ty, _ = nav["target"]
-        ax, ay = nav["from"]
-        return (tx - s.x) * (tx - ax) + (ty - s.y) * (ty - ay) <= 0.0
-
-    def _plane_leg_step(self, nav: dict, dt: float) -> bool:
-        """Fixed wing: one step of path following along the waypoint polyline; True when the
-        waypoint is done — its finish line crossed (ArduPilot Plane; PX4's switch distance
-        does the same), or, after coming within a turn radius, moving away again (a very
-        short or reversed leg can leave it circling the target without crossing that line).
-        The miss distance is the fleet runner's to measure, independently."""
-        s = self.state
-        tx, ty, tz = nav["target"]
-        self.dyn._fly(s, self._plane_carrot_heading(nav), self.dyn.omega_max, tz,
-                      self.cruise_speed, dt)
-        d_h = math.hypot(tx - s.x, ty - s.y)
-        closest = nav.get("closest_h", math.inf)
-        nav["closest_h"] = min(closest, d_h)
-        receding = closest <= self.dyn.turn_radius(self.cruise_speed) and d_h > closest + 0.5
-        return self._past_finish_line(nav) or receding
-
-    @staticmethod
-    def _go_back(nav: dict) -> None:
-        """A missed waypoint is flown to at rest: braking to a pass speed above zero could
-        leave the vehicle circling it at a turn radius wider than its acceptance sphere."""
-        nav["turning"], nav["no_turn"] = False, True
-        nav["pass"] = 0.0
-        nav.pop("next", None)
-        nav.pop("from", None)
-
-    def _corner_turn(self, nav: dict) -> bool:
-        """Multirotor on a waypoint with a next leg: start the corner arc (radius
-        v²/(0.8·a_hor) at the corner speed v = ``nav['pass']``, tangent to both legs) at
-        R·tan(θ/2) before the corner, as a mission controller cuts corners; the corner
-        speed keeps that arc inside the acceptance sphere. True while on it."""
-        if nav.get("turning"):
-            return True
-        if "next" not in nav or nav.get("no_turn") or "from" not in nav:
-            return False
-        s = self.state
-        tx, ty, _ = nav["target"]
-        ax, ay = nav["from"]
-        lx, ly = tx - ax, ty - ay
-        leg = math.hypot(lx, ly)
-        if leg <= 1e-6:
-            return False
-        ux, uy = lx / leg, ly / leg
-        remaining = (tx - s.x) * ux + (ty - s.y) * uy
-        # the arc is planned for the corner speed, to which the vehicle has braked where
-        # the arc begins (``pass_before_m`` in _fly); its radius from the current speed
-        # would start it at cruise speed, far too early, for turns above ~44°
-        v = nav["pass"]
-        radius = _arc_radius_m(v, self.dyn.a_hor)
-        if v > 0.0 and remaining <= radius * math.tan(0.5 * nav["turn"]):
-            nav["turning"] = True
-            nx, ny, _ = nav["next"]
-            wx, wy = nx - tx, ny - ty
-            wn = math.hypot(wx, wy)
-            wx, wy = wx / wn, wy / wn
-            ccw = ux * wy - uy * wx > 0.0
-            nl = (-uy, ux) if ccw else (uy, -ux)     # unit normal towards the centre
-            nav["arc"] = (s.x + radius * nl[0], s.y + radius * nl[1], radius, ccw, wx, wy)
-            nav["arc_v"] = v
-        return bool(nav.get("turning"))
-
-    def _goto(self, tx, ty, tz, pass_speed, dt, from_xy=None, pass_before_m=0.0) -> None:
-        if from_xy is None:   # FixedWingDynamics.step takes no leg (planes: _plane_leg_step)
-            self.dyn.step(self.state, tx, ty, tz, self.cruise_speed, pass_speed, dt)
-        else:
-            self.dyn.step(self.state, tx, ty, tz, self.cruise_speed, pass_speed, dt,
-                          from_xy=from_xy, pass_before_m=pass_before_m)
-
-    def _hold(self, dt) -> None:
-        s = self.state
-        if self._hold_xyz is None:
-            self._hold_xyz = (s.x, s.y, s.z)
-        hx, hy, hz = self._hold_xyz
-        if self.is_plane:
-            r = max(1.2 * self.dyn.turn_radius(self.cruise_speed), 20.0)
-            self.dyn.orbit(s, hx, hy, r, hz, self.cruise_speed, dt)
-        else:
-            self._goto(hx, hy, hz, 0.0, dt)
-
     def _touchdown(self) -> None:
-        s = self.state
-        s.z = self.ground(s.x, s.y)
-        s.vx = s.vy = s.vz = 0.0
         self.landed = True
         self.landed_since = self.sim_t
         self.landed_t = self.sim_t
@@ -902,158 +643,26 @@ class SimVehicle:
 
     def _run_sub(self, dt) -> bool:
         """Takeoff / RTL / land sub-behaviours; True when finished."""
-        sub = self._sub
-        s = self.state
-        kind = sub["kind"]
-        if kind == "takeoff":
-            if self.is_plane:
-                self.dyn._fly(s, s.heading, 0.0, sub["z"], self.cruise_speed, dt)
-            else:
-                self._goto(s.x, s.y, sub["z"], 0.0, dt)
-            return s.z >= sub["z"] - 0.5
-        if kind == "rtl":
-            hx, hy = self.home_xy
-            if sub["phase"] == "climb":
-                if self.is_plane:
-                    self.dyn._fly(s, s.heading, self.dyn.omega_max, sub["z"],
-                                  self.cruise_speed, dt)
-                else:
-                    self._goto(s.x, s.y, sub["z"], 0.0, dt)
-                if s.z >= sub["z"] - 0.5:
-                    sub["phase"] = "return"
-                return False
-            if sub["phase"] == "return":
-                if self.is_plane:
-                    self.dyn.step(s, hx, hy, sub["z"], self.cruise_speed, 0.0, dt)
-                    r = max(1.2 * self.dyn.turn_radius(self.cruise_speed), 20.0)
-                    if math.hypot(s.x - hx, s.y - hy) <= r:
-                        sub["phase"] = "descend"
-                else:
-                    self._goto(hx, hy, sub["z"], 0.0, dt)
-                    if math.hypot(s.x - hx, s.y - hy) <= 0.5 and s.ground_speed < 0.3:
-                        sub["phase"] = "descend"
-                return False
-            sub = self._sub = {"kind": "land", "x": hx, "y": hy}
-            kind = "land"
-        if kind == "land" and "glide_from" in sub:
-            g = self.ground(sub["x"], sub["y"])
-            x0, y0, z0 = sub["glide_from"]
-            d0 = max(math.hypot(sub["x"] - x0, sub["y"] - y0), 1e-6)
-            d = math.hypot(sub["x"] - s.x, sub["y"] - s.y)
-            ahead = (sub["x"] - s.x) * (sub["x"] - x0) + (sub["y"] - s.y) * (sub["y"] - y0)
-            if d <= 1.0 or ahead <= 0.0 or s.z <= self.ground(s.x, s.y) + 0.05:
-                self._touchdown()
-                return True
-            # the glide line's altitude one second ahead (the altitude hold lags by ~1 s)
-            lead = max(0.0, d - self.cruise_speed * 1.0)
-            self.dyn.step(s, sub["x"], sub["y"], g + (z0 - g) * lead / d0, self.cruise_speed,
-                          0.0, dt)
-            return False
-        if kind == "land":
-            g = self.ground(sub["x"], sub["y"])
-            if self.is_plane:
-                r = max(1.2 * self.dyn.turn_radius(self.cruise_speed), 20.0)
-                self.dyn.orbit(s, sub["x"], sub["y"], r, g - 1.0, self.cruise_speed, dt)
-            else:
-                if math.hypot(s.x - sub["x"], s.y - sub["y"]) > 0.5:
-                    self._goto(sub["x"], sub["y"], s.z, 0.0, dt)   # go above, then descend
-                else:
-                    self._goto(sub["x"], sub["y"], g - 1.0, 0.0, dt)
-            if s.z <= self.ground(s.x, s.y) + 0.05:
-                self._touchdown()
-                return True
-            return False
-        return True
+        result = self.guidance.fly_sub(dt, self.home_xy)
+        if result == LANDED:
+            self._touchdown()
+        return result is not FLYING
 
     def _fly(self, dt: float) -> None:
-        s = self.state
-        if self.mode == MISSION and self.mission_state == ACTIVE and self._nav is not None:
-            nav = self._nav
-            cmd = nav["cmd"]
-            if cmd in (M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_LAND):
-                if self._sub is None:
-                    self._start_rtl() if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH else None
-                if self._run_sub(dt):
-                    self._sub = None
-                    self._item_reached(nav["seq"])
-                    self._advance()
-                return
-            tx, ty, tz = nav["target"]
-            if cmd == M.MAV_CMD_NAV_TAKEOFF:
-                if self.is_plane:
-                    self.dyn._fly(s, s.heading, 0.0, tz, self.cruise_speed, dt)
-                else:
-                    self._goto(tx, ty, tz, 0.0, dt)
-                if s.z >= tz - nav["accept"]:
-                    self._item_reached(nav["seq"])
-                    self._advance()
-                return
-            if not nav["reached"]:
-                x0, y0, z0 = s.x, s.y, s.z
-                passed = False
-                if self.is_plane and "from" in nav:
-                    passed = self._plane_leg_step(nav, dt)
-                elif self._corner_turn(nav):
-                    # on the arc into the next leg, then along that leg
-                    nx, ny, nz = nav["next"]
-                    arc = nav["arc"]
-                    if arc is not None:
-                        ox, oy, radius, ccw, wx, wy = arc
-                        gs = s.ground_speed
-                        if gs > 1e-6 and (s.vx * wx + s.vy * wy) / gs >= math.cos(0.02):
-                            nav["arc"] = None      # heading along the next leg: arc done
-                        else:
-                            # this waypoint's altitude until it is reached: climbing early
-                            # for the next one could leave a small acceptance sphere
-                            self.dyn.arc_step(s, ox, oy, radius, ccw, nav["arc_v"], tz, dt)
-                    if nav["arc"] is None:
-                        self._goto(nx, ny, tz, nav["pass"], dt, (tx, ty))
-                else:
-                    lead = 0.0
-                    if "next" in nav:     # slow to the corner speed where the arc begins
-                        lead = (_arc_radius_m(nav["pass"], self.dyn.a_hor)
-                                * math.tan(0.5 * nav["turn"]))
-                    self._goto(tx, ty, tz, nav["pass"], dt, nav.get("from"), lead)
-                # closest approach during the step, not only at its end: at 10 m/s a step
-                # of 0.05 s is 0.5 m, more than a 0.2 m acceptance sphere flown through
-                d, frac = _closest_approach((x0, y0, z0), (s.x, s.y, s.z), (tx, ty, tz))
-                if nav.get("turning") and d > nav["accept"]:
-                    # the arc must pass the corner within the acceptance radius; once it
-                    # moves away without doing so, go back for the waypoint itself
-                    now = math.sqrt((s.x - tx) ** 2 + (s.y - ty) ** 2 + (s.z - tz) ** 2)
-                    if now > nav.get("turn_d", math.inf) + 1e-9:
-                        self._go_back(nav)
-                    nav["turn_d"] = now
-                elif not self.is_plane and not nav.get("no_turn") and "from" in nav \
-                        and d > nav["accept"] and self._past_finish_line(nav):
-                    self._go_back(nav)             # past the waypoint without reaching it
-                if d <= nav["accept"] or passed:
-                    nav["reached"] = True
-                    nav["hold_until"] = self.sim_t + nav["hold_s"]
-                    if not nav["unlimited"] and nav["hold_s"] <= 0:
-                        at = None
-                        if d <= nav["accept"]:   # the instant of the closest approach
-                            at = (self.sim_t - dt * (1.0 - frac), x0 + frac * (s.x - x0),
-                                  y0 + frac * (s.y - y0), z0 + frac * (s.z - z0))
-                        self._item_reached(nav["seq"], at)
-                        self._advance()
-                return
-            self._hold_xyz = (tx, ty, tz)
-            self._hold(dt)
-            if not nav["unlimited"] and self.sim_t >= nav["hold_until"]:
-                self._hold_xyz = None
-                self._item_reached(nav["seq"])
-                self._advance()
+        if self.mode == MISSION and self.executor.flying:
+            self.executor.fly(dt)
             return
-        if self._sub is not None:
+        g = self.guidance
+        if g.sub is not None:
             if self._run_sub(dt):
-                kind = self._sub["kind"] if self._sub else None
-                self._sub = None
-                if kind == "takeoff":
+                takeoff = isinstance(g.sub, Takeoff)
+                g.sub = None
+                if takeoff:
                     self.mode = HOLD if self.flavour == PX4 or self.is_plane else GUIDED
-                    self._hold_xyz = None
+                    g.hold_xyz = None
             return
-        self._hold(dt)
+        g.hold(dt)
+
 
     # ================================================================== telemetry
     #: a ground station not heard from for this long (wall s) gets no more telemetry
@@ -1141,9 +750,9 @@ class SimVehicle:
         elif mid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
             if self.landed:
                 ls = M.MAV_LANDED_STATE_ON_GROUND
-            elif self._sub and self._sub["kind"] == "takeoff":
+            elif isinstance(self.guidance.sub, Takeoff):
                 ls = M.MAV_LANDED_STATE_TAKEOFF
-            elif self._sub and self._sub["kind"] == "land":
+            elif isinstance(self.guidance.sub, Land):
                 ls = M.MAV_LANDED_STATE_LANDING
             else:
                 ls = M.MAV_LANDED_STATE_IN_AIR
