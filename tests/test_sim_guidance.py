@@ -150,3 +150,43 @@ def test_executor_do_jump_repeats_the_stated_number_of_times(repeat):
         ex.fly(DT)
     assert host.reached == [0, 1] * (repeat + 1) + [3]
     assert ex.mission_state == COMPLETE and host.completed == 1
+
+
+def test_a_nav_land_paused_and_resumed_still_lands_at_its_point():
+    """Pausing (HOLD) during a mission's NAV_LAND and switching back to the mission starts
+    the landing again (it once hovered there for ever)."""
+    from plan_survey.mavlink.defs import PX4
+    from plan_survey.sim.vehicle import HOLD, MISSION, SimVehicle
+
+    lat0, lon0 = -33.7, 150.3
+    veh = SimVehicle(1, Multirotor(), flavour=PX4, home_lat_deg=lat0, home_lon_deg=lon0,
+                     home_amsl_m=GROUND_M)
+    rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    lon1, lat1 = (float(v) for v in veh.frame.to_wgs84(80.0, 0.0))
+
+    def item(seq, cmd, lat, lon, z):
+        return WireItem(seq, rel, cmd, 0, 1, 0.0, 0.0, 0.0, math.nan, int(round(lat * 1e7)),
+                        int(round(lon * 1e7)), z)
+    veh.server.plans[0] = [item(0, M.MAV_CMD_NAV_TAKEOFF, lat0, lon0, 20.0),
+                           item(1, M.MAV_CMD_NAV_WAYPOINT, lat1, lon1, 20.0),
+                           item(2, M.MAV_CMD_NAV_LAND, lat1, lon1, 0.0)]
+    veh._on_new_mission()
+    assert veh._arm(True, False) == M.MAV_RESULT_ACCEPTED
+    assert veh._mission_start(None) == M.MAV_RESULT_ACCEPTED
+    t, paused = 0.0, False
+    for _ in range(20000):
+        t += DT
+        veh.step(DT, t)
+        if veh.current_seq == 2 and not paused and veh.state.z < GROUND_M + 15.0:
+            paused = True
+            assert veh._enter(HOLD) == M.MAV_RESULT_ACCEPTED
+            for _ in range(40):
+                t += DT
+                veh.step(DT, t)
+            assert veh._enter(MISSION) == M.MAV_RESULT_ACCEPTED
+        if paused and veh.landed:
+            break
+    assert paused and veh.landed
+    s = veh.state
+    assert s.z == GROUND_M and math.hypot(s.x - 80.0, s.y) < 1.0
+    assert 2 in [r[0] for r in veh.reached]

@@ -250,8 +250,12 @@ class MissionExecutor:
         nav = self.nav
         cmd = nav.cmd
         if cmd in (M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_LAND):
-            if g.sub is None:
-                h._start_rtl() if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH else None
+            if g.sub is None:   # resumed after a pause: the item's behaviour starts again
+                if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                    h._start_rtl()
+                else:
+                    tx, ty, _ = nav.target_m
+                    g.sub = g.land_sub(tx, ty, from_mission=True)
             if h._run_sub(dt):
                 g.sub = None
                 self.item_reached(nav.seq)
