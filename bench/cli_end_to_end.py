@@ -4,9 +4,13 @@
 
 ``--only-a`` runs case (a) with the default planner only (``--repeat 5`` for issue 12's
 median of 5) and shows the import share: the imports of one such run under ``-X importtime``
-(top-level modules, cumulative, including the ones numba loads on its first kernel call)
-against that run's wall time, and the time of ``import plan_survey.cli`` alone (what
-``--help`` and argument errors pay).
+(top-level modules, cumulative, including the ones imported inside main() and the ones numba
+loads on its first kernel call) against that run's wall time, the wall and CPU time until
+main() is called (interpreter and ``import plan_survey.cli``), and the time of
+``import plan_survey.cli`` alone (what ``--help`` and argument errors pay).
+Every run also reports its CPU time (user + sys of the child, from ``wait4``), which a
+loaded machine inflates much less than the wall time; the load average is printed before
+and after.
 
 (a) examples/katoomba-700x900.geojson at z = 109 m, α = 90°; (b) a 5 km × 5 km square
 (drawn here in the local UTM frame near Katoomba) at z = 100 m, α = 90° (R = 100 m).
@@ -41,23 +45,34 @@ def square_geojson(path: Path, side_m: float = 5000.0) -> None:
     path.write_text(json.dumps(doc))
 
 
-def run_once(args: list[str]) -> tuple[float, float, dict]:
-    """Wall seconds, child max RSS (MiB) and report of one CLI run in a fresh process."""
+def run_once(args: list[str]) -> tuple[float, float, dict, float, tuple[float, float]]:
+    """Wall seconds, child max RSS (MiB), report, child CPU seconds (user + sys) of one CLI
+    run in a fresh process, and (wall, CPU) seconds from the start until main() is called."""
     out = Path(tempfile.mkdtemp(prefix="bench-cli-"))
+    at_main = out.parent / (out.name + ".at-main")
     cmd = _cmd(args, out)
+    t0_epoch = time.time()
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=REPO)
+    proc = subprocess.Popen(cmd, cwd=REPO, env={**os.environ, "BENCH_AT_MAIN": str(at_main)})
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f"run failed: {' '.join(cmd)}")
     report = json.loads((out / "report.json").read_text())
-    return wall, usage.ru_maxrss / 1024.0, report
+    epoch, cpu_main = (float(v) for v in at_main.read_text().split())
+    return (wall, usage.ru_maxrss / 1024.0, report, usage.ru_utime + usage.ru_stime,
+            (epoch - t0_epoch, cpu_main))
+
+
+#: the child: writes the epoch and its CPU time when main() is called (BENCH_AT_MAIN)
+_CHILD = ("import os, resource, sys, time; from plan_survey.cli import main; "
+          "r = resource.getrusage(resource.RUSAGE_SELF); p = os.environ.get('BENCH_AT_MAIN'); "
+          "p and open(p, 'w').write(f'{time.time()} {r.ru_utime + r.ru_stime}'); "
+          "sys.exit(main(sys.argv[1:]))")
 
 
 def _cmd(args: list[str], out: Path) -> list[str]:
-    return [sys.executable, "-c", "import sys; from plan_survey.cli import main; "
-            "sys.exit(main(sys.argv[1:]))", *args, "--out", str(out), "--quiet"]
+    return [sys.executable, "-c", _CHILD, *args, "--out", str(out), "--quiet"]
 
 
 def import_share(args: list[str]) -> tuple[float, float, list[tuple[float, str]]]:
@@ -83,14 +98,24 @@ def import_share(args: list[str]) -> tuple[float, float, list[tuple[float, str]]
     return sum(t for t, _ in top), wall, top[:6]
 
 
-def cli_import_s(repeat: int) -> float:
-    """Median wall seconds of ``python -c "import plan_survey.cli"`` (interpreter included)."""
-    walls = []
+def cli_import_s(repeat: int) -> tuple[float, float]:
+    """Median wall and CPU seconds of ``python -c "import plan_survey.cli"`` (interpreter
+    included)."""
+    walls, cpus = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import plan_survey.cli"], cwd=REPO, check=True)
+        proc = subprocess.Popen([sys.executable, "-c", "import plan_survey.cli"], cwd=REPO)
+        _, status, usage = os.wait4(proc.pid, 0)
         walls.append(time.perf_counter() - t0)
-    return sorted(walls)[len(walls) // 2]
+        cpus.append(usage.ru_utime + usage.ru_stime)
+        if os.waitstatus_to_exitcode(status) != 0:
+            raise SystemExit("import plan_survey.cli failed")
+    return sorted(walls)[len(walls) // 2], sorted(cpus)[len(cpus) // 2]
+
+
+def _load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.2f} (1 min), {five:.2f} (5 min)"
 
 
 def main() -> None:
@@ -110,7 +135,7 @@ def main() -> None:
                                            20.0, 1024.0),
     }
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, repeat {ns.repeat} (median), "
-          f"load average {os.getloadavg()[0]:.2f}")
+          f"{_load()}")
     if ns.only_a:
         cases = dict(list(cases.items())[:1])
     for name, (args, target_s, target_mib) in cases.items():
@@ -118,9 +143,10 @@ def main() -> None:
             ("default (som)", []), ("baseline etsp", ["--planner", "etsp"]))
         for label, extra in planners:
             runs = sorted((run_once(args + extra) for _ in range(ns.repeat)), key=lambda r: r[0])
-            wall, rss, rep = runs[len(runs) // 2]
+            wall, rss, rep, _, _ = runs[len(runs) // 2]
+            cpu = sorted(r[3] for r in runs)[len(runs) // 2]
             line = (f"{name:38s} {label:14s} wall {wall:6.2f} s (target {target_s:g} s: "
-                    f"x{wall / target_s:.2f})  peak RSS {rss:7.1f} MiB")
+                    f"x{wall / target_s:.2f})  CPU {cpu:6.2f} s  peak RSS {rss:7.1f} MiB")
             if target_mib:
                 line += f" (x{rss / target_mib:.2f} of 1 GiB)"
             line += (f"  points {rep['vantage_point_count']}  planning {rep['planning_time_s']:.2f} s"
@@ -128,13 +154,22 @@ def main() -> None:
             print(line, flush=True)
             if ns.only_a:
                 walls = ", ".join(f"{r[0]:.2f}" for r in runs)
-                print(f"  runs (sorted): {walls} s", flush=True)
+                cpus = ", ".join(f"{r[3]:.2f}" for r in runs)
+                print(f"  runs (sorted by wall): wall {walls} s; CPU (user+sys) {cpus} s",
+                      flush=True)
+                to_main = sorted(r[4] for r in runs)[len(runs) // 2]
+                cpu_main = sorted(r[4][1] for r in runs)[len(runs) // 2]
+                print(f"  until main() (interpreter + import plan_survey.cli), median: "
+                      f"wall {to_main[0]:.2f} s, CPU {cpu_main:.2f} s "
+                      f"({100 * cpu_main / cpu:.0f} % of the run's CPU)", flush=True)
                 imp_s, imp_wall, top = import_share(args + extra)
                 print(f"  imports under -X importtime: {imp_s:.2f} s of a {imp_wall:.2f} s run "
                       f"({100 * imp_s / imp_wall:.0f} %); biggest: "
                       + ", ".join(f"{n} {t:.2f}" for t, n in top), flush=True)
+                w_imp, c_imp = cli_import_s(ns.repeat)
                 print(f"  python -c 'import plan_survey.cli' (what --help pays): "
-                      f"{cli_import_s(ns.repeat):.2f} s median", flush=True)
+                      f"wall {w_imp:.2f} s, CPU {c_imp:.2f} s median", flush=True)
+    print(f"after: {_load()}")
 
 
 if __name__ == "__main__":

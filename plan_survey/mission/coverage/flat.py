@@ -27,7 +27,6 @@ from typing import Callable
 
 import numpy as np
 import shapely
-from scipy.spatial import cKDTree
 from shapely.ops import unary_union
 
 from ...models import Camera, Limits
@@ -95,6 +94,7 @@ def _candidates(uncovered, allowed, radius_m: float, sep_m: float, existing: np.
     """Candidate positions for repair: inside each uncovered piece (representative point and
     a few random interior points), and a grid of spacing ~R/3 over the uncovered parts'
     surroundings, all inside ``allowed`` and at least ``sep_m`` from existing points."""
+    from scipy.spatial import cKDTree  # here, not at the top: ~0.3 s of start-up
     pieces = [g for g in shapely.get_parts(uncovered) if g.area > 0]
     cand = []
     for g in pieces:
@@ -192,6 +192,7 @@ def repair_and_prune(vantage: VantageSet, terrain: Terrain, camera: Camera, limi
     own contribution first) and keeps the removal if the certificate still passes.
     Returns status INFEASIBLE (and the best attempt) if it cannot certify.
     """
+    from scipy.spatial import cKDTree  # here, not at the top: ~0.3 s of start-up
     rng = np.random.default_rng(seed)
     alt = float(np.min(vantage.alt_m)) if len(vantage) else float(
         limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m)

@@ -37,8 +37,6 @@ from typing import Optional, Sequence
 
 import numpy as np
 import shapely
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 import shapely.ops
 from shapely.ops import unary_union
 
@@ -297,6 +295,8 @@ def _under_ceiling(chain, ko: KeepOut) -> bool:
 def _around_2d(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
     """Shortest 2-D path a→b outside ``polygons`` (visibility graph over their corners);
     None if a or b is inside one or they are not connected."""
+    from scipy.sparse import csr_matrix  # here, not at the top: ~0.3 s of start-up
+    from scipy.sparse.csgraph import dijkstra
     if not polygons:
         return [np.asarray(a_xy), np.asarray(b_xy)]
     blocked = unary_union(polygons)

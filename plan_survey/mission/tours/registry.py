@@ -11,16 +11,25 @@ import numpy as np
 from ...errors import InputError
 from ...models import FixedWing, Limits, Multirotor, Vehicle
 from .etsp import solve_etsp, tour_length_m
-from .multirotor.velocity import rest_to_rest_time_s, straight_leg_time_s  # noqa: F401 (re-export)
 from ..types import PlannerStatus, Tour, TourWaypoint
 from . import TourPlanner
 
 Planner = TourPlanner   # the name the registry's callers use
 
 
+def __getattr__(name):
+    """velocity's ``rest_to_rest_time_s`` and ``straight_leg_time_s``, re-exported here,
+    imported on first use: velocity loads numba (~0.3 s of every start-up otherwise)."""
+    if name in ("rest_to_rest_time_s", "straight_leg_time_s"):
+        from .multirotor import velocity
+        return getattr(velocity, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def stop_and_go_time_s(path_m: np.ndarray, vehicle: Multirotor) -> float:
     """Mission time for a multirotor that stops at every vertex of ``path_m`` (k, 3): each
     straight leg from rest to rest under the separate horizontal and vertical limits."""
+    from .multirotor.velocity import straight_leg_time_s  # numba: imported when a run needs it
     p = np.asarray(path_m, float)
     return float(sum(straight_leg_time_s(a, b, vehicle) for a, b in zip(p[:-1], p[1:])))
 

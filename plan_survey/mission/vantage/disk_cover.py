@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
 #: relative jitter of the sites fed to GEOS (lattice sites are co-circular by design, and
@@ -181,6 +180,7 @@ def _vertex_model(sites, cells, edges_a, edges_u, scale_m):
     equidistant sites) or a Voronoi vertex (three); gradients of the last two by forward
     differences of their closed forms (step 1e-6·R).
     """
+    from scipy.spatial import cKDTree  # here, not at the top: ~0.3 s of start-up
     coords, owner = shapely.get_coordinates(cells, return_index=True)
     V = len(coords)
     d_own = np.hypot(*(coords - sites[owner]).T)

@@ -44,7 +44,6 @@ import time
 
 import numpy as np
 import shapely
-from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
 from ...models import Camera, Limits
@@ -189,6 +188,7 @@ def _prune(pb: _Problem, sites: np.ndarray) -> np.ndarray:
     Local exact test for site i: the points that only i may be serving lie in its Voronoi
     cell ∩ its disk ∩ the area; i is redundant if its neighbours within 3R cover that piece.
     """
+    from scipy.spatial import cKDTree  # here, not at the top: ~0.3 s of start-up
     if len(sites) <= 1:
         return sites
     r = pb.r
@@ -251,6 +251,7 @@ def _reduce(pb: _Problem, sites: np.ndarray, *, tries: int, iterations: int,
     """Remove-and-repolish. Sets of fewer than ``global_below`` points re-polish all points;
     larger ones a local sub-problem of the points within ``local_radius``·R of the removed
     one. Returns (sites, removed, attempts)."""
+    from scipy.spatial import cKDTree  # here, not at the top: ~0.3 s of start-up
     r = pb.r
     removed = attempts = 0
     failed: set = set()
@@ -312,6 +313,7 @@ def _reduce(pb: _Problem, sites: np.ndarray, *, tries: int, iterations: int,
 def _separate(pb: _Problem, sites: np.ndarray, sep_m: float) -> tuple[np.ndarray, bool]:
     """Make all pairs at least ``sep_m`` apart: drop a redundant member, else push apart.
     Returns (sites, ok)."""
+    from scipy.spatial import cKDTree  # here, not at the top: ~0.3 s of start-up
     for _ in range(4 * len(sites) + 4):
         pairs = cKDTree(sites).query_pairs(sep_m, output_type="ndarray")
         if len(pairs) == 0:
@@ -409,6 +411,7 @@ def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     the separation c1 could not be met everywhere, INFEASIBLE if no covering was found (e.g.
     the allowed positions cannot see the area). ``notes`` records the search.
     """
+    from scipy.spatial import cKDTree  # here, not at the top: ~0.3 s of start-up
     t0 = time.perf_counter()
     region_w = terrain.region
     allowed_w = allowed_positions(terrain, limits)
