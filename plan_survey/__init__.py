@@ -27,10 +27,11 @@ from importlib import import_module
 from .version import __version__  # noqa: E402,F401
 
 from .errors import CoverageNotCertified, InputError, LinkError, PlanSurveyError  # noqa: E402
-from .models import Camera, FixedWing, Limits, Multirotor  # noqa: E402
 
 #: public name -> the module (under plan_survey) that defines it
 _LAZY = {
+    # the models (pydantic: imported on first use, not by `plan-survey --help`)
+    "Camera": "models", "Multirotor": "models", "FixedWing": "models", "Limits": "models",
     # loaders and writers (io)
     "load_terrain": "io.terrain_in", "write_plan": "io.report", "build_report": "io.report",
     # the pipeline and its stages
@@ -63,5 +64,4 @@ def __dir__():
     return sorted([*globals(), *_LAZY])
 
 
-__all__ = [*_LAZY, "Camera", "Multirotor", "FixedWing", "Limits", "PlanSurveyError",
-           "InputError", "CoverageNotCertified", "LinkError"]
+__all__ = [*_LAZY, "PlanSurveyError", "InputError", "CoverageNotCertified", "LinkError"]

@@ -17,6 +17,9 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 HEAVY = {"numba", "llvmlite", "scipy", "matplotlib", "pymavlink", "rich"}
+#: what `plan-survey --help` and `import plan_survey` need none of either (pydantic is
+#: imported by the first use of a model, numpy by the first stage)
+HELP_FREE = HEAVY | {"pydantic", "numpy", "shapely", "pyproj"}
 
 #: modules a plain import of which must stay free of HEAVY
 LIGHT_MODULES = [
@@ -29,12 +32,12 @@ LIGHT_MODULES = [
 ]
 
 
-def _heavy_after(code: str, *args: str) -> tuple[int, list[str], str]:
-    """Run ``code`` in a fresh interpreter; (exit code, the HEAVY top-level packages in
+def _heavy_after(code: str, *args: str, heavy=HEAVY) -> tuple[int, list[str], str]:
+    """Run ``code`` in a fresh interpreter; (exit code, the ``heavy`` top-level packages in
     sys.modules afterwards, stderr without that last line)."""
     probe = ("import atexit, json, sys\n"
              "atexit.register(lambda: sys.stderr.write('\\n' + json.dumps(sorted("
-             "{m.split('.')[0] for m in sys.modules} & %r))))\n" % (HEAVY,)) + code
+             "{m.split('.')[0] for m in sys.modules} & %r))))\n" % (set(heavy),)) + code
     r = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True,
                        timeout=120, cwd=REPO)
     *rest, last = r.stderr.rstrip("\n").split("\n")
@@ -56,8 +59,9 @@ def test_importing_the_light_modules_imports_no_heavy_library():
 
 
 def test_help_and_bad_input_import_no_heavy_library(tmp_path):
-    rc, heavy, err = _heavy_after("import sys\nfrom plan_survey.cli import main\n"
-                                  "sys.exit(main(sys.argv[1:]))", "--help")
+    rc, heavy, err = _heavy_after("import sys\nimport plan_survey\nfrom plan_survey.cli import "
+                                  "main\nsys.exit(main(sys.argv[1:]))", "--help",
+                                  heavy=HELP_FREE)
     assert rc == 0 and heavy == [], (heavy, err)
     bad = tmp_path / "bad.geojson"
     bad.write_text('{"type": "FeatureCollection", "features": [')   # truncated JSON
@@ -79,6 +83,17 @@ def test_a_planning_run_imports_what_it_uses(tmp_path):
     assert rc == 0, err
     assert {"numba", "scipy"} <= set(heavy) and not {"matplotlib", "pymavlink"} & set(heavy)
     assert sorted(p.suffix for p in (tmp_path / "out").glob("uav-1.*")) == [".plan", ".waypoints"]
+
+
+def test_public_models_resolve_on_first_use():
+    rc, heavy, err = _heavy_after("import plan_survey\n"
+                                  "assert plan_survey.Camera(fov_deg=90).fov_deg == 90\n"
+                                  "from plan_survey import Limits, Multirotor, FixedWing\n"
+                                  "from plan_survey import models\n"
+                                  "assert Limits is models.Limits and FixedWing is models.FixedWing\n",
+                                  heavy=HELP_FREE)
+    assert rc == 0, err
+    assert "pydantic" in heavy and not HEAVY & set(heavy), heavy
 
 
 def test_registry_re_exports_velocity_lazily():
