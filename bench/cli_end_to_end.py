@@ -113,6 +113,24 @@ def cli_import_s(repeat: int) -> tuple[float, float]:
     return sorted(walls)[len(walls) // 2], sorted(cpus)[len(cpus) // 2]
 
 
+def bad_input_s(repeat: int, tmp: Path) -> tuple[float, float]:
+    """Median wall and CPU seconds of a CLI run on a truncated GeoJSON (exit 2: what input
+    errors pay, the pipeline's import included)."""
+    bad = tmp / "truncated.geojson"
+    bad.write_text('{"type": "FeatureCollection", "features": [')
+    walls, cpus = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(_cmd([str(bad)], tmp / "never-written"), cwd=REPO,
+                                stderr=subprocess.DEVNULL)
+        _, status, usage = os.wait4(proc.pid, 0)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(usage.ru_utime + usage.ru_stime)
+        if os.waitstatus_to_exitcode(status) != 2:
+            raise SystemExit("the truncated GeoJSON did not exit 2")
+    return sorted(walls)[len(walls) // 2], sorted(cpus)[len(cpus) // 2]
+
+
 def _load() -> str:
     one, five, _ = os.getloadavg()
     return f"load average {one:.2f} (1 min), {five:.2f} (5 min)"
@@ -169,6 +187,9 @@ def main() -> None:
                 w_imp, c_imp = cli_import_s(ns.repeat)
                 print(f"  python -c 'import plan_survey.cli' (what --help pays): "
                       f"wall {w_imp:.2f} s, CPU {c_imp:.2f} s median", flush=True)
+                w_bad, c_bad = bad_input_s(ns.repeat, tmp)
+                print(f"  a truncated GeoJSON (exit 2, what input errors pay): "
+                      f"wall {w_bad:.2f} s, CPU {c_bad:.2f} s median", flush=True)
     print(f"after: {_load()}")
 
 
