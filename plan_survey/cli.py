@@ -40,6 +40,7 @@ _FLAG_OF_PARAMETER = {
     "uavs": "--uavs", "method": "--method", "fleet": "--fleet", "alt_frame": "--alt-frame",
     "planner": "--planner", "vehicle": "--vehicle", "urls": "--upload",
     "capture": "--capture", "flavour": "--flavour", "footprint": "--footprint", "yaw_deg": "--yaw",
+    "tile_m": "--tile-km", "scheduler": "--scheduler", "workers": "--workers",
 }
 
 
@@ -105,6 +106,18 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"],
                    help="vantage points: lattice (flat, open ground), colouring (obstacles, "
                         "DEM), auto picks (auto)")
+    g = p.add_argument_group("tiling over Dask (large areas; docs/tiling.md)")
+    g.add_argument("--tiles", default=None, choices=["auto", "off"],
+                   help="plan the vantage points over square tiles in parallel, seams "
+                        "repaired and the whole area certified: auto sizes tiles to ~300 "
+                        "points (off)")
+    g.add_argument("--tile-km", type=float, metavar="K",
+                   help="tile side, km (implies --tiles auto with that size)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
+                        "local cluster on this machine's cores)")
+    g.add_argument("--workers", type=int, metavar="N",
+                   help="local cluster workers (default: one per core)")
     g = p.add_argument_group("vehicle and tours")
     g.add_argument("--vehicle", default="multirotor", choices=["multirotor", "fixed-wing"])
     g.add_argument("--planner", default="auto",
@@ -317,6 +330,28 @@ def _margins(args) -> tuple[float, float, float, Optional[str]]:
             clr0 if clearance is None else clearance, note)
 
 
+def _tiling(args) -> dict:
+    """The tiling arguments of plan_survey from --tiles, --tile-km, --scheduler, --workers."""
+    on = args.tiles == "auto" or args.tile_km is not None
+    if args.tile_km is not None:
+        if args.tiles == "off":
+            raise InputError("--tile-km", "contradicts --tiles off")
+        if not (math.isfinite(args.tile_km) and 0 < args.tile_km <= 1000):
+            raise InputError("--tile-km", f"must be a tile side in km in (0, 1000], got "
+                                          f"{args.tile_km}")
+    if not on:
+        for flag, value in (("--scheduler", args.scheduler), ("--workers", args.workers)):
+            if value is not None:
+                raise InputError(flag, "only with --tiles auto or --tile-km K")
+        return {}
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers", f"need at least one worker, got {args.workers}")
+    if args.workers is not None and args.scheduler is not None:
+        raise InputError("--workers", "sizes the local cluster: not with --scheduler")
+    return {"tile_m": "auto" if args.tile_km is None else args.tile_km * 1000.0,
+            "scheduler": args.scheduler, "workers": args.workers}
+
+
 def _progress(args):
     """The run's progress on stderr (plan_survey.progress): a live display at a terminal,
     plain log lines otherwise, None with --quiet or --json."""
@@ -338,6 +373,7 @@ def run_plan(args) -> int:
     link_timeout_s = parse_link_timeout_s(args.link_timeout)
     upload_urls = vehicle_urls(args.upload, "--upload") if args.upload else None
     _check_alt_frame(args)
+    tiling = _tiling(args)
     signing_key = _check_output_and_key(args)
     terrain = load_terrain(args.terrain, force=args.force, dem_path=args.dem,
                            role_field=args.role_field, height_field=args.height_field,
@@ -347,7 +383,7 @@ def run_plan(args) -> int:
                        alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args),
                        capture=args.capture, flavour=args.flavour,
                        footprint=args.footprint, yaw_deg=_yaw(args),
-                       swap_s=args.swap_min * 60.0)
+                       swap_s=args.swap_min * 60.0, **tiling)
     _check_capacity(args, plan.missions)
     # with sorties, each UAV gets its first flight; the next ones are uploaded after a swap
     first_flights = [m for m in plan.missions if m.sortie in (None, 1)]

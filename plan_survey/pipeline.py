@@ -18,7 +18,8 @@ from .mission.items import ALT_FRAMES, CAPTURE_MODES, FLAVOURS, build_missions
 from .mission.safety.certificate import certify_paths
 from .mission.safety.repair import repair_fleet
 from .mission.tours.registry import resolve_planner
-from .mission.types import CoverageCertificate, FleetPlan, VantageSet, home_pose_m
+from .mission.types import (CoverageCertificate, FleetPlan, PlannerStatus, VantageSet,
+                            home_pose_m)
 from .plan import SurveyPlan  # the pipeline's result (a plain record; written by io)
 from .mission.coverage import CoverageCertifier
 from .terrain.model import Terrain
@@ -136,6 +137,82 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     if limits.altitude_m is not None:
         alt = np.full_like(raised, limits.altitude_m)
     return replace(vantage, alt_m=alt, notes=notes), certificate
+
+
+def plan_tile(terrain: Terrain, camera: Camera, limits: Limits, method: str, seed: int
+              ) -> tuple[VantageSet, CoverageCertificate]:
+    """One tile's certified vantage set (:func:`certified_vantage_set` on the tile's
+    sub-terrain): a Dask task, a pure function of its inputs."""
+    return certified_vantage_set(terrain, camera, limits, method=method, seed=seed)
+
+
+def tiled_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
+                      method: str = "auto", seed: int = 0, tile_m="auto",
+                      scheduler: Optional[str] = None, workers: Optional[int] = None,
+                      processes: bool = True, progress: Progress = None
+                      ) -> tuple[VantageSet, CoverageCertificate]:
+    """:func:`certified_vantage_set` over square tiles planned in parallel on Dask
+    (:mod:`.mission.tiling`, docs/tiling.md): tiles of ``tile_m`` metres ("auto": about
+    300 points each), each planned with seed ``tile_seed(seed, index)`` on ``scheduler`` (an
+    address) or a ``LocalCluster`` of ``workers`` workers; the seams repaired and the WHOLE
+    area certified by :func:`choose_certifier`'s certifier. The same inputs and seed give the
+    same set whatever the number of workers."""
+    import math
+
+    from .mission import tiling
+    from .mission.dask_map import dask_client, map_in_order
+
+    if method not in VANTAGE_METHODS:
+        raise InputError("method", f"unknown method '{method}'; choose from "
+                                     f"{', '.join(VANTAGE_METHODS)}")
+    if tile_m == "auto" or tile_m is None:
+        tile_m = tiling.default_tile_m(camera, limits)
+    if isinstance(tile_m, str) or not (math.isfinite(tile_m) and tile_m > 0):
+        raise InputError("tile_m", f"must be a tile side in metres > 0 or 'auto', "
+                                   f"got {tile_m!r}")
+    say = progress or (lambda message: None)
+    margin = tiling.tile_margin_m(camera, limits)
+    los = _needs_line_of_sight(terrain)
+    shared = not los and method in ("auto", "lattice")
+    shift = 0.0 if los or method == "colouring" else delta_robust_altitude_shift_m(camera,
+                                                                                 limits)
+    extra = {}
+    if shared:   # flat open ground: every tile on one lattice, so the seams cost nothing
+        from .mission.coverage.flat import planning_radius_m
+        alt = float(limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m)
+        cert_r = camera.footprint_radius_m(alt - shift)
+        lattice = tiling.choose_shared_lattice(terrain, planning_radius_m(cert_r), cert_r,
+                                               alt, seed=seed)
+        extra["shared_lattice"] = {"lambda_rad": lattice.lam_rad, "radius_m": cert_r,
+                                   "altitude_m": alt, **lattice.search}
+        tiles = tiling.make_tiles(terrain, float(tile_m), margin + 2.0 * cert_r)
+        task, args = tiling.lattice_tile, [(t.terrain, tiling.grown(t.bounds_m, margin),
+                                            lattice, _shift_limits(limits, shift))
+                                           for t in tiles]
+    else:
+        tiles = tiling.make_tiles(terrain, float(tile_m), margin)
+        task, args = plan_tile, [(t.terrain, camera, limits, method,
+                                  tiling.tile_seed(seed, t.index)) for t in tiles]
+    say(f"vantage points: {len(tiles)} tile(s) of {tile_m / 1000:g} km")
+    with dask_client(scheduler, workers, processes) as client:
+        results = map_in_order(task, args, client=client, progress=progress,
+                               description="vantage tiles")
+    if shared:
+        results = [(v, None) for v in results]
+    vantage, records = tiling.join_tiles(tiles, results, terrain)
+    say("coverage certificate (whole area)")
+    vantage, certificate, seams = tiling.repair_seams(
+        vantage, terrain, camera, limits, certify=choose_certifier(terrain), los=los,
+        low_limits=_shift_limits(limits, shift) if shift else limits, seed=seed,
+        progress=progress)
+    notes = {"tiling": {"tile_m": float(tile_m), "margin_m": margin, "tiles": records,
+                        "seams": seams, **extra}}
+    if shift:
+        notes["delta_robust_shift_m"] = shift
+    status = vantage.status if certificate.certified else PlannerStatus.INFEASIBLE
+    if certificate.certified and status == PlannerStatus.APPROXIMATE:
+        status = PlannerStatus.EXACT   # a tile short of its own certificate, fixed by seams
+    return replace(vantage, notes=notes, status=status), certificate
 
 
 FOOTPRINTS = ("cone", "rectangle")
@@ -312,7 +389,9 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
                 require_safe_path: bool = True, capture: str = "photo",
                 flavour: str = "px4", footprint: str = "cone",
                 yaw_deg: Optional[float] = None, swap_s: float = 0.0,
-                vantage_set: Optional[tuple] = None) -> SurveyPlan:
+                vantage_set: Optional[tuple] = None, tile_m=None,
+                scheduler: Optional[str] = None, workers: Optional[int] = None,
+                processes: bool = True) -> SurveyPlan:
     """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
     cannot be certified, PathNotCertified if the flown path of a mission cannot.
 
@@ -331,6 +410,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     endurance, shared between the ``uavs`` aircraft with ``swap_s`` per battery swap
     (:func:`with_sorties`); the shared loop is reported, not split. ``vantage_set`` =
     (VantageSet, CoverageCertificate) skips the vantage stage (``plan-survey resume``).
+    ``tile_m`` (metres, or "auto") plans the vantage points over tiles on Dask
+    (:func:`tiled_vantage_set`: ``scheduler``, ``workers``, ``processes``); None: untiled.
     """
     if uavs < 1:
         raise InputError("uavs", f"need at least one UAV, got {uavs}")
@@ -347,12 +428,19 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
         raise InputError("alt_frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")
     from .terrain.checks import check_problem_size
-    check_problem_size(terrain, camera, limits, uavs)
+    if tile_m is not None and footprint == "rectangle":
+        raise InputError("footprint", "rectangle footprints are not tiled yet; plan the "
+                                        "cone, or without tiles")
+    check_problem_size(terrain, camera, limits, uavs, tiled=tile_m is not None)
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say("vantage points")
     if vantage_set is not None:   # given (resume: the points left, the union's certificate)
         vantage, certificate = vantage_set
+    elif tile_m is not None:
+        vantage, certificate = tiled_vantage_set(
+            terrain, camera, limits, method=method, seed=seed, tile_m=tile_m,
+            scheduler=scheduler, workers=workers, processes=processes, progress=progress)
     elif footprint == "rectangle":
         vantage, certificate = certified_rect_vantage_set(
             terrain, camera, limits, vehicle=vehicle, yaw_deg=yaw_deg, seed=seed,

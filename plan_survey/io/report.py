@@ -103,6 +103,12 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
                                        else round(float(plan.fleet.revisit_period_s), 3))},
         "uavs": uavs,
     }
+    tiling = (v.notes or {}).get("tiling")
+    if tiling:   # a tiled plan (docs/tiling.md): its tiles and seam repair; one certificate
+        report["tiling"] = {"tile_m": tiling["tile_m"], "margin_m": tiling["margin_m"],
+                            "tile_count": len(tiling["tiles"]), "tiles": tiling["tiles"],
+                            "seams": tiling["seams"],
+                            "shared_lattice": tiling.get("shared_lattice")}
     if getattr(plan.vehicle, "endurance_s", None) is not None:
         report["sorties"] = sorties_report(plan, files)
         report["schedule_makespan_s"] = (

@@ -137,6 +137,9 @@ def clamp_alt(alt_agl_m: float, lo: float, limits: Limits) -> Optional[float]:
 #: most vantage points a plan may need, estimated before planning (the lattice at the
 #: highest allowed altitude); planning time grows about quadratically with the count
 MAX_VANTAGE_ESTIMATE = 5_000
+#: the same for a tiled plan (each tile holds a few hundred; the seams and the whole-area
+#: certificate grow about linearly): a 30 km × 30 km square at 120 m needs ~72,000
+MAX_TILED_VANTAGE_ESTIMATE = 200_000
 
 
 def estimated_vantage_count(terrain: Terrain, camera, limits: Limits) -> int:
@@ -149,7 +152,8 @@ def estimated_vantage_count(terrain: Terrain, camera, limits: Limits) -> int:
     return max(len(terrain.areas), int(math.ceil(terrain.area_m2 / cell_m2)))
 
 
-def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int) -> None:
+def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int, *,
+                       tiled: bool = False) -> None:
     """Refuse, before any planning, a problem beyond the stated limits (docs/terrain-input.md,
     "Limits"): more than MAX_UAVS UAVs, or an area needing more than MAX_VANTAGE_ESTIMATE
     vantage points (this holds with --force too: it bounds memory and time)."""
@@ -162,9 +166,12 @@ def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int) -> N
 
     check_vertex_limit(terrain, camera, limits)
     n = estimated_vantage_count(terrain, camera, limits)
-    if n > MAX_VANTAGE_ESTIMATE:
+    limit = MAX_TILED_VANTAGE_ESTIMATE if tiled else MAX_VANTAGE_ESTIMATE
+    if n > limit:
         alt = limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m
         raise InputError(terrain.source, f"the area ({terrain.area_m2 / 1e6:,.1f} km²) needs "
                          f"about {n:,} vantage points at {alt:g} m, above the limit of "
-                         f"{MAX_VANTAGE_ESTIMATE:,}; raise --max-alt or --fov, or split the area")
+                         f"{limit:,}; raise --max-alt or --fov, "
+                         + ("or split the area" if tiled else "or plan it in tiles "
+                            "(--tiles auto)"))
 
