@@ -215,6 +215,28 @@ def tiled_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     return replace(vantage, notes=notes, status=status), certificate
 
 
+def tiled_etsp_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle,
+                     limits: Limits, *, seed: int = 0, scheduler: Optional[str] = None,
+                     workers: Optional[int] = None, processes: bool = True,
+                     progress: Progress = None) -> FleetPlan:
+    """One UAV's straight-leg (ETSP) tour of a tiled plan: a closed tour per tile as Dask
+    tasks, joined tile by tile in serpentine order (:mod:`.mission.tiling`)."""
+    from .mission import tiling
+    from .mission.dask_map import dask_client, map_in_order
+
+    tile_m = vantage.notes["tiling"]["tile_m"]
+    groups = tiling.tile_groups(vantage.xy_m, terrain, tile_m)
+    with dask_client(scheduler, workers, processes) as client:
+        orders = map_in_order(tiling.tile_tsp_order,
+                              [(vantage.xy_m[g], tiling.tile_seed(seed, k))
+                               for k, g in enumerate(groups)],
+                              client=client, progress=progress, description="tour tiles")
+    order = tiling.join_tile_orders(vantage.xy_m, terrain.home_xy_m, groups, orders)
+    tour = tiling.tour_from_order(vantage.points_m, home_pose_m(terrain, vantage), order,
+                                  vehicle, limits)
+    return fleet_stage.single(tour)
+
+
 FOOTPRINTS = ("cone", "rectangle")
 
 
@@ -456,6 +478,11 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
         fleet_plan = _one_tour_if_no_part_can_fit(vantage, terrain, vehicle, limits, uavs,
                                                   planner=planner, seed=seed,
                                                   alt_frame=alt_frame)
+    if fleet_plan is None and "tiling" in vantage.notes and planner == "etsp" \
+            and uavs == 1 and isinstance(vehicle, Multirotor):   # the tour too over tiles, on Dask
+        fleet_plan = tiled_etsp_fleet(vantage, terrain, vehicle, limits, seed=seed,
+                                      scheduler=scheduler, workers=workers,
+                                      processes=processes, progress=progress)
     if fleet_plan is None:
         fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
                                 fleet=fleet, seed=seed, repair_paths=repair_paths)

@@ -135,8 +135,11 @@ def test_plan_survey_entry_tiled():
                        processes=False, planner="etsp")
     assert plan.certificate.certified and plan.path_safety.certified
     assert len(plan.vantage.notes["tiling"]["tiles"]) == 4
-    visited = sorted(i for t in plan.fleet.tours for i in t.order)
-    assert visited == list(range(len(plan.vantage)))
+    # the tour planned per tile on Dask and joined: every vantage point exactly once
+    (tour,) = plan.fleet.tours
+    assert tour.planner == "etsp-tiled"
+    assert sorted(tour.order) == list(range(len(plan.vantage)))
+    assert len(plan.missions) == 1
 
 
 def _cli(tmp_path, name, *extra):

@@ -466,3 +466,73 @@ def lattice_tile(terrain: Terrain, cover_bounds: tuple, lattice: SharedLattice,
     return VantageSet(xy_m=sites, alt_m=np.full(n, lattice.alt_m),
                       footprint_radius_m=np.full(n, lattice.cert_radius_m), method="lattice",
                       notes={"moved": int(moved.sum()), "polish_iterations": int(polished)})
+
+
+# ------------------------------------------------------------------- tours over tiles ----
+def tile_groups(xy_m: np.ndarray, terrain: Terrain, tile_m: float) -> list[np.ndarray]:
+    """The vantage indices of each tile (the squares of :func:`make_tiles`), in serpentine
+    order: row by row from the south, west to east on even rows and back on odd ones, so
+    that consecutive tiles are neighbours. Empty tiles are left out."""
+    x0, y0, x1, y1 = terrain.region.bounds
+    nx = max(1, int(math.ceil((x1 - x0) / tile_m - 1e-9)))
+    ny = max(1, int(math.ceil((y1 - y0) / tile_m - 1e-9)))
+    col = np.clip(((xy_m[:, 0] - x0) // tile_m).astype(int), 0, nx - 1)
+    row = np.clip(((xy_m[:, 1] - y0) // tile_m).astype(int), 0, ny - 1)
+    groups = []
+    for r in range(ny):
+        for c in (range(nx) if r % 2 == 0 else range(nx - 1, -1, -1)):
+            idx = np.nonzero((col == c) & (row == r))[0]
+            if len(idx):
+                groups.append(idx)
+    return groups
+
+
+def tile_tsp_order(xy_m: np.ndarray, seed: int) -> list[int]:
+    """A short closed tour through one tile's points (a Dask task; deterministic)."""
+    from .tours.etsp import solve_etsp
+
+    return solve_etsp(np.asarray(xy_m, float), start=0) if len(xy_m) > 1 else [0]
+
+
+def join_tile_orders(xy_m: np.ndarray, home_xy_m, groups: Sequence[np.ndarray],
+                     orders: Sequence[Sequence[int]]) -> list[int]:
+    """One visiting order through every tile: each tile's closed tour, in the serpentine
+    order of ``groups``, entered at its point nearest the previous exit (home first) and
+    run in the direction whose exit is nearer the next tile (home after the last)."""
+    out: list[int] = []
+    last = np.asarray(home_xy_m, float)
+    centres = [xy_m[g].mean(axis=0) for g in groups]
+    for k, (g, order) in enumerate(zip(groups, orders)):
+        cyc = np.asarray(g)[np.asarray(order, int)]
+        start = int(np.argmin(np.hypot(*(xy_m[cyc] - last).T)))
+        fwd = np.roll(cyc, -start)
+        back = np.concatenate([fwd[:1], fwd[1:][::-1]])
+        nxt = centres[k + 1] if k + 1 < len(groups) else np.asarray(home_xy_m, float)
+        run = min((fwd, back), key=lambda c: float(np.hypot(*(xy_m[c[-1]] - nxt))))
+        out.extend(int(i) for i in run)
+        last = xy_m[run[-1]]
+    return out
+
+
+def tour_from_order(points_m: np.ndarray, home_m: np.ndarray, order: Sequence[int],
+                    vehicle, limits: Limits, planner: str = "etsp-tiled"):
+    """A straight-leg tour from home through ``points_m[order]`` and back, as the ETSP
+    planner builds it (each vantage point a NAV_WAYPOINT with acceptance radius δ; time
+    stop-and-go for a multirotor, length/speed otherwise)."""
+    from ..models import Multirotor
+    from .tours.etsp import tour_length_m
+    from .tours.registry import stop_and_go_time_s
+    from .types import Tour, TourWaypoint
+
+    pts = np.asarray(points_m, float).reshape(-1, 3)
+    home = np.asarray(home_m, float).reshape(3)
+    visit = [int(i) for i in order]
+    path = np.vstack([home, pts[visit], home]) if visit else np.vstack([home, home])
+    length = tour_length_m(path, range(len(path)), closed=False)
+    time_s = (stop_and_go_time_s(path, vehicle) if isinstance(vehicle, Multirotor)
+              else length / vehicle.cruise_speed_m_s)
+    waypoints = [TourWaypoint(x_m=float(pts[i, 0]), y_m=float(pts[i, 1]),
+                              alt_m=float(pts[i, 2]), vantage_index=i,
+                              acceptance_radius_m=limits.delta_m) for i in visit]
+    return Tour(path_m=path, waypoints=waypoints, order=visit, length_m=length,
+                time_s=time_s, planner=planner, status=PlannerStatus.EXACT)
