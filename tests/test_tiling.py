@@ -60,10 +60,19 @@ def test_tiled_count_within_two_percent_of_the_untiled_plan(tiled_and_untiled):
 
 
 def test_same_seed_same_set_whatever_the_workers():
+    import io
+
+    from plan_survey.progress import PlainReporter
+
     terrain = terrain_of(box(0.0, 0.0, 700.0, 500.0))
     limits = Limits(altitude_m=100.0)
+    log = io.StringIO()
     one, _ = tiled_vantage_set(terrain, CAMERA, limits, tile_m=250.0, workers=1,
-                               processes=False)
+                               processes=False, progress=PlainReporter(log))
+    # progress across tiles: the step's start, its 10 % lines and its end
+    lines = log.getvalue().splitlines()
+    assert any("vantage tiles: started (6)" in line for line in lines)
+    assert any("vantage tiles: 100 % (6/6)" in line for line in lines)
     three, _ = tiled_vantage_set(terrain, CAMERA, limits, tile_m=250.0, workers=3,
                                  processes=False)
     assert len(one.notes["tiling"]["tiles"]) == 6

@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import os
 import uuid
+import warnings
 from contextlib import contextmanager
 from typing import Any, Callable, Optional, Sequence
 
@@ -51,9 +52,15 @@ def dask_client(scheduler: Optional[str] = None, workers: Optional[int] = None,
             raise InputError("scheduler", f"cannot connect to the Dask scheduler at "
                                           f"'{scheduler}': {reason[:160]}") from None
     else:
-        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                               processes=processes, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        with warnings.catch_warnings():
+            # no dashboard; the scheduler's small HTTP server (health checks, on the
+            # scheduler's loopback host) takes another port when 8787 is taken: not news
+            warnings.filterwarnings("ignore", message="Port .* is already in use",
+                                    category=UserWarning)
+            cluster = LocalCluster(n_workers=workers or default_workers(),
+                                   threads_per_worker=1, processes=processes,
+                                   protocol="tcp://", host="127.0.0.1",   # loopback only
+                                   dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(cluster, set_as_default=False)
     try:
         yield client
