@@ -50,7 +50,7 @@ def _rss_mib() -> tuple[float, float]:
 
 
 def run(km: float, workers: int, *, tile_km=None, full: bool = False, seed: int = 0,
-        camera: Camera = Camera(), limits: Limits = Limits()) -> dict:
+        camera: Camera = Camera(), limits: Limits = Limits(), progress=None) -> dict:
     """Plan the square tiled over ``workers`` local workers; return the measured figures."""
     from plan_survey.pipeline import plan_survey, tiled_vantage_set
 
@@ -59,11 +59,11 @@ def run(km: float, workers: int, *, tile_km=None, full: bool = False, seed: int 
     t0 = time.perf_counter()
     if full:
         plan = plan_survey(terrain, camera=camera, limits=limits, seed=seed, tile_m=tile_m,
-                           workers=workers, planner="etsp")
+                           workers=workers, planner="etsp", progress=progress)
         vantage, cert = plan.vantage, plan.certificate
     else:
         vantage, cert = tiled_vantage_set(terrain, camera, limits, seed=seed, tile_m=tile_m,
-                                          workers=workers)
+                                          workers=workers, progress=progress)
     wall = time.perf_counter() - t0
     own, kids = _rss_mib()
     r_cert = float(vantage.footprint_radius_m.max())
@@ -86,7 +86,13 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, nargs="+", default=[os.cpu_count() or 1])
     p.add_argument("--tile-km", type=float, default=None)
     p.add_argument("--full", action="store_true", help="the whole pipeline (ETSP tours)")
+    p.add_argument("--progress", action="store_true",
+                   help="the pipeline's progress lines on stderr (where the time goes)")
     args = p.parse_args(argv)
+    progress = None
+    if args.progress:
+        from plan_survey.progress import PlainReporter
+        progress = PlainReporter(sys.stderr)
     print(f"# square {args.km:g} km, tiles {args.tile_km or 'auto'}, "
           f"{'whole pipeline' if args.full else 'vantage stage + whole-area certificate'}; "
           f"machine: {os.cpu_count()} cores (shared: times inflated by other load)")
@@ -95,7 +101,7 @@ def main(argv=None) -> int:
           f"{'certificate':>22} seams")
     first = None
     for w in args.workers:
-        r = run(args.km, w, tile_km=args.tile_km, full=args.full)
+        r = run(args.km, w, tile_km=args.tile_km, full=args.full, progress=progress)
         first = first or r["wall_s"]
         cert = f"{r['fraction']:.6f} {r['method']}"
         print(f"{w:>7} {r['tiles']:>5} {r['wall_s']:>8.1f} {r['wall_s'] / first:>7.2f} "

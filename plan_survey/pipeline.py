@@ -216,11 +216,15 @@ def tiled_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
 
 
 def tiled_etsp_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle,
-                     limits: Limits, *, seed: int = 0, scheduler: Optional[str] = None,
+                     limits: Limits, *, uavs: int = 1, fleet: str = "shared-loop",
+                     seed: int = 0, scheduler: Optional[str] = None,
                      workers: Optional[int] = None, processes: bool = True,
-                     progress: Progress = None) -> FleetPlan:
-    """One UAV's straight-leg (ETSP) tour of a tiled plan: a closed tour per tile as Dask
-    tasks, joined tile by tile in serpentine order (:mod:`.mission.tiling`)."""
+                     repair_paths: bool = True, progress: Progress = None) -> FleetPlan:
+    """Straight-leg (ETSP) tours of a tiled plan: a closed tour per tile as Dask tasks,
+    joined tile by tile in serpentine order (:mod:`.mission.tiling`) into one loop. One UAV
+    flies it; ``partition``: UAV k flies the k-th of ``uavs`` consecutive runs of it (equal
+    point counts: a region of neighbouring tiles each); ``shared-loop``: the loop is made
+    safe and shared as :func:`plan_fleet` shares one."""
     from .mission import tiling
     from .mission.dask_map import dask_client, map_in_order
 
@@ -232,9 +236,21 @@ def tiled_etsp_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle,
                                for k, g in enumerate(groups)],
                               client=client, progress=progress, description="tour tiles")
     order = tiling.join_tile_orders(vantage.xy_m, terrain.home_xy_m, groups, orders)
-    tour = tiling.tour_from_order(vantage.points_m, home_pose_m(terrain, vantage), order,
-                                  vehicle, limits)
-    return fleet_stage.single(tour)
+    home = home_pose_m(terrain, vantage)
+    if uavs > 1 and fleet == "partition":
+        runs = np.array_split(np.asarray(order, int), uavs)
+        tours = [tiling.tour_from_order(vantage.points_m, home, run, vehicle, limits)
+                 for run in runs]
+        return FleetPlan(tours=tours, mode="partition", start_offsets_s=[0.0] * uavs,
+                         revisit_period_s=max(t.time_s for t in tours))
+    tour = tiling.tour_from_order(vantage.points_m, home, order, vehicle, limits)
+    if uavs == 1:
+        return fleet_stage.single(tour)
+    if repair_paths:
+        from .mission.safety.repair import KeepOut, repair_tour
+        tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
+                              vehicle, vantage.points_m)
+    return fleet_stage.shared_loop(tour, uavs, vehicle, limits, transit="straight")
 
 
 FOOTPRINTS = ("cone", "rectangle")
@@ -479,10 +495,12 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
                                                   planner=planner, seed=seed,
                                                   alt_frame=alt_frame)
     if fleet_plan is None and "tiling" in vantage.notes and planner == "etsp" \
-            and uavs == 1 and isinstance(vehicle, Multirotor):   # the tour too over tiles, on Dask
-        fleet_plan = tiled_etsp_fleet(vantage, terrain, vehicle, limits, seed=seed,
-                                      scheduler=scheduler, workers=workers,
-                                      processes=processes, progress=progress)
+            and isinstance(vehicle, Multirotor) and fleet in FLEET_MODES:
+        # the tours too over tiles, on Dask
+        fleet_plan = tiled_etsp_fleet(vantage, terrain, vehicle, limits, uavs=uavs,
+                                      fleet=fleet, seed=seed, scheduler=scheduler,
+                                      workers=workers, processes=processes,
+                                      repair_paths=repair_paths, progress=progress)
     if fleet_plan is None:
         fleet_plan = plan_fleet(vantage, terrain, vehicle, limits, planner=planner, uavs=uavs,
                                 fleet=fleet, seed=seed, repair_paths=repair_paths)

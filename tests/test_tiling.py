@@ -196,3 +196,19 @@ def test_bad_tiling_flags(tmp_path, capfd, flags, flag):
     err = capfd.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith(f"plan-survey: {flag}:")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("fleet", ["partition", "shared-loop"])
+def test_tiled_tours_for_several_uavs(fleet):
+    terrain = terrain_of(box(0.0, 0.0, 500.0, 400.0))
+    plan = plan_survey(terrain, limits=Limits(altitude_m=100.0), tile_m=250.0, workers=2,
+                       processes=False, planner="etsp", uavs=2, fleet=fleet)
+    assert plan.certificate.certified and plan.path_safety.certified
+    assert len(plan.missions) == 2 and plan.fleet.mode == fleet
+    if fleet == "partition":   # two regions of neighbouring tiles: each point once
+        visits = sorted(i for t in plan.fleet.tours for i in t.order)
+        assert visits == list(range(len(plan.vantage)))
+        assert all(abs(len(t.order) - len(plan.vantage) / 2) <= 1 for t in plan.fleet.tours)
+    else:                      # one joined loop, shared
+        assert all(sorted(t.order) == list(range(len(plan.vantage)))
+                   for t in plan.fleet.tours)

@@ -60,7 +60,7 @@ def dask_client(scheduler: Optional[str] = None, workers: Optional[int] = None,
             cluster = LocalCluster(n_workers=workers or default_workers(),
                                    threads_per_worker=1, processes=processes,
                                    protocol="tcp://", host="127.0.0.1",   # loopback only
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=None, silence_logs=logging.CRITICAL)
         client = Client(cluster, set_as_default=False)
     try:
         yield client
