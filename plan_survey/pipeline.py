@@ -209,9 +209,10 @@ def tiled_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                         "seams": seams, **extra}}
     if shift:
         notes["delta_robust_shift_m"] = shift
-    status = vantage.status if certificate.certified else PlannerStatus.INFEASIBLE
-    if certificate.certified and status == PlannerStatus.APPROXIMATE:
-        status = PlannerStatus.EXACT   # a tile short of its own certificate, fixed by seams
+    # the whole area's certificate decides (a tile short of its own was fixed at the seams);
+    # APPROXIMATE: some points closer than c1 across a seam
+    status = (PlannerStatus.INFEASIBLE if not certificate.certified else
+              PlannerStatus.APPROXIMATE if seams["close_pairs"] else PlannerStatus.EXACT)
     return replace(vantage, notes=notes, status=status), certificate
 
 

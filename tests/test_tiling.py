@@ -51,6 +51,10 @@ def test_tiled_plan_certifies_the_whole_area_including_the_seams(tiled_and_until
     # every point over the area, at the altitude asked for
     assert shapely.covers(AREA, shapely.points(vantage.xy_m)).all()
     assert np.all(vantage.alt_m == LIMITS.altitude_m)
+    # waypoint separation c1 holds across the seams too
+    from scipy.spatial import cKDTree
+    assert not cKDTree(vantage.xy_m).query_pairs(LIMITS.separation_m)
+    assert vantage.notes["tiling"]["seams"]["close_pairs"] == 0
 
 
 def test_tiled_count_within_two_percent_of_the_untiled_plan(tiled_and_untiled):

@@ -369,7 +369,30 @@ def repair_seams(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: 
             vantage, pruned = prune_around(vantage, terrain, cand)
             record["pruned"] += pruned
         cert = certify(vantage, terrain, camera)
+    vantage, cert = _separate(vantage, terrain, camera, limits, certify, los, cert, record)
     return vantage, cert, record
+
+
+def _separate(vantage, terrain, camera, limits, certify, los, cert, record):
+    """Waypoint separation c1 across tiles (each tile keeps it inside itself): of a pair
+    closer than ``limits.separation_m``, a member the exact local prune finds redundant is
+    dropped (flat ground); pairs left make the status APPROXIMATE, as the generator's own
+    rule, and are counted in ``record['close_pairs']``."""
+    if len(vantage) < 2:
+        record["close_pairs"] = 0
+        return vantage, cert
+    pairs = cKDTree(vantage.xy_m).query_pairs(limits.separation_m, output_type="ndarray")
+    if len(pairs) and not los:
+        vantage, dropped = prune_around(vantage, terrain, np.unique(pairs[:, 1]))
+        record["pruned"] += dropped
+        if dropped:
+            cert = certify(vantage, terrain, camera)
+            pairs = cKDTree(vantage.xy_m).query_pairs(limits.separation_m,
+                                                      output_type="ndarray")
+    record["close_pairs"] = int(len(pairs))
+    if len(pairs) and vantage.status == PlannerStatus.EXACT:
+        vantage = replace(vantage, status=PlannerStatus.APPROXIMATE)
+    return vantage, cert
 
 
 # ------------------------------------------------------- one lattice for all the tiles ----
