@@ -100,6 +100,11 @@ def test_seams_repaired_with_obstacles_and_no_fly():
     vantage, certificate = tiled_vantage_set(terrain, CAMERA, limits, tile_m=200.0,
                                              workers=2, processes=False)
     assert len(vantage.notes["tiling"]["tiles"]) == 4
+    # the per-tile generator, the seams and their repair: the same with one worker
+    again, _ = tiled_vantage_set(terrain, CAMERA, limits, tile_m=200.0, workers=1,
+                                 processes=False)
+    assert np.array_equal(again.xy_m, vantage.xy_m) and np.array_equal(again.alt_m,
+                                                                        vantage.alt_m)
     assert certificate.method == "raster-los" and certificate.certified
     assert certify_los(vantage, terrain, CAMERA).certified
     assert not shapely.intersects(terrain.no_fly_union, shapely.points(vantage.xy_m)).any()
@@ -216,3 +221,22 @@ def test_tiled_tours_for_several_uavs(fleet):
     else:                      # one joined loop, shared
         assert all(sorted(t.order) == list(range(len(plan.vantage)))
                    for t in plan.fleet.tours)
+
+
+def test_a_running_scheduler_gives_the_same_plan():
+    """--scheduler ADDRESS: the same tasks on a cluster started elsewhere (here a scheduler
+    and two workers on loopback) give the same set as the default local cluster."""
+    import logging
+
+    from distributed import LocalCluster
+
+    terrain = terrain_of(box(0.0, 0.0, 700.0, 500.0))
+    limits = Limits(altitude_m=100.0)
+    local, _ = tiled_vantage_set(terrain, CAMERA, limits, tile_m=250.0, workers=2,
+                                 processes=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://",
+                      host="127.0.0.1", dashboard_address=None,
+                      silence_logs=logging.CRITICAL) as cluster:
+        remote, cert = tiled_vantage_set(terrain, CAMERA, limits, tile_m=250.0,
+                                         scheduler=cluster.scheduler_address)
+    assert cert.certified and np.array_equal(remote.xy_m, local.xy_m)
