@@ -189,8 +189,8 @@ def tiled_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
         task, args = tiling.lattice_tile, [(t.terrain, tiling.grown(t.bounds_m, margin),
                                             lattice, _shift_limits(limits, shift))
                                            for t in tiles]
-    else:
-        tiles = tiling.make_tiles(terrain, float(tile_m), margin)
+    else:   # each tile its own square with the pipeline's generator (docs/tiling.md)
+        tiles = tiling.make_tiles(terrain, float(tile_m), 0.0, reach_m=margin)
         task, args = plan_tile, [(t.terrain, camera, limits, method,
                                   tiling.tile_seed(seed, t.index)) for t in tiles]
     say(f"vantage points: {len(tiles)} tile(s) of {tile_m / 1000:g} km")
@@ -199,7 +199,7 @@ def tiled_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                                description="vantage tiles")
     if shared:
         results = [(v, None) for v in results]
-    vantage, records = tiling.join_tiles(tiles, results, terrain)
+    vantage, records = tiling.join_tiles(tiles, results, terrain, own=shared)
     say("coverage certificate (whole area)")
     vantage, certificate, seams = tiling.repair_seams(
         vantage, terrain, camera, limits, certify=choose_certifier(terrain), los=los,

@@ -63,6 +63,39 @@ def test_tiled_count_within_two_percent_of_the_untiled_plan(tiled_and_untiled):
     assert len(vantage) <= 1.02 * len(untiled), (len(vantage), len(untiled))
 
 
+def test_seam_repair_fills_a_gap_and_certifies_the_whole_area(tiled_and_untiled):
+    """The seam repair on its own: the tiled set with the points near the seam x = 450
+    removed is repaired by the existing greedy repair in windows around the gaps, pruned,
+    and certified over the whole area (checked again by the sampling oracle)."""
+    from dataclasses import replace
+
+    from plan_survey.pipeline import delta_robust_altitude_shift_m
+
+    terrain, (vantage, _), _ = tiled_and_untiled
+    r = float(vantage.footprint_radius_m.max())
+    keep = np.abs(vantage.xy_m[:, 0] - 450.0) > 0.6 * r
+    holed = replace(vantage, xy_m=vantage.xy_m[keep], alt_m=vantage.alt_m[keep],
+                    footprint_radius_m=vantage.footprint_radius_m[keep])
+    assert not certify_flat(holed, terrain, CAMERA).certified
+    shift = delta_robust_altitude_shift_m(CAMERA, LIMITS)
+    low = LIMITS.model_copy(update={"altitude_m": LIMITS.altitude_m - shift,
+                                    "min_alt_m": LIMITS.min_alt_m - shift,
+                                    "max_alt_m": LIMITS.max_alt_m - shift})
+    fixed, cert, record = tiling.repair_seams(holed, terrain, CAMERA, LIMITS,
+                                              certify=certify_flat, los=False,
+                                              low_limits=low)
+    assert cert.certified and record["rounds"] >= 1 and record["added"] > 0
+    assert certify_flat(fixed, terrain, CAMERA).certified
+    assert len(uncovered_samples(terrain.region, fixed.xy_m, fixed.footprint_radius_m,
+                                 2.0)) == 0
+    # the added points fly at the set's altitude, with its certified radius
+    assert np.all(fixed.alt_m == LIMITS.altitude_m)
+    assert np.allclose(fixed.footprint_radius_m, vantage.footprint_radius_m[0])
+    # a strip's worth of points, not a re-plan: greedy disks in a strip are less dense than
+    # the lattice (measured: 24 for the 13 removed), but no more than twice
+    assert len(fixed) - len(holed) <= 2 * (len(vantage) - len(holed))
+
+
 def test_same_seed_same_set_whatever_the_workers():
     import io
 

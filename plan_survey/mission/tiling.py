@@ -8,15 +8,19 @@ the pipeline (``pipeline.tiled_vantage_set``).
 1. **Tiles** (:func:`make_tiles`): the region's bounding box is cut into squares of side
    ``tile_m`` from its lower-left corner, numbered row by row from the south-west (index
    0, 1, …; the index alone derives the tile's seed, :func:`tile_seed`). Tile k *owns* the
-   half-open square [x0, x1) × [y0, y1) and *plans* the region within ``margin_m`` of it
-   (so its points near a seam come from the inside of its own plan, not from a boundary
-   it would have to hug), with the obstacles and no-fly zones that meet that planned area
-   grown by ``margin_m`` and the DEM cropped to that window.
-2. **Join** (:func:`join_tiles`): each tile keeps the vantage points it owns; the union is
-   gathered in tile order (so the result does not depend on which worker finished first).
-   Each tile's plan covers its own square, but across a seam a ground point may have been
-   covered in both neighbours' plans only by points the *other* tile owns: such slivers are
-   what the seam repair fixes.
+   half-open square [x0, x1) × [y0, y1) and *plans* the region within ``margin_m`` of it,
+   with the obstacles and no-fly zones that meet that planned area grown by ``reach_m``
+   and the DEM cropped to that window.
+2. **Join** (:func:`join_tiles`): the union is gathered in tile order (so the result does
+   not depend on which worker finished first). On flat open ground every tile takes its
+   points from one shared lattice (:func:`lattice_tile`) and keeps those it owns, so the
+   tiles meet at a seam as the lattice does. With line of sight each tile runs the
+   pipeline's generator on its own square only (margin 0; the obstacles, no-fly zones and
+   DEM within the reach around it) and keeps all its points: a tile's plan covers its
+   square, so the union covers the area, at the cost of each tile's boundary waste along
+   the seams. (Planning a margin and keeping only the owned points was tried: the two
+   plans meet in a zipper whose slivers the line-of-sight repair filled with 68 points on a
+   600 m square of 55 points.)
 3. **Seams** (:func:`repair_seams`): the whole area's certificate (the pipeline's certifier
    on the union, never per tile); the uncovered pieces are grouped into windows (pieces
    within 4R of each other), and each window is repaired with the existing repair tools
@@ -133,9 +137,11 @@ def grown(bounds: tuple, by_m: float) -> tuple:
     return (x0 - by_m, y0 - by_m, x1 + by_m, y1 + by_m)
 
 
-def make_tiles(terrain: Terrain, tile_m: float, margin_m: float) -> list[Tile]:
+def make_tiles(terrain: Terrain, tile_m: float, margin_m: float,
+               reach_m: Optional[float] = None) -> list[Tile]:
     """The tiles of ``terrain`` (see the module doc), those whose square meets the region;
-    each tile's terrain holds the region within ``margin_m`` of its square."""
+    each tile's terrain holds the region within ``margin_m`` of its square, and the
+    obstacles, no-fly zones and DEM within ``reach_m`` (default ``margin_m``) of that."""
     region = terrain.region
     x0, y0, x1, y1 = region.bounds
     nx = max(1, int(math.ceil((x1 - x0) / tile_m - 1e-9)))
@@ -151,7 +157,7 @@ def make_tiles(terrain: Terrain, tile_m: float, margin_m: float) -> list[Tile]:
                 continue
             planned = region.intersection(box(*b).buffer(margin_m, join_style="mitre"))
             index = row * nx + col
-            sub = sub_terrain(terrain, planned, margin_m,
+            sub = sub_terrain(terrain, planned, margin_m if reach_m is None else reach_m,
                               source=f"{terrain.source} tile {index}")
             if sub is not None:
                 tiles.append(Tile(index, col, row, b, sub))
@@ -169,10 +175,11 @@ def owned(xy_m: np.ndarray, tile: Tile, first: bool, last_col: bool, last_row: b
     return inx & iny
 
 
-def join_tiles(tiles: Sequence[Tile], results: Sequence[tuple], terrain: Terrain
-               ) -> tuple[VantageSet, list[dict]]:
-    """The union of the points each tile owns, in tile order, and per-tile records
-    (index, planned and kept counts, certificate of the tile's planned area)."""
+def join_tiles(tiles: Sequence[Tile], results: Sequence[tuple], terrain: Terrain, *,
+               own: bool = True) -> tuple[VantageSet, list[dict]]:
+    """The union of the points each tile owns (``own``; else every point of each tile), in
+    tile order, and per-tile records (index, planned and kept counts, certificate of the
+    tile's planned area)."""
     region = terrain.region
     x0, y0, x1, y1 = region.bounds
     max_col = max((t.col for t in tiles), default=0)
@@ -186,7 +193,7 @@ def join_tiles(tiles: Sequence[Tile], results: Sequence[tuple], terrain: Terrain
         gx = np.clip(pts[:, 0], x0, x1)
         gy = np.clip(pts[:, 1], y0, y1)
         keep = owned(np.column_stack([gx, gy]), tile, False, tile.col == max_col,
-                     tile.row == max_row)
+                     tile.row == max_row) if own else np.ones(len(pts), bool)
         xy.append(pts[keep])
         alt.append(np.asarray(vantage.alt_m, float)[keep])
         rad.append(np.asarray(vantage.footprint_radius_m, float)[keep])
