@@ -200,13 +200,17 @@ def tiled_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     if shared:
         results = [(v, None) for v in results]
     vantage, records = tiling.join_tiles(tiles, results, terrain, own=shared)
+    seam_pruned = 0
+    if not shared:   # the neighbours' boundary points overlap along the seams
+        say("seams")
+        vantage, seam_pruned = tiling.prune_seams(vantage, terrain, camera, tiles, los=los)
     say("coverage certificate (whole area)")
     vantage, certificate, seams = tiling.repair_seams(
         vantage, terrain, camera, limits, certify=choose_certifier(terrain), los=los,
         low_limits=_shift_limits(limits, shift) if shift else limits, seed=seed,
         progress=progress)
     notes = {"tiling": {"tile_m": float(tile_m), "margin_m": margin, "tiles": records,
-                        "seams": seams, **extra}}
+                        "seams": {**seams, "seam_pruned": seam_pruned}, **extra}}
     if shift:
         notes["delta_robust_shift_m"] = shift
     # the whole area's certificate decides (a tile short of its own was fixed at the seams);

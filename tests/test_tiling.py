@@ -140,6 +140,11 @@ def test_seams_repaired_with_obstacles_and_no_fly():
                                                                         vantage.alt_m)
     assert certificate.method == "raster-los" and certificate.certified
     assert certify_los(vantage, terrain, CAMERA).certified
+    # the neighbours' overlapping seam points are pruned on the certificate's own raster;
+    # tiles of ~5 points still pay for their seams (measured: 19 against 17 untiled)
+    untiled, _ = certified_vantage_set(terrain, CAMERA, limits)
+    assert vantage.notes["tiling"]["seams"]["seam_pruned"] > 0
+    assert len(vantage) <= 1.25 * len(untiled)
     assert not shapely.intersects(terrain.no_fly_union, shapely.points(vantage.xy_m)).any()
 
 

@@ -566,3 +566,62 @@ def tour_from_order(points_m: np.ndarray, home_m: np.ndarray, order: Sequence[in
                               acceptance_radius_m=limits.delta_m) for i in visit]
     return Tour(path_m=path, waypoints=waypoints, order=visit, length_m=length,
                 time_s=time_s, planner=planner, status=PlannerStatus.EXACT)
+
+
+# ------------------------------------------------------- seams of independent tiles ----
+def seam_candidates(xy_m: np.ndarray, tiles: Sequence[Tile], within_m: float) -> np.ndarray:
+    """Indices of the points within ``within_m`` of an edge two tiles share (a seam)."""
+    if not len(xy_m) or len(tiles) < 2:
+        return np.empty(0, int)
+    xs = sorted({t.bounds_m[0] for t in tiles} | {t.bounds_m[2] for t in tiles})
+    ys = sorted({t.bounds_m[1] for t in tiles} | {t.bounds_m[3] for t in tiles})
+    inner_x = np.array(xs[1:-1]) if len(xs) > 2 else np.empty(0)
+    inner_y = np.array(ys[1:-1]) if len(ys) > 2 else np.empty(0)
+    near = np.zeros(len(xy_m), bool)
+    if len(inner_x):
+        near |= np.abs(xy_m[:, :1] - inner_x[None, :]).min(axis=1) <= within_m
+    if len(inner_y):
+        near |= np.abs(xy_m[:, 1:2] - inner_y[None, :]).min(axis=1) <= within_m
+    return np.nonzero(near)[0]
+
+
+def prune_seams(vantage: VantageSet, terrain: Terrain, camera: Camera,
+                tiles: Sequence[Tile], *, los: bool) -> tuple[VantageSet, int]:
+    """Drop the points near the seams that the others make redundant: each tile's plan
+    covers its own square, so along a seam both neighbours' boundary points overlap.
+
+    Flat ground: :func:`prune_around` (exact, the certificate's polygons). Line of sight:
+    on the whole-area certificate's own raster (the same occluders and cells
+    :func:`.coverage.los.certify_los` builds by default), a point goes when every cell it
+    sees is seen by another point still kept — so the certificate cannot lose a cell."""
+    if len(vantage) < 2:
+        return vantage, 0
+    r_max = float(vantage.footprint_radius_m.max())
+    cand = seam_candidates(vantage.xy_m, tiles, r_max)
+    if not len(cand):
+        return vantage, 0
+    if not los:
+        return prune_around(vantage, terrain, cand)
+    from ..terrain.visibility import (build_occluders, cell_grid, cells_seen_from,
+                                      vantage_amsl_m)
+
+    occ = build_occluders(terrain)
+    grid = cell_grid(terrain, None, occ=occ)
+    pts = vantage_amsl_m(vantage.xy_m, vantage.alt_m, occ)
+    tan_half = camera.half_angle_tan
+    # the points whose footprints can meet a candidate's: candidates and those within 2R
+    reach = np.unique(np.concatenate(cKDTree(vantage.xy_m).query_ball_point(
+        vantage.xy_m[cand], 2.0 * r_max + 1e-6)).astype(int))
+    seen = {int(i): cells_seen_from(pts[i], grid, occ, tan_half) for i in reach}
+    count = np.zeros(len(grid), np.int64)
+    for cells in seen.values():
+        count[cells] += 1
+    keep = np.ones(len(vantage), bool)
+    removed = 0
+    for i in sorted((int(i) for i in cand), key=lambda i: (len(seen[i]), i)):
+        cells = seen[i]
+        if np.all(count[cells] >= 2):
+            count[cells] -= 1
+            keep[i] = False
+            removed += 1
+    return _subset(vantage, keep), removed
