@@ -116,6 +116,7 @@ def test_same_seed_same_set_whatever_the_workers():
     assert np.array_equal(one.xy_m, three.xy_m) and np.array_equal(one.alt_m, three.alt_m)
 
 
+@pytest.mark.slow
 def test_seams_repaired_with_obstacles_and_no_fly():
     """Line of sight (obstacles): each tile runs the pipeline's own generator; the seams
     between tiles' independent plans are repaired, and the WHOLE area's line-of-sight
@@ -278,3 +279,24 @@ def test_a_running_scheduler_gives_the_same_plan():
         remote, cert = tiled_vantage_set(terrain, CAMERA, limits, tile_m=250.0,
                                          scheduler=cluster.scheduler_address)
     assert cert.certified and np.array_equal(remote.xy_m, local.xy_m)
+
+
+@pytest.mark.slow
+def test_tiles_over_a_dem_certify_the_whole_area():
+    """A DEM: each tile plans with its cropped DEM window; the whole area's line-of-sight
+    certificate (on the full DEM) is 1.0, the count as untiled's within 10 %."""
+    from dataclasses import replace
+
+    from plan_survey.mission.coverage.los import certify_los
+
+    dem = Dem.from_function(lambda x, y: 400 + 20 * np.sin(x / 60.0) + 0.05 * y,
+                            (-200.0, -200.0, 600.0, 500.0), 5.0)
+    terrain = replace(terrain_of(box(0.0, 0.0, 400.0, 300.0)), elevation=dem,
+                      dem_resolution_m=5.0)
+    limits = Limits(altitude_m=60.0)
+    vantage, certificate = tiled_vantage_set(terrain, CAMERA, limits, tile_m=200.0,
+                                             workers=2, processes=False)
+    assert len(vantage.notes["tiling"]["tiles"]) == 4
+    assert certificate.certified and certify_los(vantage, terrain, CAMERA).certified
+    untiled, _ = certified_vantage_set(terrain, CAMERA, limits)
+    assert len(vantage) <= 1.10 * len(untiled)   # measured: 20 and 20
