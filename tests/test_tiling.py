@@ -221,6 +221,7 @@ def test_one_and_four_workers_write_identical_files(tmp_path):
     report = json.loads((out1 / "report.json").read_text())
     assert report["coverage_fraction"] == 1.0
     assert report["tiling"]["tile_count"] >= 4
+    assert report["tiling"]["seams"]["close_pairs"] == 0
     for name in ("uav-1.plan", "uav-1.waypoints"):
         assert (out1 / name).read_bytes() == (out4 / name).read_bytes(), name
 

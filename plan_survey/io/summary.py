@@ -135,6 +135,13 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         + ("certified" if c.certified else "NOT certified") + f" ({c.method}"
         + (f", {c.resolution_m:g} m cells" if c.resolution_m else "") + ")",
     ]
+    tiling = (v.notes or {}).get("tiling")
+    if tiling:   # docs/tiling.md: the certificate above is the whole area's
+        seams = tiling.get("seams", {})
+        lines.append(f"  tiles         {len(tiling['tiles'])} of {tiling['tile_m'] / 1000:g} km "
+                     f"on Dask, one certificate for the whole area; seams: "
+                     f"{seams.get('added', 0)} point(s) added, "
+                     f"{seams.get('pruned', 0) + seams.get('seam_pruned', 0)} pruned")
     ps = plan.path_safety
     if ps is not None:
         worst = ps.worst_leg or {}
