@@ -427,7 +427,9 @@ def choose_shared_lattice(terrain: Terrain, radius_m: float, cert_radius_m: floa
     (:func:`.vantage.lattice.lattice_only_search`, with the edge-aligned orientations)."""
     from .vantage.lattice import lattice_only_search
 
-    _, (lam, x0, y0), counts = lattice_only_search(terrain.region, radius_m,
+    region = terrain.region
+    shapely.prepare(region)   # long boundaries: each hexagon test is then logarithmic
+    _, (lam, x0, y0), counts = lattice_only_search(region, radius_m,
                                                    restarts=restarts, seed=seed, aligned=True)
     return SharedLattice(float(lam), float(x0), float(y0), float(radius_m),
                          float(cert_radius_m), float(alt_m),
