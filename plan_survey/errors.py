@@ -15,6 +15,18 @@ class PlanSurveyError(Exception):
         super().__init__(message)
         self.message = message
 
+    def __reduce__(self):
+        # picklable with its attributes whatever the subclass's __init__ takes, so that an
+        # error raised in a Dask worker process reaches the CLI as itself (docs/tiling.md)
+        return (_rebuild, (type(self), self.message, dict(self.__dict__)))
+
+
+def _rebuild(cls, message: str, state: dict) -> "PlanSurveyError":
+    error = cls.__new__(cls)
+    Exception.__init__(error, message)
+    error.__dict__.update(state)
+    return error
+
 
 class InputError(PlanSurveyError):
     """Bad input (file or parameter). Exit code 2.

@@ -301,3 +301,23 @@ def test_tiles_over_a_dem_certify_the_whole_area():
     assert certificate.certified and certify_los(vantage, terrain, CAMERA).certified
     untiled, _ = certified_vantage_set(terrain, CAMERA, limits)
     assert len(vantage) <= 1.10 * len(untiled)   # measured: 20 and 20
+
+
+def test_an_input_error_in_a_worker_process_reaches_the_caller_as_itself():
+    import pickle
+
+    from plan_survey.errors import InputError, PathNotCertified
+    from plan_survey.mission.dask_map import dask_client, map_in_order
+    from plan_survey.pipeline import plan_tile
+
+    for error in (InputError("min_alt_m", "too low", 3), PathNotCertified("uav-1 leg 2", 4)):
+        back = pickle.loads(pickle.dumps(error))
+        assert type(back) is type(error) and str(back) == str(error)
+        assert back.exit_code == error.exit_code and back.__dict__ == error.__dict__
+    # a tile whose limits are refused inside the task (min_alt below the δ-robust shift)
+    terrain = terrain_of(box(0.0, 0.0, 100.0, 100.0))
+    with dask_client(None, 1, processes=True) as client:
+        with pytest.raises(InputError) as info:
+            map_in_order(plan_tile, [(terrain, CAMERA, Limits(min_alt_m=4.0), "lattice", 0)],
+                         client=client)
+    assert info.value.source == "min_alt_m" and info.value.exit_code == 2
