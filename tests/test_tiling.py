@@ -321,3 +321,20 @@ def test_an_input_error_in_a_worker_process_reaches_the_caller_as_itself():
             map_in_order(plan_tile, [(terrain, CAMERA, Limits(min_alt_m=4.0), "lattice", 0)],
                          client=client)
     assert info.value.source == "min_alt_m" and info.value.exit_code == 2
+
+
+def test_a_scheduler_without_workers_is_refused(monkeypatch):
+    import logging
+
+    from distributed import LocalCluster
+
+    from plan_survey.errors import InputError
+    from plan_survey.mission import dask_map
+
+    monkeypatch.setattr(dask_map, "WORKER_WAIT_S", 1.0)
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp://", host="127.0.0.1",
+                      dashboard_address=None, silence_logs=logging.CRITICAL) as cluster:
+        with pytest.raises(InputError, match="has no workers") as info:
+            tiled_vantage_set(terrain_of(box(0.0, 0.0, 300.0, 300.0)), CAMERA, LIMITS,
+                              tile_m=150.0, scheduler=cluster.scheduler_address)
+    assert info.value.source == "scheduler"

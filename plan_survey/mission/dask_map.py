@@ -16,11 +16,13 @@ import warnings
 from contextlib import contextmanager
 from typing import Any, Callable, Optional, Sequence
 
-from ..errors import InputError
+from ..errors import InputError, PlanSurveyError
 from ..progress import Progress, track
 
 #: how long a client waits for a given scheduler before the address is called unreachable
 CONNECT_TIMEOUT_S = 5.0
+#: how long a given scheduler may go without a worker before the plan is refused
+WORKER_WAIT_S = 30.0
 
 
 def default_workers() -> int:
@@ -51,6 +53,12 @@ def dask_client(scheduler: Optional[str] = None, workers: Optional[int] = None,
             reason = " ".join(str(exc).split()) or type(exc).__name__
             raise InputError("scheduler", f"cannot connect to the Dask scheduler at "
                                           f"'{scheduler}': {reason[:160]}") from None
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except Exception:   # TimeoutError
+            client.close()
+            raise InputError("scheduler", f"the Dask scheduler at '{scheduler}' has no "
+                                          f"workers (waited {WORKER_WAIT_S:g} s)") from None
     else:
         with warnings.catch_warnings():
             # no dashboard; the scheduler's small HTTP server (health checks, on the
@@ -84,7 +92,17 @@ def map_in_order(fn: Callable, tasks: Sequence[tuple], *, client,
         with track(progress, description, total=len(futures)) as step:
             for _ in as_completed(futures, loop=client.loop):
                 step.advance()
-        return [f.result() for f in futures]
+        results = []
+        for k, f in enumerate(futures):
+            try:
+                results.append(f.result())
+            except PlanSurveyError:
+                raise      # the planner's own error (bad input, not certified): as itself
+            except Exception as exc:   # the cluster's: a worker lost, a module missing there
+                reason = " ".join(str(exc).split()) or type(exc).__name__
+                raise PlanSurveyError(f"Dask task {description} {k} failed: "
+                                      f"{type(exc).__name__}: {reason[:200]}") from exc
+        return results
     finally:
         for f in futures:
             f.release()
