@@ -8,11 +8,14 @@ endurance, one UAV; a 5 km × 5 km square (fov 90°, altitude 100 m) at 25 minut
 and 4 UAVs. Reserve 20 %, battery swap 2 min, multirotor defaults (10 m/s).
 
 Measured in the same run, per case:
-* **lower bound** on the sorties: T the whole flight of the one-UAV tour without an
-  endurance, o the take-off plus landing every extra flight adds at least, U the usable
-  endurance: k_lb = ⌈(T − o) / (U − o)⌉; on the makespan: the total work of k_lb sorties
-  with the k_lb − N battery swaps they need at least, over N aircraft:
-  (T + (k_lb − 1)·o + max(k_lb − N, 0)·swap) / N.
+* **lower bound** (mission/sortie_bound.py, proven there and checked against brute force
+  in tests/test_sortie_bound.py): the fewest sorties of any plan whose every flight is
+  within the usable endurance U, from the vantage points' distances to home and to each
+  other — the survey's length over one battery's, and the unavoidable transits out to the
+  far points and back — and the least total flight time of such a plan; the makespan
+  bound: that total with the at least k − N battery swaps, over N aircraft.
+  (The bound of the first run, ⌈(T − o)/(U − o)⌉ from the one tour's flight T, is kept
+  in the column "tour bound" for comparison; it is not a proven bound.)
 * **naive split**: the same one-UAV tour cut at the last waypoint before the battery would
   run out (greedy, the same time model and budget), its sorties handed to the aircraft in
   turn (round robin), each sortie timed from its written items.
@@ -36,6 +39,7 @@ from plan_survey import load_terrain, plan_survey  # noqa: E402
 from plan_survey.errors import EnduranceExceeded  # noqa: E402
 from plan_survey.mission.flight_time import mission_flight_time  # noqa: E402
 from plan_survey.mission.items import build_mission  # noqa: E402
+from plan_survey.mission.sortie_bound import sortie_lower_bound  # noqa: E402
 from plan_survey.mission.sorties import TIME_MODEL_MARGIN, run_costs, sortie_tour  # noqa: E402
 from plan_survey.mission.types import home_pose_m  # noqa: E402
 from plan_survey.models import Camera, Limits, Multirotor  # noqa: E402
@@ -95,16 +99,18 @@ def case(name, terrain, camera, limits, endurance_min, uavs_list):
     vehicle = base.model_copy(update={"endurance_s": endurance_min * 60.0,
                                       "reserve_fraction": RESERVE})
     U = vehicle.usable_endurance_s
-    k_lb = max(1, math.ceil((T - o) / (U - o)))
+    k_tour = max(1, math.ceil((T - o) / (U - o)))
+    bound = sortie_lower_bound(plan1.vantage.xy_m, terrain.launches_xy_m, vehicle, limits)
+    k_lb = bound.sorties
     for uavs in uavs_list:
-        lb_span = (T + (k_lb - 1) * o + max(k_lb - uavs, 0) * SWAP_S) / uavs
+        lb_span = bound.makespan_s(uavs, SWAP_S)
         t0 = time.perf_counter()
         try:
             plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits,
                                uavs=uavs, fleet="partition", swap_s=SWAP_S)
         except EnduranceExceeded as exc:
             rows.append(f"| {name} | {endurance_min:g} | {uavs} | exit 3: {exc} "
-                        f"| {k_lb} | | | | | | | | | |")
+                        f"| {k_lb} | | {k_tour} | | | | | | | | | |")
             print(rows[-1], flush=True)
             continue
         wall = time.perf_counter() - t0
@@ -112,10 +118,11 @@ def case(name, terrain, camera, limits, endurance_min, uavs_list):
         span = max(s.start_s + s.duration_s for s in ss)
         nk, nspan = naive(plan1, vehicle, uavs)
         worst = max(s.duration_s for s in ss)
+        split = plan.fleet.tours[0].notes.get("sortie_split", "one flight")
         rows.append(f"| {name} | {endurance_min:g} | {uavs} | {len(ss)} | {k_lb} | "
-                    f"**{len(ss) / k_lb:.2f}** | {nk} | {span:.0f} | {lb_span:.0f} | "
-                    f"{span / lb_span:.2f} | {nspan:.0f} | **{span / nspan:.2f}** | "
-                    f"{worst:.0f} / {U:.0f} | {wall:.1f} |")
+                    f"**{len(ss) / k_lb:.2f}** | {k_tour} | {split} | {nk} | {span:.0f} | "
+                    f"{lb_span:.0f} | {span / lb_span:.2f} | {nspan:.0f} | "
+                    f"**{span / nspan:.2f}** | {worst:.0f} / {U:.0f} | {wall:.1f} |")
         print(rows[-1], flush=True)
     return rows, T
 
@@ -126,10 +133,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     print(f"machine: {platform.machine()} {platform.processor() or ''}, python "
           f"{platform.python_version()}, {__import__('os').cpu_count()} cores")
-    print("| case | endurance min | UAVs | sorties | lower bound | ratio | naive sorties | "
-          "makespan s | bound s | ratio | naive makespan s | ratio | longest sortie s / "
-          "usable s | planning s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| case | endurance min | UAVs | sorties | lower bound | ratio | tour bound | split "
+          "| naive sorties | makespan s | bound s | ratio | naive makespan s | ratio | "
+          "longest sortie s / usable s | planning s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     if args.only in (None, "katoomba"):
         t = load_terrain(ROOT / "examples" / "katoomba-700x900.geojson")
         for e in (5.0, 10.0):

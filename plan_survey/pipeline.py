@@ -248,7 +248,18 @@ def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
     needs_repair = repair_paths and (_needs_line_of_sight(terrain) or bool(terrain.no_fly))
 
     def repair(fp: FleetPlan) -> FleetPlan:
-        return repair_fleet(fp, terrain, vehicle, limits, points) if needs_repair else fp
+        if not needs_repair:
+            return fp
+        # each tour from its own launch point (sorties from other ``role: home`` points)
+        tours = list(fp.tours)
+        for xy in {t.launch_xy_m for t in tours}:
+            ks = [k for k, t in enumerate(tours) if t.launch_xy_m == xy]
+            at = terrain if xy is None else replace(terrain, home_xy_m=xy)
+            done = repair_fleet(replace(fp, tours=[tours[k] for k in ks]), at, vehicle,
+                                limits, points).tours
+            for k, t in zip(ks, done):
+                tours[k] = replace(t, launch_xy_m=xy)
+        return replace(fp, tours=tours)
 
     if fleet_plan.mode == "partition" and not sorties_stage.fleet_fits(
             fleet_plan, terrain, vehicle, limits, alt_frame=alt_frame):
@@ -257,8 +268,8 @@ def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
         one = plan_one(points, home, vehicle, limits, seed=seed)
         fleet_plan = repair(fleet_stage.single(one))
 
-    def replan(idx):
-        return sorties_stage.remap_tour(plan_one(points[idx], home, vehicle, limits,
+    def replan(idx, home_m=home):
+        return sorties_stage.remap_tour(plan_one(points[idx], home_m, vehicle, limits,
                                                  seed=seed), idx)
     return sorties_stage.plan_sorties(fleet_plan, terrain, vehicle, limits, vantage,
                                       uavs=uavs, swap_s=swap_s, alt_frame=alt_frame,

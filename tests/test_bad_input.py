@@ -120,9 +120,9 @@ CASES = [
      ["home", "out of range", "lat/lon look swapped"], 1),
     ("home-not-a-point", collection(AREA, feature(polygon(box_m(0, 0, 5, 5)), role="home")),
      ["home must be a Point"], 1),
-    ("two-homes", collection(AREA, feature(point(0, 0), role="home"),
-                             feature(point(5, 5), role="home")),
-     ["more than one home", "features 1 and 2"], 2),
+    ("two-homes-one-place", collection(AREA, feature(point(0, 0), role="home"),
+                                       feature(point(0, 0.2), role="home")),
+     ["home points", "features 1 and 2", "less than 1 m apart"], 2),
     ("other-crs", dict(collection(AREA), crs={"type": "name", "properties": {
         "name": "urn:ogc:def:crs:EPSG::28356"}}), ["WGS84", "28356"], None),
     ("properties-not-object", collection(

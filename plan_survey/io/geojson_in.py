@@ -56,6 +56,8 @@ MAX_OBSTACLES = 1_000
 #: a home Point farther than this (m) from every area is refused: the local frame would
 #: distort the survey, and a far home is nearly always a typo in its coordinates
 MAX_HOME_DISTANCE_M = 50_000.0
+#: two ``role: home`` launch points closer than this are one place given twice
+MIN_LAUNCH_SPACING_M = 1.0
 #: the default home keeps this far (m) from obstacle footprints and no-fly zones when the
 #: area's centroid is blocked and the free part of the area is wide enough
 HOME_MARGIN_M = 5.0
@@ -105,6 +107,7 @@ def attach_dem(terrain: Terrain, dem_path) -> Terrain:
         ground_amsl_m=terrain.ground_amsl_m,
         elevation=elevation,
         dem_resolution_m=resolution_m,
+        launch_points_xy_m=terrain.launch_points_xy_m,
     )
 
 
@@ -187,10 +190,6 @@ def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = 
             "or no role)"
         )
     homes = [i for i, role, _, _ in parsed if role == "home"]
-    if len(homes) > 1:
-        raise InputError(
-            source, f"more than one home point (features {homes[0]} and {homes[1]})", homes[1]
-        )
 
     frame = _frame_for(parsed)
 
@@ -250,11 +249,21 @@ def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = 
     _check_ground_left(obstacles, area_polys, areas, source)
 
     # home -------------------------------------------------------------------------------
-    if homes:
-        lon, lat = parsed[homes[0]][2]
+    # several ``role: home`` points are launch points sorties may fly from (the first is
+    # home; docs/endurance.md)
+    launches: list[tuple[float, float]] = []
+    for k in homes:
+        lon, lat = parsed[k][2]
         x, y = frame.to_local(lon, lat)
-        home_xy = (float(x), float(y))
-        _check_home(Point(home_xy), homes[0], areas, obstacles, no_fly, source)
+        xy = (float(x), float(y))
+        _check_home(Point(xy), k, areas, obstacles, no_fly, source)
+        for k0, xy0 in zip(homes, launches):
+            if math.hypot(xy[0] - xy0[0], xy[1] - xy0[1]) < MIN_LAUNCH_SPACING_M:
+                raise InputError(source, f"home points of features {k0} and {k} are less "
+                                 f"than {MIN_LAUNCH_SPACING_M:g} m apart; give one", k)
+        launches.append(xy)
+    if homes:
+        home_xy = launches[0]
     else:
         home_xy = _default_home(area_polys[0][1], obstacles, no_fly, source)
 
@@ -265,6 +274,7 @@ def terrain_from_geojson(data: Any, *, source: str = "<geojson>", force: bool = 
         home_xy_m=home_xy,
         obstacles=tuple(obstacles),
         no_fly=tuple(p for _, p in no_fly),
+        launch_points_xy_m=tuple(launches) if len(launches) > 1 else (),
     )
 
 

@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 import shapely
-from shapely.geometry import mapping
+from shapely.geometry import Point, mapping
 
 from ..mission.items import capture_points
 from ..mission.types import Mission, Tour, VantageSet
@@ -97,7 +97,9 @@ def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequen
         feats.append(_feature(mapping(_to_lonlat(terrain, ob.footprint)), role="obstacle",
                               height_m=ob.height_m))
     feats += [_feature(mapping(_to_lonlat(terrain, z)), role="no-fly") for z in terrain.no_fly]
-    feats.append(_feature(mapping(_to_lonlat(terrain, terrain.home)), role="home"))
+    for k, xy in enumerate(terrain.launches_xy_m):   # home, and any other launch points
+        feats.append(_feature(mapping(_to_lonlat(terrain, Point(xy))), role="home",
+                              **({"home": k + 1} if len(terrain.launches_xy_m) > 1 else {})))
     if len(vantage):
         lon, lat = terrain.frame.to_wgs84(vantage.xy_m[:, 0], vantage.xy_m[:, 1])
         for i in range(len(vantage)):

@@ -258,6 +258,7 @@ def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
         "no_fly": [_rings(t, z) for z in t.no_fly],
         "uncovered": [_rings(t, p) for p in _polygons(getattr(c, "uncovered", None))],
         "home": _latlon(t, [t.home_xy_m])[0],
+        "launch_points": _latlon(t, list(t.launches_xy_m)),
         "vantage": vantage,
         "tours": tours,
         "rasters": _rasters(plan, coverage),
@@ -303,6 +304,7 @@ def _timeline_svg(plan) -> str:
     end = max(s.start_s + s.duration_s for s in sorties) or 1.0
     w, row, left = 360.0, 18, 44
     scale = (w - left - 4) / end
+    several = len(plan.terrain.launches_xy_m) > 1
     parts = []
     for r, u in enumerate(uavs):
         y = 14 + r * row
@@ -313,7 +315,8 @@ def _timeline_svg(plan) -> str:
                 f'<rect class="sortie" x="{x:.1f}" y="{y}" width="{max(s.duration_s * scale, 1):.1f}"'
                 f' height="{row - 4}" fill="{uav_colour(u - 1)}"><title>uav-{u} sortie '
                 f'{s.index}: {s.start_s / 60:.1f}–{(s.start_s + s.duration_s) / 60:.1f} min, '
-                f'{100 * s.energy_fraction:.0f} % of a battery</title></rect>'
+                f'{100 * s.energy_fraction:.0f} % of a battery'
+                f'{f", from home {s.home}" if several else ""}</title></rect>'
                 f'<text x="{x + 2:.1f}" y="{y + 11}" fill="#fff">{s.index}</text>')
     h = 14 + len(uavs) * row + 4
     return (f'<svg id="timeline" width="{w:.0f}" height="{h}" font-size="10">'
@@ -524,9 +527,11 @@ _PAGE_JS = r"""
   });
   if (triggers.length) group("trigger points", triggers);
   group("vantage points", markers);
-  group("home", [L.circleMarker(data.home, { radius: 7, className: "home", color: "#fff",
-                                             weight: 2, fillColor: "#000", fillOpacity: 1 })
-                  .bindTooltip("home")]);
+  group("home", (data.launch_points || [data.home]).map(function (ll, k, all) {
+    return L.circleMarker(ll, { radius: 7, className: "home", color: "#fff",
+                                weight: 2, fillColor: "#000", fillOpacity: 1 })
+      .bindTooltip(all.length > 1 ? "home " + (k + 1) : "home");
+  }));
   L.control.layers(base, overlays, { collapsed: false }).addTo(map);
   L.control.scale({ imperial: false }).addTo(map);
   var bounds = L.featureGroup(areas.concat(markers)).getBounds();

@@ -44,8 +44,29 @@ def sorties_report(plan: "SurveyPlan", files: dict) -> list[dict]:
                     "duration_s": round(float(s.duration_s), 3),
                     "energy_fraction": round(float(s.energy_fraction), 4),
                     "vantage_indices": [int(v) for v in s.vantage_indices],
+                    # the launch point it flies from and back to (fleet.launch_points)
+                    "home": int(s.home),
                     "files": _mission_files(files, m)})
     return out
+
+
+def launch_points_report(plan: "SurveyPlan") -> dict:
+    """With several ``role: home`` launch points: where they are and which aircraft flies
+    from which (``uav_launch_points``: a UAV's launch point, or a list when it flies from
+    several)."""
+    t = plan.terrain
+    pts = []
+    for k, (x, y) in enumerate(t.launches_xy_m):
+        lon, lat = t.frame.to_wgs84(x, y)
+        pts.append({"home": k + 1, "lat_deg": round(float(lat), 7),
+                    "lon_deg": round(float(lon), 7)})
+    by_uav: dict[int, set] = {}
+    for s in plan.fleet.sorties:
+        by_uav.setdefault(int(s.uav), set()).add(int(s.home))
+    return {"launch_points": pts,
+            "uav_launch_points": [{"uav": u, "home": (min(hs) if len(hs) == 1
+                                                      else sorted(hs))}
+                                  for u, hs in sorted(by_uav.items())]}
 
 
 def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = None) -> dict:
@@ -105,6 +126,8 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
     }
     if getattr(plan.vehicle, "endurance_s", None) is not None:
         report["sorties"] = sorties_report(plan, files)
+        if len(plan.terrain.launches_xy_m) > 1:
+            report["fleet"].update(launch_points_report(plan))
         report["schedule_makespan_s"] = (
             None if not plan.fleet.sorties else round(float(max(
                 s.start_s + s.duration_s for s in plan.fleet.sorties)), 3))

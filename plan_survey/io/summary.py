@@ -94,9 +94,11 @@ def sortie_lines(plan: "SurveyPlan") -> list[str]:
         out.append(f"  sorties       {len(plan.fleet.sorties)} flight(s) within "
                    f"{usable / 60.0:.1f} min usable endurance, makespan "
                    f"{max(s.start_s + s.duration_s for s in plan.fleet.sorties) / 60.0:.1f} min")
+        several = len(plan.terrain.launches_xy_m) > 1
         for uav, ss in sorted(by_uav.items()):
             parts = ", ".join(f"{s.index}: {s.start_s / 60.0:.1f}+{s.duration_s / 60.0:.1f} min "
-                              f"{100.0 * s.energy_fraction:.0f} %" for s in ss)
+                              f"{100.0 * s.energy_fraction:.0f} %"
+                              + (f" from home {s.home}" if several else "") for s in ss)
             out.append(f"    uav-{uav}     {parts}")
     loop = plan.fleet.tours[0].notes.get("continuous_loop") if plan.fleet.tours else None
     if loop is not None:

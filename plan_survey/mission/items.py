@@ -23,6 +23,8 @@ Position frame: GLOBAL_RELATIVE_ALT_INT (altitude above home) unless another is 
 """
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from typing import Optional, Sequence
 
@@ -72,6 +74,8 @@ def build_mission(tour: Tour, terrain: Terrain, vehicle: Vehicle, limits: Limits
     first_shot, last_shot = (shots[0], shots[-1]) if shots else (None, None)
     shots_at = set(shots)
     top = tour.take_off_top_m if isinstance(vehicle, FixedWing) else None
+    if tour.launch_xy_m is not None:   # a sortie from another launch point: its home
+        terrain = dataclasses.replace(terrain, home_xy_m=tuple(tour.launch_xy_m))
     hx, hy = terrain.home_xy_m
     # the waypoints, the take-off point (home, or a fixed wing's climb-out top), home on the
     # ground (a fixed wing's landing point)

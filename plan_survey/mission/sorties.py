@@ -29,7 +29,7 @@ from ..errors import EnduranceExceeded
 from ..models import FixedWing, Limits, Vehicle
 from .flight_time import (climb_out_s, energy_fraction, energy_s, home_and_land_s,
                           mission_flight_time)
-from .types import FleetPlan, Sortie, Tour
+from .types import FleetPlan, Sortie, Tour, home_pose_m
 
 
 #: share of the usable endurance kept for the error of the whole-flight time model (the
@@ -41,6 +41,7 @@ TIME_MODEL_MARGIN = 0.05
 class SplitResult:
     runs: list            # [(i, j)] waypoint index ranges, inclusive
     estimate_s: list      # estimated whole-flight (energy) time of each run
+    homes: list = None    # launch point of each run (index into the launch points)
 
 
 def _amsl(terrain, wps) -> np.ndarray:
@@ -60,9 +61,11 @@ def _effective_speeds(wps, vehicle) -> list:
 
 
 def run_costs(tour: Tour, terrain, vehicle: Vehicle, limits: Limits, *,
-              alt_frame: str = "relative"):
+              alt_frame: str = "relative", launches_xy_m=None):
     """(t_out[i], interior prefix C[k], t_back[j]) of the tour's waypoints (s): a run i..j
-    is estimated at t_out[i] + C[j] − C[i] + t_back[j]."""
+    is estimated at t_out[i] + C[j] − C[i] + t_back[j]. With ``launches_xy_m`` (several
+    launch points) t_out and t_back are (launch points, waypoints) arrays: the run from
+    launch point h costs t_out[h, i] + C[j] − C[i] + t_back[h, j]."""
     from .items import build_mission
 
     wps = list(tour.waypoints)
@@ -73,21 +76,36 @@ def run_costs(tour: Tour, terrain, vehicle: Vehicle, limits: Limits, *,
         raise AssertionError(f"{len(legs)} legs for {len(wps)} waypoints")
     C = np.concatenate([[0.0], np.cumsum(legs[1:])])
     p = _amsl(terrain, wps)
-    hx, hy = terrain.home_xy_m
-    g0 = float(terrain.home_ground_amsl_m)
-    top = g0 + float(wps[0].alt_m if wps else limits.min_alt_m)  # the take-off altitude
-    h = np.hypot(p[:, 0] - hx, p[:, 1] - hy)
     speeds = _effective_speeds(wps, vehicle)
+    top_agl = float(wps[0].alt_m if wps else limits.min_alt_m)  # the take-off altitude
+    homes = [terrain.home_xy_m] if launches_xy_m is None else list(launches_xy_m)
+    outs, backs = [], []
+    for hxy in homes:
+        o, b = point_transits(p, speeds, hxy, top_agl, terrain, vehicle)
+        outs.append(o)
+        backs.append(b)
+    if launches_xy_m is None:
+        return outs[0], C, backs[0]
+    return np.array(outs), C, np.array(backs)
+
+
+def point_transits(p_amsl: np.ndarray, speeds, home_xy, top_agl_m: float, terrain,
+                   vehicle: Vehicle):
+    """(t_out, t_back) of points (x, y, z AMSL) from and to the launch point ``home_xy``:
+    take-off to ``top_agl_m`` and straight out; straight back and the landing (s)."""
+    hx, hy = float(home_xy[0]), float(home_xy[1])
+    g0 = float(terrain.ground_amsl(hx, hy))
+    top = g0 + top_agl_m
+    h = np.hypot(p_amsl[:, 0] - hx, p_amsl[:, 1] - hy)
     t_out = np.array([climb_out_s(vehicle, top - g0, h[i])
-                      + _vertical_transit_s(vehicle, abs(p[i, 2] - top), h[i])
-                      for i in range(len(wps))])
-    t_back = np.array([home_and_land_s(vehicle, h[j], p[j, 2] - g0, speeds[j])
-                       for j in range(len(wps))])
+                      + _vertical_transit_s(vehicle, abs(p_amsl[i, 2] - top), h[i])
+                      for i in range(len(p_amsl))])
+    t_back = np.array([home_and_land_s(vehicle, h[j], p_amsl[j, 2] - g0, speeds[j])
+                       for j in range(len(p_amsl))])
     ratio = float(getattr(vehicle, "climb_power_ratio", 1.0))
     if ratio != 1.0:   # climbs cost more: charge the take-off climb at the ratio
-        climb = (top - g0) / vehicle.v_ver_m_s
-        t_out = t_out + (ratio - 1.0) * climb
-    return t_out, C, t_back
+        t_out = t_out + (ratio - 1.0) * top_agl_m / vehicle.v_ver_m_s
+    return t_out, t_back
 
 
 def _vertical_transit_s(vehicle, dz_m: float, h_m: float) -> float:
@@ -107,11 +125,15 @@ def split_runs(t_out: np.ndarray, C: np.ndarray, t_back: np.ndarray, budget_s: f
     ≤ ``budget_s`` (dynamic programme over the cut points; O(n·w), w the longest run, the
     runs from one start vectorised). ``cuttable[k]``: a run may start at waypoint k
     (default: everywhere). Raises ValueError(k) with the first waypoint k that no run can
-    hold."""
+    hold. With (launch points, waypoints) arrays each run flies from the launch point
+    that costs it least (``SplitResult.homes``)."""
     t_out = np.asarray(t_out, float)
     t_back = np.asarray(t_back, float)
+    if t_out.ndim == 1:
+        t_out, t_back = t_out[None, :], t_back[None, :]
     C = np.asarray(C, float)
-    n = len(t_out)
+    n = t_out.shape[1]
+    out_min = t_out.min(axis=0)
     # (runs, time) lexicographic as one number: runs·BIG + time (times are far below BIG)
     big = 4.0 * (float(np.sum(t_out) + np.sum(t_back) + C[-1]) + 1.0) if n else 1.0
     best = np.full(n + 1, np.inf)
@@ -124,11 +146,11 @@ def split_runs(t_out: np.ndarray, C: np.ndarray, t_back: np.ndarray, budget_s: f
         if not np.isfinite(best[i]) or not ok[i]:
             continue
         # legs only add time: the run from i cannot reach past where out + inner > budget
-        stop = int(np.searchsorted(C, budget_s - t_out[i] + C[i], side="right"))
+        stop = int(np.searchsorted(C, budget_s - out_min[i] + C[i], side="right"))
         if stop <= i:
             continue
         j = np.arange(i, stop)
-        est = t_out[i] + C[i:stop] - C[i] + t_back[i:stop]
+        est = C[i:stop] - C[i] + np.min(t_out[:, i:i + 1] + t_back[:, i:stop], axis=0)
         good = (est <= budget_s) & can_end[i:stop]
         if not good.any():
             continue
@@ -140,19 +162,23 @@ def split_runs(t_out: np.ndarray, C: np.ndarray, t_back: np.ndarray, budget_s: f
     if not np.isfinite(best[n]):
         reach = int(max(k for k in range(n + 1) if np.isfinite(best[k])))
         raise ValueError(reach)
-    runs, est = [], []
+    runs, est, homes = [], [], []
     j = n
     while j > 0:
         i = int(back[j])
         runs.append((i, j - 1))
-        est.append(float(t_out[i] + C[j - 1] - C[i] + t_back[j - 1]))
+        ends = t_out[:, i] + t_back[:, j - 1]
+        homes.append(int(np.argmin(ends)))
+        est.append(float(ends.min() + C[j - 1] - C[i]))
         j = i
-    return SplitResult(runs=runs[::-1], estimate_s=est[::-1])
+    return SplitResult(runs=runs[::-1], estimate_s=est[::-1], homes=homes[::-1])
 
 
-def sortie_tour(tour: Tour, i: int, j: int, home_m: np.ndarray, vehicle: Vehicle) -> Tour:
-    """Waypoints i..j of ``tour`` as a tour of their own from home and back: the transit
-    out at cruise speed, the tour's commanded speed restored on the leg after waypoint i."""
+def sortie_tour(tour: Tour, i: int, j: int, home_m: np.ndarray, vehicle: Vehicle,
+                launch_xy_m=None) -> Tour:
+    """Waypoints i..j of ``tour`` as a tour of their own from home (or the launch point
+    ``launch_xy_m``, above which ``home_m`` is) and back: the transit out at cruise speed,
+    the tour's commanded speed restored on the leg after waypoint i."""
     wps = list(tour.waypoints)
     speeds = _effective_speeds(wps, vehicle)
     part = list(wps[i:j + 1])
@@ -172,7 +198,8 @@ def sortie_tour(tour: Tour, i: int, j: int, home_m: np.ndarray, vehicle: Vehicle
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     notes = {"sortie_of_waypoints": [int(i), int(j)]}
     return Tour(path_m=path, waypoints=part, order=uniq, length_m=length,
-                time_s=float("nan"), planner=tour.planner, status=tour.status, notes=notes)
+                time_s=float("nan"), planner=tour.planner, status=tour.status, notes=notes,
+                launch_xy_m=None if launch_xy_m is None else tuple(map(float, launch_xy_m)))
 
 
 def _owner_waypoints(tour: Tour) -> dict:
@@ -267,19 +294,65 @@ def fleet_fits(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limits,
     return True
 
 
+def launch_index(tour: Tour, launches) -> int:
+    """0-based index of the launch point a tour flies from (0: home)."""
+    if tour.launch_xy_m is None:
+        return 0
+    d = [math.hypot(tour.launch_xy_m[0] - x, tour.launch_xy_m[1] - y) for x, y in launches]
+    return int(np.argmin(d))
+
+
+def assign_with_launches(durations_s: Sequence[float], homes: Sequence[int], uavs: int,
+                         swap_s: float) -> tuple[list[list[int]], list[Optional[int]]]:
+    """Sortie indices per aircraft and each aircraft's launch point (None: it flies from
+    several). With at least as many aircraft as launch points in use, each aircraft stays
+    at one launch point: one per launch point, then each further aircraft to the launch
+    point whose schedule (:func:`assign_sorties`) ends last. With fewer, the sorties are
+    shared as from one launch point (moving an aircraft between launch points is not
+    timed)."""
+    used = sorted(set(int(h) for h in homes))
+    m = max(1, int(uavs))
+    if len(used) <= 1 or m < len(used):
+        groups = assign_sorties(durations_s, m, swap_s)
+        at = []
+        for g in groups:
+            hs = {int(homes[k]) for k in g}
+            at.append(hs.pop() if len(hs) == 1 else (used[0] if not hs and len(used) == 1
+                                                       else None))
+        return groups, at
+    members = {h: [k for k in range(len(homes)) if int(homes[k]) == h] for h in used}
+    alloc = {h: 1 for h in used}
+
+    def plan(h):
+        ks = members[h]
+        gs = assign_sorties([durations_s[k] for k in ks], alloc[h], swap_s)
+        gs = [[ks[x] for x in g] for g in gs]
+        span = max(sum(durations_s[k] for k in g) + swap_s * max(len(g) - 1, 0) for g in gs)
+        return gs, span
+    for _ in range(m - len(used)):
+        worst = max(used, key=lambda h: (plan(h)[1], -h))
+        alloc[worst] += 1
+    groups, at = [], []
+    for h in used:
+        for g in plan(h)[0]:
+            groups.append(sorted(g))
+            at.append(h)
+    return groups, at
+
+
 def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limits,
                  vantage, *, uavs: int, swap_s: float = 0.0, alt_frame: str = "relative",
                  repair: Optional[Callable[[FleetPlan], FleetPlan]] = None,
-                 replan: Optional[Callable[[np.ndarray], Tour]] = None,
+                 replan: Optional[Callable[..., Tour]] = None,
                  build: Optional[Callable] = None) -> FleetPlan:
     """The fleet's tours split into sorties within the usable endurance and assigned to
     ``uavs`` aircraft (see the module docstring). A fleet whose every flight fits is
-    returned unchanged. ``repair`` makes a fleet's legs safe (the pipeline's path repair),
-    ``replan(vantage_indices) -> Tour`` re-plans a set of vantage points from home (the
-    improvement step; None skips it). Raises EnduranceExceeded naming a vantage point that
-    no sortie can reach and return from."""
+    returned unchanged. ``repair`` makes a fleet's legs safe (the pipeline's path repair;
+    it must honour each tour's ``launch_xy_m``), ``replan(vantage_indices, home_m) -> Tour``
+    plans a set of vantage points from the launch point below ``home_m`` (the petal split
+    and the improvement step; None skips both). Raises EnduranceExceeded naming a vantage
+    point that no sortie can reach and return from."""
     from .items import build_mission
-    from .types import home_pose_m
 
     usable = vehicle.usable_endurance_s
     if not math.isfinite(usable):
@@ -287,7 +360,8 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
     # the planned time is within a few % of the flown one (tests/test_flight_time.py):
     # sorties are planned to fit with that error to spare, so that it eats no reserve
     usable = usable * (1.0 - TIME_MODEL_MARGIN)
-    home = home_pose_m(terrain, vantage)
+    launches = [tuple(map(float, xy)) for xy in terrain.launches_xy_m]
+    poses = [home_pose_m(terrain, vantage, xy) for xy in launches]
 
     def exact_s(t: Tour) -> float:
         m = build_mission(t, terrain, vehicle, limits, alt_frame=alt_frame)
@@ -303,21 +377,52 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
             records.append(Sortie(uav=k + 1, index=1, tour=k, start_s=0.0,
                                   duration_s=ft.total_s,
                                   energy_fraction=float(energy_fraction(ft, vehicle)),
-                                  vantage_indices=tuple(int(v) for v in t.order)))
+                                  vantage_indices=tuple(int(v) for v in t.order),
+                                  home=launch_index(t, launches) + 1))
         return replace(fleet_plan, sorties=tuple(records))
-    sorties: list[Tour] = []
+    kept: list[Tour] = []
+    to_split: list[Tour] = []
     for tour, w in zip(fleet_plan.tours, whole):
         if not tour.waypoints:
             continue
-        if w <= usable:
-            sorties.append(tour)
-            continue
-        sorties.extend(_split_checked(tour, terrain, vehicle, limits, vantage, home, usable,
-                                      exact_s, repair, alt_frame))
+        (kept if w <= usable else to_split).append(tour)
+    idx = np.array(sorted({int(v) for t in to_split for v in t.order}), int)
+    _check_reachable(idx, vantage, terrain, vehicle, launches, poses, usable)
+    # (1) the route-first split: each long tour cut where the returns cost least
+    candidates, names, failed = [], [], None
+    per_point_s = [_per_leg_overhead_s(t, terrain, vehicle, limits, alt_frame)
+                   for t in to_split]
+    try:
+        dp: list[Tour] = []
+        for tour in to_split:
+            dp.extend(_split_checked(tour, terrain, vehicle, limits, vantage, poses, usable,
+                                     exact_s, repair, alt_frame, launches))
+        if replan is not None:
+            dp = _improve(dp, launches, poses, vehicle, usable, exact_s, repair, replan)
+        candidates.append(dp)
+        names.append("route-first split")
+    except EnduranceExceeded as exc:   # the tour's own order leaves no cut (slow curves)
+        failed = exc
+    # (2) petals: the order chosen with the cuts (savings from the launch points)
     if replan is not None:
-        sorties = _improve(sorties, home, vehicle, usable, exact_s, repair, replan)
-    times = [exact_s(t) for t in sorties]
-    groups = assign_sorties(times, uavs, swap_s)
+        try:
+            petals = _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses,
+                                    usable, max(per_point_s, default=0.0), exact_s, repair,
+                                    replan, alt_frame)
+        except EnduranceExceeded as exc:
+            petals, failed = None, failed or exc
+        if petals is not None:
+            candidates.append(petals)
+            names.append("petals")
+    if not candidates:
+        raise failed
+    times_of = [[exact_s(t) for t in c] for c in candidates]
+    best = min(range(len(candidates)), key=lambda k: (len(candidates[k]), sum(times_of[k]), k))
+    sorties = kept + candidates[best]
+    choice = names[best]
+    times = [exact_s(t) for t in kept] + times_of[best]
+    homes = [launch_index(t, launches) for t in sorties]
+    groups, at = assign_with_launches(times, homes, uavs, swap_s)
     tours, records = [], []
     for u, group in enumerate(groups):
         start = 0.0
@@ -326,6 +431,9 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
             ft = mission_flight_time(m, terrain, vehicle)
             t = replace(sorties[k], notes={**sorties[k].notes, "uav": u,
                                            "flight_time_s": ft.total_s,
+                                           "sortie_split": choice,
+                                           "uav_launch_point": None if at[u] is None
+                                           else at[u] + 1,
                                            "sortie": n_k + 1 if len(group) > 1 else None})
             if not math.isfinite(t.time_s):
                 # a split run: its tour time between the points above home, from its items
@@ -333,13 +441,209 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
             records.append(Sortie(uav=u + 1, index=n_k + 1, tour=len(tours), start_s=start,
                                   duration_s=ft.total_s,
                                   energy_fraction=float(energy_fraction(ft, vehicle)),
-                                  vantage_indices=tuple(int(v) for v in t.order)))
+                                  vantage_indices=tuple(int(v) for v in t.order),
+                                  home=homes[k] + 1))
             tours.append(t)
             start += ft.total_s + swap_s
     makespan = max((r.start_s + r.duration_s for r in records), default=0.0)
     mode = "partition" if len(groups) > 1 else fleet_plan.mode
     return FleetPlan(tours=tours, mode=mode, start_offsets_s=[r.start_s for r in records],
                      revisit_period_s=makespan, sorties=tuple(records))
+
+
+def leg_estimate_s(a_amsl: np.ndarray, b_amsl: np.ndarray, vehicle: Vehicle) -> np.ndarray:
+    """Straight legs a→b (x, y, z AMSL rows) at cruise speed, or the vertical channel's
+    rest-to-rest time when that is longer (s)."""
+    from .tours.multirotor.velocity import rest_to_rest_time_s
+
+    a, b = np.atleast_2d(a_amsl), np.atleast_2d(b_amsl)
+    t_h = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]) / float(vehicle.cruise_speed_m_s)
+    dz = np.abs(b[:, 2] - a[:, 2])
+    if isinstance(vehicle, FixedWing):
+        t_v = dz / float(vehicle.v_ver_m_s)
+    else:
+        t_v = np.array([rest_to_rest_time_s(float(z), vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
+                        for z in dz])
+    return np.maximum(t_h, t_v)
+
+
+def corner_penalty_s(a, b, c, vehicle: Vehicle) -> float:
+    """Time a multirotor loses passing waypoint b between a and c (x, y rows): braking to
+    the corner speed of :func:`~.flight_time.corner_pass_speed_m_s` and speeding up again,
+    (v − v_c)² / (a·v) with both legs long enough to reach cruise (0 for a fixed wing)."""
+    from .flight_time import corner_pass_speed_m_s
+
+    if isinstance(vehicle, FixedWing):
+        return 0.0
+    u = np.asarray(b[:2], float) - np.asarray(a[:2], float)
+    w = np.asarray(c[:2], float) - np.asarray(b[:2], float)
+    nu, nw = float(np.hypot(*u)), float(np.hypot(*w))
+    if nu < 1e-9 or nw < 1e-9:
+        turn = math.pi
+    else:
+        turn = math.acos(max(-1.0, min(1.0, float(np.dot(u, w)) / (nu * nw))))
+    v, acc = float(vehicle.v_hor_m_s), float(vehicle.a_hor_m_s2)
+    vc = corner_pass_speed_m_s(turn, 2.0, nu, nw, acc, v)
+    return (v - vc) ** 2 / (acc * v)
+
+
+def _per_leg_overhead_s(tour, terrain, vehicle, limits, alt_frame) -> float:
+    """Mean time a leg of ``tour`` takes beyond :func:`leg_estimate_s` and its corner's
+    :func:`corner_penalty_s`: the petal estimate's per-leg charge, measured on the tour."""
+    _, C, _ = run_costs(tour, terrain, vehicle, limits, alt_frame=alt_frame)
+    p = _amsl(terrain, tour.waypoints)
+    if len(p) < 2:
+        return 0.0
+    extra = float(C[-1]) - float(leg_estimate_s(p[:-1], p[1:], vehicle).sum())
+    extra -= sum(corner_penalty_s(p[k - 1], p[k], p[k + 1], vehicle)
+                 for k in range(1, len(p) - 1))
+    return max(0.0, extra / (len(p) - 1))
+
+
+def petal_routes(p_amsl: np.ndarray, t_out: np.ndarray, t_back: np.ndarray, vehicle: Vehicle,
+                 per_leg_s: float, budget_s: float, neighbours: int = 24
+                 ) -> list[tuple[int, list[int]]]:
+    """Routes from launch points through the points, each estimated within ``budget_s``
+    (Clarke–Wright savings, the classic construction for distance-constrained vehicle
+    routing: every point starts as its own out-and-back; the joins between near
+    neighbours are taken in order of the return legs they save while the joined route's
+    estimate fits). A route's estimate is its cheapest launch point h and direction:
+    t_out[h, first] + Σ legs (:func:`leg_estimate_s` + per_leg_s) + t_back[h, last].
+    ``t_out``, ``t_back``: (launch points, points). Returns [(launch point, point order)]."""
+    from scipy.spatial import cKDTree
+
+    n = len(p_amsl)
+    t_out = np.asarray(t_out, float).reshape(-1, n)
+    t_back = np.asarray(t_back, float).reshape(-1, n)
+    if n == 0:
+        return []
+    route_of = list(range(n))
+    routes = {k: [k] for k in range(n)}
+    inner = {k: 0.0 for k in range(n)}
+
+    def ends_cost(a, b):
+        return float(min(np.min(t_out[:, a] + t_back[:, b]), np.min(t_out[:, b] + t_back[:, a])))
+
+    if n > 1:
+        kk = min(n - 1, neighbours)
+        d, nb = cKDTree(p_amsl[:, :2]).query(p_amsl[:, :2], k=kk + 1)
+        ii = np.repeat(np.arange(n), kk)
+        jj = nb[:, 1:].reshape(-1)
+        keep = ii < jj
+        ii, jj = ii[keep], jj[keep]
+        leg = leg_estimate_s(p_amsl[ii], p_amsl[jj], vehicle) + per_leg_s
+        ret = np.min(t_back, axis=0)
+        out = np.min(t_out, axis=0)
+        save = ret[ii] + out[jj] - leg
+        for q in np.argsort(-save, kind="stable"):
+            i, j = int(ii[q]), int(jj[q])
+            ra, rb = route_of[i], route_of[j]
+            if ra == rb:
+                continue
+            a, b = routes[ra], routes[rb]
+            if i not in (a[0], a[-1]) or j not in (b[0], b[-1]):
+                continue
+            a2 = a if a[-1] == i else a[::-1]
+            b2 = b if b[0] == j else b[::-1]
+            t_in = inner[ra] + inner[rb] + float(leg[q])
+            if len(a2) > 1:        # the corners the join makes at i and at j
+                t_in += corner_penalty_s(p_amsl[a2[-2]], p_amsl[i], p_amsl[j], vehicle)
+            if len(b2) > 1:
+                t_in += corner_penalty_s(p_amsl[i], p_amsl[j], p_amsl[b2[1]], vehicle)
+            if t_in + ends_cost(a2[0], b2[-1]) > budget_s:
+                continue
+            merged = a2 + b2
+            routes[ra] = merged
+            inner[ra] = t_in
+            del routes[rb], inner[rb]
+            for v in b:
+                route_of[v] = ra
+    out_routes = []
+    for k in sorted(routes, key=lambda k: routes[k][0]):
+        r = routes[k]
+        a, b = r[0], r[-1]
+        fwd = t_out[:, a] + t_back[:, b]
+        rev = t_out[:, b] + t_back[:, a]
+        if rev.min() < fwd.min():
+            r = r[::-1]
+            h = int(np.argmin(rev))
+        else:
+            h = int(np.argmin(fwd))
+        out_routes.append((h, r))
+    return out_routes
+
+
+def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usable,
+                   per_leg_s, exact_s, repair, replan, alt_frame) -> Optional[list[Tour]]:
+    """The vantage points ``idx`` as savings routes (:func:`petal_routes`), each re-planned
+    by the planner from its launch point, made safe and timed from its items; a route
+    whose flight still exceeds ``usable`` is split by the route-first split. None when
+    nothing to plan."""
+    if len(idx) == 0:
+        return None
+    pts = vantage.points_m[idx]
+    g = np.asarray(terrain.ground_amsl(pts[:, 0], pts[:, 1]), float).reshape(-1)
+    p_amsl = np.column_stack([pts[:, :2], g + pts[:, 2]])
+    top_agl = float(poses[0][2])
+    speeds = [None] * len(idx)
+    outs, backs = zip(*[point_transits(p_amsl, speeds, xy, top_agl, terrain, vehicle)
+                        for xy in launches])
+    t_out, t_back = np.array(outs), np.array(backs)
+    best = None
+    budget = usable
+    for _attempt in range(3):
+        routes = petal_routes(p_amsl, t_out, t_back, vehicle, per_leg_s, budget)
+        planned = [_launched(replan(idx[np.asarray(r, int)], poses[h]), launches, h)
+                   for h, r in routes]
+        if repair is not None:
+            planned = list(repair(FleetPlan(tours=planned, mode="partition")).tours)
+        times = [exact_s(t) for t in planned]
+        out: list[Tour] = []
+        for t, x in zip(planned, times):
+            if x <= usable:
+                out.append(t)
+            else:
+                out.extend(_split_checked(t, terrain, vehicle, limits, vantage, poses, usable,
+                                          exact_s, repair, alt_frame, launches))
+        key = (len(out), sum(exact_s(t) for t in out))
+        if best is None or key < best[0]:
+            best = (key, out)
+        worst = max(times)
+        if worst <= usable:
+            break
+        # the estimate was short: plan the routes again to a budget tightened by it
+        budget *= usable / worst
+    return best[1]
+
+
+def _check_reachable(idx, vantage, terrain, vehicle, launches, poses, usable) -> None:
+    """EnduranceExceeded naming the vantage point of ``idx`` whose own out-and-back from
+    its cheapest launch point (take-off, straight out and back at cruise speed, landing)
+    does not fit ``usable``."""
+    if len(idx) == 0:
+        return
+    pts = vantage.points_m[idx]
+    g = np.asarray(terrain.ground_amsl(pts[:, 0], pts[:, 1]), float).reshape(-1)
+    p_amsl = np.column_stack([pts[:, :2], g + pts[:, 2]])
+    need = np.min([np.add(*point_transits(p_amsl, [None] * len(idx), xy, float(poses[0][2]),
+                                          terrain, vehicle)) for xy in launches], axis=0)
+    k = int(np.argmax(need))
+    if need[k] <= usable:
+        return
+    x, y, alt = pts[k]
+    lon, lat = terrain.frame.to_wgs84(x, y)
+    where = f"lat {float(lat):.6f}, lon {float(lon):.6f}, {alt:.1f} m AGL"
+    homes = "home" if len(launches) == 1 else "its nearest launch point"
+    raise EnduranceExceeded(f"vantage point {int(idx[k])} ({where}) cannot be reached and "
+                            f"returned from within the usable endurance ({need[k]:.0f} s "
+                            f"needed from {homes} and back, {usable:.0f} s to plan with: "
+                            f"the usable endurance less {100 * TIME_MODEL_MARGIN:g} % model "
+                            f"margin): raise --endurance-min or lower --reserve-pct")
+
+
+def _launched(t: Tour, launches, h: int) -> Tour:
+    """``t`` flown from launch point h (0: home, no launch point of its own)."""
+    return replace(t, launch_xy_m=None if h == 0 else tuple(map(float, launches[h])))
 
 
 def remap_tour(tour: Tour, idx: np.ndarray) -> Tour:
@@ -349,9 +653,11 @@ def remap_tour(tour: Tour, idx: np.ndarray) -> Tour:
     return replace(tour, waypoints=wps, order=[int(idx[i]) for i in tour.order])
 
 
-def _split_checked(tour, terrain, vehicle, limits, vantage, home, usable, exact_s, repair,
-                   alt_frame) -> list[Tour]:
-    t_out, C, t_back = run_costs(tour, terrain, vehicle, limits, alt_frame=alt_frame)
+def _split_checked(tour, terrain, vehicle, limits, vantage, poses, usable, exact_s, repair,
+                   alt_frame, launches=None) -> list[Tour]:
+    launches = launches or [tuple(terrain.home_xy_m)]
+    t_out, C, t_back = run_costs(tour, terrain, vehicle, limits, alt_frame=alt_frame,
+                                 launches_xy_m=launches)
     cut = _cuttable(tour)
     budget = usable
     for _attempt in range(8):
@@ -359,8 +665,10 @@ def _split_checked(tour, terrain, vehicle, limits, vantage, home, usable, exact_
             split = split_runs(t_out, C, t_back, budget, cut)
         except ValueError as exc:
             k = int(exc.args[0])
-            raise _unreachable(tour, k, t_out, t_back, usable, terrain) from None
-        parts = [sortie_tour(tour, i, j, home, vehicle) for i, j in split.runs]
+            raise _unreachable(tour, k, t_out.min(axis=0), t_back.min(axis=0), usable,
+                               terrain) from None
+        parts = [_launched(sortie_tour(tour, i, j, poses[h], vehicle), launches, h)
+                 for (i, j), h in zip(split.runs, split.homes)]
         if repair is not None:
             parts = list(repair(FleetPlan(tours=parts, mode="partition")).tours)
         times = [exact_s(p) for p in parts]
@@ -390,15 +698,17 @@ def _unreachable(tour, k, t_out, t_back, usable, terrain):
                              f"--endurance-min or lower --reserve-pct")
 
 
-def _improve(sorties, home, vehicle, usable, exact_s, repair, replan) -> list[Tour]:
-    """Each sortie re-planned from its own vantage points; kept when quicker and fitting."""
+def _improve(sorties, launches, poses, vehicle, usable, exact_s, repair, replan) -> list[Tour]:
+    """Each sortie re-planned from its own vantage points and launch point; kept when
+    quicker and fitting."""
     out = []
     for t in sorties:
         cur = exact_s(t)
         if len(t.order) < 3:
             out.append(t)
             continue
-        new = replan(np.asarray(t.order, int))
+        h = launch_index(t, launches)
+        new = _launched(replan(np.asarray(t.order, int), poses[h]), launches, h)
         if repair is not None:
             new = repair(FleetPlan(tours=[new], mode="single")).tours[0]
         s = exact_s(new)

@@ -146,6 +146,9 @@ class Tour:
     time_lower_bound_s: Optional[float] = None
     path_repair: Optional[dict] = None
     take_off_top_m: Optional[np.ndarray] = None
+    #: the launch point (x, y) this tour takes off from and returns to when not the
+    #: terrain's home (a sortie from another ``role: home`` point; mission/sorties.py)
+    launch_xy_m: Optional[tuple] = None
 
 
 @dataclass(frozen=True)
@@ -156,7 +159,9 @@ class Sortie:
     missions); ``start_s`` is when it takes off, from the start of the schedule (each
     aircraft flies its sorties back to back with a battery swap between two);
     ``duration_s`` its whole-flight time from its written items; ``energy_fraction`` the
-    share of a full battery it uses; ``vantage_indices`` the vantage points it visits."""
+    share of a full battery it uses; ``vantage_indices`` the vantage points it visits;
+    ``home`` the launch point it flies from and back to (1: the terrain's home, k: its k-th
+    ``role: home`` point, ``Terrain.launches_xy_m``)."""
 
     uav: int
     index: int
@@ -165,6 +170,7 @@ class Sortie:
     duration_s: float
     energy_fraction: float
     vantage_indices: tuple = ()
+    home: int = 1
 
 
 @dataclass(frozen=True)
@@ -228,8 +234,10 @@ class Mission:
     sortie: Optional[int] = None
 
 
-def home_pose_m(terrain: Terrain, vantage: VantageSet) -> np.ndarray:
-    """The point above the launch point that the take-off climbs to (x, y, alt AGL):
-    the lowest vantage altitude, so the first leg never descends below the survey band."""
+def home_pose_m(terrain: Terrain, vantage: VantageSet, launch_xy_m=None) -> np.ndarray:
+    """The point above the launch point (default: home) that the take-off climbs to
+    (x, y, alt AGL): the lowest vantage altitude, so the first leg never descends below
+    the survey band."""
     alt = float(np.min(vantage.alt_m)) if len(vantage) else 0.0
-    return np.array([terrain.home_xy_m[0], terrain.home_xy_m[1], alt])
+    x, y = terrain.home_xy_m if launch_xy_m is None else launch_xy_m
+    return np.array([float(x), float(y), alt])

@@ -49,6 +49,14 @@ class Terrain:
     ground_amsl_m: float = 0.0
     elevation: Optional[ElevationFn] = field(default=None, compare=False)
     dem_resolution_m: Optional[float] = None
+    #: every launch point when the input has several ``role: home`` points (the first is
+    #: ``home_xy_m``); empty: home is the only one
+    launch_points_xy_m: tuple = ()
+
+    @property
+    def launches_xy_m(self) -> tuple:
+        """The launch points sorties may fly from, home first."""
+        return tuple(self.launch_points_xy_m) or (tuple(self.home_xy_m),)
 
     @property
     def region(self) -> MultiPolygon | Polygon:

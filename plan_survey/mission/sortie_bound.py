@@ -1,0 +1,200 @@
+"""A proven lower bound on the number of sorties (and on their total flight time) that any
+plan needs to visit a set of vantage points from one or several launch points within a
+usable endurance (issue 15; docs/endurance.md).
+
+**Model.** A sortie takes off at a launch point, flies a closed walk over the ground (the
+horizontal projection of its legs) through some vantage points and back to the same
+launch point, and lands. Its whole-flight time is at least
+
+    o + L / v,
+
+L the length of the walk's ground track, v the top horizontal speed (a multirotor's
+``v_hor_m_s`` caps every commanded speed; a fixed wing flies at its airspeed, still air),
+o the part of the flight with no horizontal progress: a multirotor climbs vertically to at
+least ``min_alt_m`` and descends at least ``RTL_MIN_ALT_M`` over home, each rest to rest
+at (v_ver, a_ver); a fixed wing spirals down over home from at least ``min_alt_m`` at v_ver
+(its climb-out flies on, so it counts nothing). Every term of
+:func:`~.flight_time.mission_flight_time` is at least its part of this (legs slowed at
+corners, climbs, holds and accelerations only add), and the battery use is at least the
+flight time, so a sortie within the usable endurance U has a walk of at most
+``Lcap = v·(U − o)``. (The walk starts and ends at rest, which the bound ignores.)
+
+**The bound.** Let h_i be vantage point i's ground distance to its nearest launch point and
+D_ρ = {points within ρ of some launch point} (the "inside"; F_ρ the points outside it).
+Split each walk at the boundary of D_ρ. Every visit of a point has two legs of the walk
+(a point visited several times: take one visit); give each point a share of them that no
+other point's share overlaps:
+
+* point i outside (i ∈ F_ρ): of a leg to another point j ∈ F_ρ, half of that leg's part
+  outside D_ρ, which is at least ``min(d_ij, (h_i − ρ) + (h_j − ρ)) / 2`` (if the leg
+  enters D_ρ it first covers the ≥ h_i − ρ to the boundary, and the ≥ h_j − ρ from it);
+  of a leg to an inside point or to a launch point, its whole part outside, ≥ h_i − ρ;
+* point i inside: of a leg to another inside point j, half of its part inside D_ρ, at least
+  ``min(d_ij, (ρ − h_i) + (ρ − h_j)) / 2`` (the disk of radius ρ − h_i around i is in D_ρ;
+  with one launch point D_ρ is convex and this is d_ij / 2); of a leg to an outside point,
+  its whole part inside, ≥ ρ − h_i; of a leg to a launch point, the whole leg, ≥ h_i.
+
+With m_i the least of i's candidate shares, each of its two legs gives at least m_i, so the
+walks' total length outside D_ρ is at least W_out(ρ) = Σ_{i∈F_ρ} 2·m_i and inside at least
+W_in(ρ) = Σ_{i∉F_ρ} 2·m_i. A sortie that reaches F_ρ flies at least 2ρ inside D_ρ (out from
+its launch point to distance ρ and back), so at most Lcap − 2ρ outside it: at least
+k_F = ⌈W_out / (Lcap − 2ρ)⌉ sorties reach F_ρ. The total inside length is at least
+max(W_in, 2ρ·k_F), so the total length is at least Λ(ρ) = W_out + max(W_in, 2ρ·k_F) and
+
+    k ≥ max(k_F, ⌈Λ(ρ) / Lcap⌉)   for every ρ in [0, Lcap / 2),
+
+and the total flight time of the k sorties is at least k·o + Λ(ρ)/v. At ρ = 0 this is the
+"area" bound (all the survey's length over one battery's); at larger ρ it charges the
+unavoidable transits out to the far points and back. A point with 2·h_i > Lcap cannot be
+reached at all. :func:`sortie_lower_bound` evaluates it on a grid of ρ and keeps the best.
+tests/test_sortie_bound.py checks it against brute-forced optima of tiny instances.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from ..models import FixedWing, Limits, Vehicle
+
+
+@dataclass(frozen=True)
+class SortieBound:
+    """``sorties``: no plan within the usable endurance has fewer; ``total_time_s``: their
+    total whole-flight time is at least this; ``rho_m`` the radius that gave it;
+    ``overhead_s`` the o and ``walk_cap_m`` the Lcap of the docstring; ``reachable``
+    False when some point cannot be reached and returned from at all."""
+
+    sorties: int
+    total_time_s: float
+    rho_m: float
+    overhead_s: float
+    walk_cap_m: float
+    reachable: bool = True
+
+    def makespan_s(self, uavs: int, swap_s: float = 0.0, longest_s: float = 0.0) -> float:
+        """No schedule of these sorties on ``uavs`` aircraft ends sooner: the total flight
+        time and the at least k − N battery swaps shared evenly, and the longest sortie."""
+        n = max(1, int(uavs))
+        return max((self.total_time_s + max(self.sorties - n, 0) * swap_s) / n, longest_s)
+
+
+def _rest_to_rest_s(length_m: float, v: float, a: float) -> float:
+    if length_m <= 0.0:
+        return 0.0
+    if length_m <= v * v / a:
+        return 2.0 * math.sqrt(length_m / a)
+    return length_m / v + v / a
+
+
+def overhead_s(vehicle: Vehicle, limits: Limits) -> float:
+    """o of the module docstring: the least time of a flight spent without horizontal
+    progress (take-off climb and landing)."""
+    from .flight_time import RTL_MIN_ALT_M
+
+    if isinstance(vehicle, FixedWing):
+        return float(limits.min_alt_m) / float(vehicle.v_ver_m_s)
+    v, a = float(vehicle.v_ver_m_s), float(vehicle.a_ver_m_s2)
+    return _rest_to_rest_s(float(limits.min_alt_m), v, a) + _rest_to_rest_s(RTL_MIN_ALT_M, v, a)
+
+
+def top_speed_m_s(vehicle: Vehicle) -> float:
+    return float(vehicle.cruise_speed_m_s)
+
+
+def _nearest_other(xy: np.ndarray) -> np.ndarray:
+    """Distance from each point to its nearest other point (inf if alone)."""
+    n = len(xy)
+    if n < 2:
+        return np.full(n, np.inf)
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(xy).query(xy, k=2)
+    return np.asarray(d[:, 1], float)
+
+
+def _min_other(values: np.ndarray, pick_max: bool = False) -> np.ndarray:
+    """For each i, the least (or greatest) of the values of the others (inf / -inf)."""
+    n = len(values)
+    if n < 2:
+        return np.full(n, -np.inf if pick_max else np.inf)
+    v = -values if pick_max else values
+    order = np.argsort(v, kind="stable")
+    first, second = v[order[0]], v[order[1]]
+    out = np.full(n, first)
+    out[order[0]] = second
+    return -out if pick_max else out
+
+
+def walk_bound(points_xy_m: np.ndarray, homes_xy_m: np.ndarray, walk_cap_m: float,
+               rho_m: float) -> tuple[int, float]:
+    """(k, Λ) of the module docstring at one ρ: at least k walks of length ≤ walk_cap_m,
+    of total length at least Λ (m). k = 0 when there are no points."""
+    p = np.asarray(points_xy_m, float).reshape(-1, 2)
+    homes = np.asarray(homes_xy_m, float).reshape(-1, 2)
+    if len(p) == 0:
+        return 0, 0.0
+    h = np.min(np.hypot(p[:, None, 0] - homes[None, :, 0],
+                        p[:, None, 1] - homes[None, :, 1]), axis=1)
+    rho = float(rho_m)
+    out = h >= rho
+    w_out = 0.0
+    if out.any():
+        po, ho = p[out], h[out]
+        cand = np.minimum(_nearest_other(po), ho - 2 * rho + _min_other(ho)) / 2.0
+        m = np.minimum(ho - rho, cand)
+        w_out = float(2.0 * m.sum())
+    w_in = 0.0
+    if (~out).any():
+        pi, hi = p[~out], h[~out]
+        cand = np.minimum(_nearest_other(pi), 2 * rho - hi - _min_other(hi, pick_max=True)) / 2.0
+        m = np.minimum(hi, cand)
+        if out.any():
+            m = np.minimum(m, rho - hi)
+        w_in = float(2.0 * m.sum())
+    room = walk_cap_m - 2.0 * rho
+    if out.any():
+        if room <= 0:
+            return 10 ** 9, math.inf
+        k_f = int(math.ceil(w_out / room - 1e-9))
+    else:
+        k_f = 0
+    total = w_out + max(w_in, 2.0 * rho * k_f)
+    k = max(k_f, int(math.ceil(total / walk_cap_m - 1e-9)), 1)
+    return k, total
+
+
+def sortie_lower_bound(points_xy_m: np.ndarray, homes_xy_m: Sequence, vehicle: Vehicle,
+                       limits: Limits, usable_s: Optional[float] = None,
+                       grid: int = 48) -> SortieBound:
+    """The bound of the module docstring for the vantage points' ground positions, the
+    launch points and the usable endurance (default: the vehicle's)."""
+    usable = float(vehicle.usable_endurance_s if usable_s is None else usable_s)
+    o = overhead_s(vehicle, limits)
+    v = top_speed_m_s(vehicle)
+    cap = v * (usable - o)
+    p = np.asarray(points_xy_m, float).reshape(-1, 2)
+    homes = np.asarray(homes_xy_m, float).reshape(-1, 2)
+    if len(p) == 0:
+        return SortieBound(0, 0.0, 0.0, o, cap)
+    h = np.min(np.hypot(p[:, None, 0] - homes[None, :, 0],
+                        p[:, None, 1] - homes[None, :, 1]), axis=1)
+    if not math.isfinite(cap):
+        return SortieBound(1, o + float(2 * h.max()) / v, 0.0, o, cap)
+    if cap <= 0 or 2.0 * float(h.max()) > cap:
+        return SortieBound(10 ** 9, math.inf, 0.0, o, cap, reachable=False)
+    rhos = np.unique(np.concatenate([[0.0], np.quantile(h, np.linspace(0, 1, grid)),
+                                     np.linspace(0, min(float(h.max()), cap / 2), grid)]))
+    rhos = rhos[rhos < cap / 2]
+    best_k, best_rho, best_len = 0, 0.0, 0.0
+    for rho in rhos:
+        k, total = walk_bound(p, homes, cap, float(rho))
+        if k > best_k:
+            best_k, best_rho = k, float(rho)
+        best_len = max(best_len, total)
+    k, rho = best_k, best_rho
+    # every sortie's overhead, and the walks' least total length at the top speed
+    total_s = k * o + best_len / v
+    return SortieBound(int(k), float(total_s), rho, o, cap)

@@ -1,0 +1,95 @@
+"""The sortie lower bound (mission/sortie_bound.py) never exceeds the optimum: on tiny
+instances every partition of the points into sorties is tried, each sortie's shortest closed
+walk from its best launch point found over all orders, and the fewest sorties within the
+walk budget (and the least total time of any feasible plan) compared with the bound."""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from plan_survey.mission.sortie_bound import sortie_lower_bound
+from plan_survey.mission.tours.multirotor.velocity import rest_to_rest_time_s
+from plan_survey.models import Limits, Multirotor
+
+LIMITS = Limits(min_alt_m=20.0, max_alt_m=40.0)
+
+
+def _shortest_walk(points, home, subset):
+    best = math.inf
+    for perm in itertools.permutations(subset):
+        path = [home] + [points[i] for i in perm] + [home]
+        best = min(best, sum(math.dist(a, b) for a, b in zip(path, path[1:])))
+    return best
+
+
+def _optimum(points, homes, vehicle, usable_s):
+    """(fewest sorties, least total o + L/v over every feasible plan), by brute force."""
+    v = vehicle.v_hor_m_s
+    o = (rest_to_rest_time_s(LIMITS.min_alt_m, vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
+         + rest_to_rest_time_s(10.0, vehicle.v_ver_m_s, vehicle.a_ver_m_s2))
+    n = len(points)
+    time_of = {}
+    for mask in range(1, 1 << n):
+        subset = [i for i in range(n) if mask >> i & 1]
+        t = o + min(_shortest_walk(points, h, subset) for h in homes) / v
+        if t <= usable_s:
+            time_of[mask] = t
+    # fewest sorties / least total time covering every point once: DP over masks
+    full = (1 << n) - 1
+    fewest = [math.inf] * (1 << n)
+    least = [math.inf] * (1 << n)
+    fewest[0] = least[0] = 0.0
+    for mask in range(1, full + 1):
+        low = mask & -mask            # the sortie holding the lowest point of the mask
+        sub = mask
+        while sub:
+            if sub & low and sub in time_of:
+                rest = mask ^ sub
+                fewest[mask] = min(fewest[mask], fewest[rest] + 1)
+                least[mask] = min(least[mask], least[rest] + time_of[sub])
+            sub = (sub - 1) & mask
+    return fewest[full], least[full]
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_bound_is_at_most_the_brute_force_optimum(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 7))
+    points = [tuple(p) for p in rng.uniform(0, 600, (n, 2))]
+    homes = [tuple(rng.uniform(0, 600, 2)) for _ in range(1 + seed % 2)]
+    vehicle = Multirotor()
+    far = max(min(math.dist(p, h) for h in homes) for p in points)
+    # a budget between the farthest out-and-back and a little more than one tour
+    usable = 40.0 + (2 * far + rng.uniform(0.05, 1.5) * far) / vehicle.v_hor_m_s
+    fewest, least = _optimum(points, homes, vehicle, usable)
+    assert math.isfinite(fewest)
+    b = sortie_lower_bound(np.array(points), np.array(homes), vehicle, LIMITS, usable_s=usable)
+    assert b.reachable
+    assert 1 <= b.sorties <= fewest
+    assert b.total_time_s <= least + 1e-6
+
+
+def test_bound_charges_the_transits_to_far_points():
+    """A ring of points far from home: the area bound alone says few sorties; every sortie
+    there pays ~2R of transit, and the bound sees it."""
+    vehicle = Multirotor()
+    ang = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    r = 2000.0
+    pts = np.column_stack([r * np.cos(ang), r * np.sin(ang)])
+    usable = 500.0          # walk cap ≈ 4.9 km: 2R = 4 km of it is transit
+    b = sortie_lower_bound(pts, np.array([[0.0, 0.0]]), vehicle, LIMITS, usable_s=usable)
+    ring_m = 2 * np.pi * r
+    area_only = math.ceil((ring_m + 2 * r) / b.walk_cap_m)
+    assert b.rho_m > 0
+    assert b.sorties > area_only
+    # and it is still achievable by arcs: each of length cap − 2R along the ring
+    assert b.sorties <= math.ceil(ring_m / (b.walk_cap_m - 2 * r)) + 1
+
+
+def test_a_point_out_of_reach_is_unreachable():
+    b = sortie_lower_bound(np.array([[0.0, 5000.0]]), np.array([[0.0, 0.0]]), Multirotor(),
+                           LIMITS, usable_s=300.0)
+    assert not b.reachable
