@@ -100,7 +100,11 @@ def case(name, terrain, camera, limits, endurance_min, uavs_list):
                                       "reserve_fraction": RESERVE})
     U = vehicle.usable_endurance_s
     k_tour = max(1, math.ceil((T - o) / (U - o)))
-    bound = sortie_lower_bound(plan1.vantage.xy_m, terrain.launches_xy_m, vehicle, limits)
+    # every flight climbs to at least the lowest vantage altitude (and, on flat ground,
+    # returns from at least that height): sortie_bound's docstring
+    low = float(plan1.vantage.alt_m.min())
+    bound = sortie_lower_bound(plan1.vantage.xy_m, terrain.launches_xy_m, vehicle, limits,
+                               climb_m=low, descend_m=low if terrain.is_flat else None)
     k_lb = bound.sorties
     for uavs in uavs_list:
         lb_span = bound.makespan_s(uavs, SWAP_S)
@@ -110,7 +114,8 @@ def case(name, terrain, camera, limits, endurance_min, uavs_list):
                                uavs=uavs, fleet="partition", swap_s=SWAP_S)
         except EnduranceExceeded as exc:
             rows.append(f"| {name} | {endurance_min:g} | {uavs} | exit 3: {exc} "
-                        f"| {k_lb} | | {k_tour} | | | | | | | | | |")
+                        f"| {k_lb if bound.reachable else 'none (out of reach)'} | | "
+                        f"{k_tour} | | | | | | | | | |")
             print(rows[-1], flush=True)
             continue
         wall = time.perf_counter() - t0

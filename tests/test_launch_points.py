@@ -85,5 +85,13 @@ def test_sorties_fly_from_both_launch_points_within_endurance(strip, tmp_path, c
     assert flown["waypoints_reached"] == flown["waypoints_total"]
     assert flown["battery_min_fraction"] >= 0.2 - 0.02
     assert flown["battery_failsafes"] == 0
+    # each sortie flown from its own home within 10 % of its planned whole flight (the
+    # simulator flies round r = every UAV's r-th sortie, in the schedule's order)
+    rounds = [s for r in sorted({s["index"] for s in sorties}) for s in sorties
+              if s["index"] == r]
+    assert len(flown["sorties_flown"]) == len(rounds)
+    for s, f in zip(rounds, flown["sorties_flown"]):
+        assert f["uav"] == s["uav"]
+        assert abs(f["flown_s"] - s["duration_s"]) <= 0.10 * f["flown_s"], (s, f)
     assert "from home 1" in summary and "from home 2" in summary
     assert "from home 2" in (out / "plan.html").read_text()

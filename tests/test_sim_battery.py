@@ -112,6 +112,15 @@ def test_examples_split_at_five_minutes_never_fly_into_the_reserve(name, tmp_pat
         assert flown["coverage_fraction"] == 1.0
     assert flown["battery_min_fraction"] >= 0.2, flown.get("sorties_flown")
     assert flown["battery_failsafes"] == 0
+    # each sortie's planned whole flight within 10 % of its flown time (the simulator flies
+    # round r = every UAV's r-th sortie, in the schedule's order)
+    sorties = report["sorties"]
+    rounds = [s for r in sorted({s["index"] for s in sorties}) for s in sorties
+              if s["index"] == r]
+    assert len(flown["sorties_flown"]) == len(rounds)
+    for s, f in zip(rounds, flown["sorties_flown"]):
+        assert f["uav"] == s["uav"]
+        assert abs(f["flown_s"] - s["duration_s"]) <= 0.10 * f["flown_s"], (s, f)
 
 
 @pytest.mark.slow

@@ -93,3 +93,30 @@ def test_a_point_out_of_reach_is_unreachable():
     b = sortie_lower_bound(np.array([[0.0, 5000.0]]), np.array([[0.0, 0.0]]), Multirotor(),
                            LIMITS, usable_s=300.0)
     assert not b.reachable
+
+
+def test_planned_sorties_respect_the_bound_and_its_overhead(tmp_path):
+    """On a planned schedule: every written sortie spends at least the bound's o climbing
+    and landing (timed from its items), and there are at least as many sorties as the
+    bound says."""
+    from plan_survey import load_terrain, plan_survey
+    from plan_survey.mission.flight_time import mission_flight_time
+    from plan_survey.mission.sortie_bound import overhead_s
+    from plan_survey.models import Camera
+    from terrain_files import box_m, collection, feature, point, polygon, write
+
+    path = write(tmp_path, collection(feature(polygon(box_m(0, 0, 300, 200)), role="area"),
+                                      feature(point(-10, -10), role="home")))
+    terrain = load_terrain(path)
+    vehicle = Multirotor(v_hor_m_s=8.0, endurance_s=180.0, reserve_fraction=0.2)
+    plan = plan_survey(terrain, camera=Camera(fov_deg=90.0), vehicle=vehicle, limits=LIMITS,
+                       swap_s=60.0)
+    low = float(plan.vantage.alt_m.min())
+    o = overhead_s(vehicle, LIMITS, climb_m=low, descend_m=low)
+    for m in plan.missions:
+        ft = mission_flight_time(m, terrain, vehicle)
+        assert ft.takeoff_s + ft.landing_s >= o - 1e-9
+    b = sortie_lower_bound(plan.vantage.xy_m, terrain.launches_xy_m, vehicle, LIMITS,
+                           climb_m=low, descend_m=low)
+    assert 1 < b.sorties <= len(plan.fleet.sorties)
+    assert b.total_time_s <= sum(s.duration_s for s in plan.fleet.sorties)

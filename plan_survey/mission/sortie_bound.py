@@ -11,9 +11,13 @@ launch point, and lands. Its whole-flight time is at least
 L the length of the walk's ground track, v the top horizontal speed (a multirotor's
 ``v_hor_m_s`` caps every commanded speed; a fixed wing flies at its airspeed, still air),
 o the part of the flight with no horizontal progress: a multirotor climbs vertically to at
-least ``min_alt_m`` and descends at least ``RTL_MIN_ALT_M`` over home, each rest to rest
-at (v_ver, a_ver); a fixed wing spirals down over home from at least ``min_alt_m`` at v_ver
-(its climb-out flies on, so it counts nothing). Every term of
+least ``climb_m`` and descends at least ``descend_m`` over home, each rest to rest at
+(v_ver, a_ver); a fixed wing spirals down over home from at least ``descend_m`` at v_ver
+(its climb-out flies on, so it counts nothing). Defaults: ``min_alt_m`` and
+``RTL_MIN_ALT_M``, which every flight of :mod:`.items` climbs to and descends from. A
+caller may pass more when it holds for every flight: plan-survey's take-off climbs to its
+first waypoint's height, which is at least the lowest vantage altitude, and on flat ground
+the return flies home at the last waypoint's height, so it descends at least that too. Every term of
 :func:`~.flight_time.mission_flight_time` is at least its part of this (legs slowed at
 corners, climbs, holds and accelerations only add), and the battery use is at least the
 flight time, so a sortie within the usable endurance U has a walk of at most
@@ -89,18 +93,23 @@ def _rest_to_rest_s(length_m: float, v: float, a: float) -> float:
     return length_m / v + v / a
 
 
-def overhead_s(vehicle: Vehicle, limits: Limits) -> float:
+def overhead_s(vehicle: Vehicle, limits: Limits, climb_m: Optional[float] = None,
+               descend_m: Optional[float] = None) -> float:
     """o of the module docstring: the least time of a flight spent without horizontal
     progress (take-off climb and landing)."""
     from .flight_time import RTL_MIN_ALT_M
 
+    up = float(limits.min_alt_m if climb_m is None else climb_m)
+    down = max(float(RTL_MIN_ALT_M if descend_m is None else descend_m), RTL_MIN_ALT_M)
     if isinstance(vehicle, FixedWing):
-        return float(limits.min_alt_m) / float(vehicle.v_ver_m_s)
+        return down / float(vehicle.v_ver_m_s)
     v, a = float(vehicle.v_ver_m_s), float(vehicle.a_ver_m_s2)
-    return _rest_to_rest_s(float(limits.min_alt_m), v, a) + _rest_to_rest_s(RTL_MIN_ALT_M, v, a)
+    return _rest_to_rest_s(up, v, a) + _rest_to_rest_s(down, v, a)
 
 
 def top_speed_m_s(vehicle: Vehicle) -> float:
+    """The fastest a flight crosses the ground (m/s): the cruise speed (a multirotor's
+    commanded speeds are capped at v_hor, which is its cruise speed)."""
     return float(vehicle.cruise_speed_m_s)
 
 
@@ -168,11 +177,13 @@ def walk_bound(points_xy_m: np.ndarray, homes_xy_m: np.ndarray, walk_cap_m: floa
 
 def sortie_lower_bound(points_xy_m: np.ndarray, homes_xy_m: Sequence, vehicle: Vehicle,
                        limits: Limits, usable_s: Optional[float] = None,
-                       grid: int = 48) -> SortieBound:
+                       grid: int = 48, climb_m: Optional[float] = None,
+                       descend_m: Optional[float] = None) -> SortieBound:
     """The bound of the module docstring for the vantage points' ground positions, the
-    launch points and the usable endurance (default: the vehicle's)."""
+    launch points and the usable endurance (default: the vehicle's); ``climb_m``,
+    ``descend_m`` as there."""
     usable = float(vehicle.usable_endurance_s if usable_s is None else usable_s)
-    o = overhead_s(vehicle, limits)
+    o = overhead_s(vehicle, limits, climb_m, descend_m)
     v = top_speed_m_s(vehicle)
     cap = v * (usable - o)
     p = np.asarray(points_xy_m, float).reshape(-1, 2)

@@ -388,32 +388,34 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
         (kept if w <= usable else to_split).append(tour)
     idx = np.array(sorted({int(v) for t in to_split for v in t.order}), int)
     _check_reachable(idx, vantage, terrain, vehicle, launches, poses, usable)
-    # (1) the route-first split: each long tour cut where the returns cost least
-    candidates, names, failed = [], [], None
     per_point_s = [_per_leg_overhead_s(t, terrain, vehicle, limits, alt_frame)
                    for t in to_split]
+    candidates, names, failed = [], [], None
+    # (1) petals: the order chosen with the cuts (savings from the launch points)
+    petals = None
+    if replan is not None:
+        try:
+            petals = _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses,
+                                    usable, max(per_point_s, default=0.0), exact_s, repair,
+                                    replan, alt_frame, planner_name="sortie-petals")
+        except EnduranceExceeded as exc:
+            failed = exc
+    # (2) the route-first split: each long tour cut where the returns cost least
     try:
         dp: list[Tour] = []
         for tour in to_split:
             dp.extend(_split_checked(tour, terrain, vehicle, limits, vantage, poses, usable,
                                      exact_s, repair, alt_frame, launches))
-        if replan is not None:
+        # re-planning each sortie keeps its count: worth it only if the count can win
+        if replan is not None and (petals is None or len(dp) <= len(petals)):
             dp = _improve(dp, launches, poses, vehicle, usable, exact_s, repair, replan)
         candidates.append(dp)
         names.append("route-first split")
     except EnduranceExceeded as exc:   # the tour's own order leaves no cut (slow curves)
-        failed = exc
-    # (2) petals: the order chosen with the cuts (savings from the launch points)
-    if replan is not None:
-        try:
-            petals = _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses,
-                                    usable, max(per_point_s, default=0.0), exact_s, repair,
-                                    replan, alt_frame)
-        except EnduranceExceeded as exc:
-            petals, failed = None, failed or exc
-        if petals is not None:
-            candidates.append(petals)
-            names.append("petals")
+        failed = failed or exc
+    if petals is not None:
+        candidates.append(petals)
+        names.append("petals")
     if not candidates:
         raise failed
     times_of = [[exact_s(t) for t in c] for c in candidates]
@@ -574,7 +576,8 @@ def petal_routes(p_amsl: np.ndarray, t_out: np.ndarray, t_back: np.ndarray, vehi
 
 
 def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usable,
-                   per_leg_s, exact_s, repair, replan, alt_frame) -> Optional[list[Tour]]:
+                   per_leg_s, exact_s, repair, replan, alt_frame,
+                   planner_name: str = "petals") -> Optional[list[Tour]]:
     """The vantage points ``idx`` as savings routes (:func:`petal_routes`), each re-planned
     by the planner from its launch point, made safe and timed from its items; a route
     whose flight still exceeds ``usable`` is split by the route-first split. None when
@@ -593,8 +596,13 @@ def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usab
     budget = usable
     for _attempt in range(3):
         routes = petal_routes(p_amsl, t_out, t_back, vehicle, per_leg_s, budget)
-        planned = [_launched(replan(idx[np.asarray(r, int)], poses[h]), launches, h)
-                   for h, r in routes]
+        if isinstance(vehicle, FixedWing):   # its tours need the planner's turns
+            planned = [_launched(replan(idx[np.asarray(r, int)], poses[h]), launches, h)
+                       for h, r in routes]
+        else:
+            planned = [_launched(_route_tour(r, idx, vantage, p_amsl, t_out[h], t_back[h],
+                                             poses[h], vehicle, per_leg_s, planner_name),
+                                 launches, h) for h, r in routes]
         if repair is not None:
             planned = list(repair(FleetPlan(tours=planned, mode="partition")).tours)
         times = [exact_s(t) for t in planned]
@@ -614,6 +622,39 @@ def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usab
         # the estimate was short: plan the routes again to a budget tightened by it
         budget *= usable / worst
     return best[1]
+
+
+def _route_tour(route, idx, vantage, p_amsl, t_out, t_back, home_m, vehicle, per_leg_s,
+                planner_name) -> Tour:
+    """A multirotor sortie through the route's points (positions in ``idx``): their order
+    re-optimised as a closed tour from the launch point (:func:`~.tours.etsp.solve_tsp_matrix`
+    on the legs' estimated times, the launch point's legs at the mean of out and back),
+    flown in the cheaper direction, straight legs between the vantage points."""
+    from .tours.etsp import solve_tsp_matrix
+    from .types import PlannerStatus, TourWaypoint
+
+    r = np.asarray(route, int)
+    m = len(r)
+    if m > 2:
+        q = p_amsl[r]
+        D = np.zeros((m + 1, m + 1))
+        ii, jj = np.triu_indices(m, 1)
+        D[ii + 1, jj + 1] = leg_estimate_s(q[ii], q[jj], vehicle) + per_leg_s
+        D[jj + 1, ii + 1] = D[ii + 1, jj + 1]
+        D[0, 1:] = D[1:, 0] = 0.5 * (t_out[r] + t_back[r])
+        order = solve_tsp_matrix(D, start=0)
+        r = r[np.asarray(order[1:], int) - 1]
+    if m > 1 and t_out[r[-1]] + t_back[r[0]] < t_out[r[0]] + t_back[r[-1]]:
+        r = r[::-1]
+    pts = vantage.points_m[idx[r]]
+    wps = [TourWaypoint(float(x), float(y), float(z), vantage_index=int(v))
+           for (x, y, z), v in zip(pts, idx[r])]
+    home = np.asarray(home_m, float)
+    path = np.vstack([home, pts, home])
+    return Tour(path_m=path, waypoints=wps, order=[int(v) for v in idx[r]],
+                length_m=float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()),
+                time_s=float("nan"), planner=planner_name, status=PlannerStatus.APPROXIMATE,
+                notes={"sortie_petal": True})
 
 
 def _check_reachable(idx, vantage, terrain, vehicle, launches, poses, usable) -> None:
