@@ -113,10 +113,13 @@ def test_examples_split_at_five_minutes_never_fly_into_the_reserve(name, tmp_pat
     assert flown["battery_min_fraction"] >= 0.2, flown.get("sorties_flown")
     assert flown["battery_failsafes"] == 0
     # each sortie's planned whole flight within 10 % of its flown time (the simulator flies
-    # round r = every UAV's r-th sortie, in the schedule's order)
+    # round r = every UAV's r-th sortie, in the schedule's order); a plan that fits one
+    # flight is flown as without an endurance (tests/test_flight_time.py checks that one)
     sorties = report["sorties"]
     rounds = [s for r in sorted({s["index"] for s in sorties}) for s in sorties
               if s["index"] == r]
+    if len(sorties) == 1:
+        return
     assert len(flown["sorties_flown"]) == len(rounds)
     for s, f in zip(rounds, flown["sorties_flown"]):
         assert f["uav"] == s["uav"]
