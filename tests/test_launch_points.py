@@ -95,3 +95,28 @@ def test_sorties_fly_from_both_launch_points_within_endurance(strip, tmp_path, c
         assert abs(f["flown_s"] - s["duration_s"]) <= 0.10 * f["flown_s"], (s, f)
     assert "from home 1" in summary and "from home 2" in summary
     assert "from home 2" in (out / "plan.html").read_text()
+
+
+@pytest.mark.slow
+def test_fixed_wing_sorties_from_two_launch_points(tmp_path):
+    from plan_survey import plan_survey
+    from plan_survey.models import Camera, FixedWing, Limits
+
+    path = write(tmp_path, collection(feature(polygon(box_m(0, 0, 1200, 1000)), role="area"),
+                                      feature(point(-10, -10), role="home"),
+                                      feature(point(1210, 1010), role="home")))
+    terrain = load_terrain(path)
+    plane = FixedWing(speed_m_s=15.0, turn_radius_m=25.0, endurance_s=300.0,
+                      reserve_fraction=0.2)
+    plan = plan_survey(terrain, camera=Camera(fov_deg=90.0), vehicle=plane,
+                       limits=Limits(min_alt_m=30.0, max_alt_m=60.0))
+    assert plan.path_safety.certified
+    assert {s.home for s in plan.fleet.sorties} == {1, 2}
+    visited = sorted(v for s in plan.fleet.sorties for v in s.vantage_indices)
+    assert visited == list(range(len(plan.vantage)))
+    for s in plan.fleet.sorties:
+        m = plan.missions[s.tour]
+        hx, hy = terrain.launches_xy_m[s.home - 1]
+        x, y = terrain.frame.to_local(m.home_lon_deg, m.home_lat_deg)
+        assert math.hypot(x - hx, y - hy) < 0.5
+        assert mission_flight_time(m, terrain, plane).total_s <= plane.usable_endurance_s
