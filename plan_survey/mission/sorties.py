@@ -503,7 +503,7 @@ def _per_leg_overhead_s(tour, terrain, vehicle, limits, alt_frame) -> float:
 
 
 def petal_routes(p_amsl: np.ndarray, t_out: np.ndarray, t_back: np.ndarray, vehicle: Vehicle,
-                 per_leg_s: float, budget_s: float, neighbours: int = 24
+                 per_leg_s: float, budget_s: float, neighbours: int = 24, shape: float = 1.0
                  ) -> list[tuple[int, list[int]]]:
     """Routes from launch points through the points, each estimated within ``budget_s``
     (Clarke–Wright savings, the classic construction for distance-constrained vehicle
@@ -511,7 +511,8 @@ def petal_routes(p_amsl: np.ndarray, t_out: np.ndarray, t_back: np.ndarray, vehi
     neighbours are taken in order of the return legs they save while the joined route's
     estimate fits). A route's estimate is its cheapest launch point h and direction:
     t_out[h, first] + Σ legs (:func:`leg_estimate_s` + per_leg_s) + t_back[h, last].
-    ``t_out``, ``t_back``: (launch points, points). Returns [(launch point, point order)]."""
+    ``t_out``, ``t_back``: (launch points, points); ``shape`` the generalised savings'
+    weight of the join's leg. Returns [(launch point, point order)]."""
     from scipy.spatial import cKDTree
 
     n = len(p_amsl)
@@ -536,7 +537,9 @@ def petal_routes(p_amsl: np.ndarray, t_out: np.ndarray, t_back: np.ndarray, vehi
         leg = leg_estimate_s(p_amsl[ii], p_amsl[jj], vehicle) + per_leg_s
         ret = np.min(t_back, axis=0)
         out = np.min(t_out, axis=0)
-        save = ret[ii] + out[jj] - leg
+        # ``shape`` λ weighs the join's own leg (generalised savings: λ > 1 prefers joins
+        # of close neighbours, thinner petals)
+        save = ret[ii] + out[jj] - shape * leg
         for q in np.argsort(-save, kind="stable"):
             i, j = int(ii[q]), int(jj[q])
             ra, rb = route_of[i], route_of[j]
@@ -595,17 +598,31 @@ def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usab
     best = None
     budget = usable
     for _attempt in range(3):
-        routes = petal_routes(p_amsl, t_out, t_back, vehicle, per_leg_s, budget)
+        # generalised savings: of a few shapes, the routes the estimate says are fewest,
+        # then quickest
+        tries = []
+        for shape in PETAL_SHAPES:
+            rs = petal_routes(p_amsl, t_out, t_back, vehicle, per_leg_s, budget, shape=shape)
+            est = sum(_route_estimate_s(r, h, p_amsl, t_out, t_back, vehicle, per_leg_s)
+                      for h, r in rs)
+            tries.append((len(rs), est, shape, rs))
+        routes = min(tries, key=lambda x: x[:3])[3]
         if isinstance(vehicle, FixedWing):   # its tours need the planner's turns
             planned = [_launched(replan(idx[np.asarray(r, int)], poses[h]), launches, h)
                        for h, r in routes]
+            if repair is not None:
+                planned = list(repair(FleetPlan(tours=planned, mode="partition")).tours)
+            times = [exact_s(t) for t in planned]
         else:
-            planned = [_launched(_route_tour(r, idx, vantage, p_amsl, t_out[h], t_back[h],
-                                             poses[h], vehicle, per_leg_s, planner_name),
-                                 launches, h) for h, r in routes]
-        if repair is not None:
-            planned = list(repair(FleetPlan(tours=planned, mode="partition")).tours)
-        times = [exact_s(t) for t in planned]
+            def make(h, r):
+                t = _launched(_route_tour(r, idx, vantage, p_amsl, t_out[h], t_back[h],
+                                          poses[h], vehicle, per_leg_s, planner_name),
+                              launches, h)
+                if repair is not None:
+                    t = repair(FleetPlan(tours=[t], mode="partition")).tours[0]
+                return t, exact_s(t)
+            planned, times = _fit_routes(routes, make, idx, p_amsl, t_out, t_back, vehicle,
+                                         per_leg_s, usable)
         out: list[Tour] = []
         for t, x in zip(planned, times):
             if x <= usable:
@@ -622,6 +639,82 @@ def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usab
         # the estimate was short: plan the routes again to a budget tightened by it
         budget *= usable / worst
     return best[1]
+
+
+#: the generalised savings weights the petal split tries (1: Clarke–Wright's own)
+PETAL_SHAPES = (1.0, 0.8, 1.2, 1.5)
+
+
+def _fit_routes(routes, make, idx, p_amsl, t_out, t_back, vehicle, per_leg_s, usable):
+    """Routes whose exact flight (``make(h, r) -> (tour, s)``) overshoots ``usable`` give up
+    points — each time the one whose removal the estimate says saves most — until they fit;
+    the points given up are inserted where the estimate says it costs least into a route
+    that still fits with them (checked exactly), and what is left is routed again by
+    savings. Returns (tours, exact times); a tour may still exceed ``usable`` (the caller
+    splits it)."""
+    local = {int(v): k for k, v in enumerate(idx)}
+
+    def leg(a, b, h):     # a, b local indices; None: the launch point
+        if a is None:
+            return float(t_out[h, b])
+        if b is None:
+            return float(t_back[h, a])
+        return float(leg_estimate_s(p_amsl[a], p_amsl[b], vehicle)[0]) + per_leg_s
+
+    def order_of(t):
+        return [local[int(v)] for v in t.order]
+
+    done, pool = [], []
+    for h, r in routes:
+        t, x = make(h, r)
+        r = order_of(t)
+        while x > usable and len(r) > 1:
+            ext = [None] + r + [None]
+            save = [leg(ext[k], ext[k + 1], h) + leg(ext[k + 1], ext[k + 2], h)
+                    - leg(ext[k], ext[k + 2], h) for k in range(len(r))]
+            k = int(np.argmax(save))
+            pool.append(r[k])
+            r = r[:k] + r[k + 1:]
+            t, x = make(h, r)
+            r = order_of(t)
+        done.append([h, r, t, x])
+    left = []
+    for q in pool:
+        options = []
+        for n_d, (h, r, t, x) in enumerate(done):
+            if x > usable:
+                continue
+            ext = [None] + r + [None]
+            cost = min((leg(ext[k], q, h) + leg(q, ext[k + 1], h) - leg(ext[k], ext[k + 1], h),
+                        k) for k in range(len(r) + 1))
+            if x + cost[0] <= usable:
+                options.append((cost[0], n_d, cost[1]))
+        for _cost, n_d, k in sorted(options)[:3]:
+            h, r, _, _ = done[n_d]
+            t, x = make(h, r[:k] + [q] + r[k:])
+            if x <= usable:
+                done[n_d] = [h, order_of(t), t, x]
+                break
+        else:
+            left.append(q)
+    if left:
+        sub = np.asarray(left, int)
+        for h, r in petal_routes(p_amsl[sub], t_out[:, sub], t_back[:, sub], vehicle,
+                                 per_leg_s, usable):
+            t, x = make(h, [int(sub[k]) for k in r])
+            done.append([h, order_of(t), t, x])
+    return [d[2] for d in done], [d[3] for d in done]
+
+
+def _route_estimate_s(r, h, p_amsl, t_out, t_back, vehicle, per_leg_s) -> float:
+    """The savings estimate of route r from launch point h (s)."""
+    r = list(r)
+    t = float(t_out[h, r[0]] + t_back[h, r[-1]])
+    if len(r) > 1:
+        t += float((leg_estimate_s(p_amsl[r[:-1]], p_amsl[r[1:]], vehicle) + per_leg_s).sum())
+        t += sum(corner_penalty_s(p_amsl[r[k - 1]], p_amsl[r[k]], p_amsl[r[k + 1]], vehicle)
+                 for k in range(1, len(r) - 1))
+    return t
 
 
 def _route_tour(route, idx, vantage, p_amsl, t_out, t_back, home_m, vehicle, per_leg_s,
