@@ -13,6 +13,15 @@ the flights shared between the aircraft (docs/endurance.md).
   the programme by its excess and the split is redone.
 * **Improve**: a sortie's vantage points are re-planned as a tour of their own with the
   same planner; kept when it is quicker (and fits).
+* **Petals** (:func:`petal_routes`, :func:`_petal_sorties`): the order chosen with the
+  cuts — generalised Clarke–Wright savings from the launch points on an estimate of each
+  route's whole flight, each route re-ordered as its own closed tour (a fixed wing's
+  re-planned), timed from its items; overshooting routes give up points to routes that
+  still fit. Of the two splits the one with fewer sorties, then less total time, is kept.
+* **Launch points** (``Terrain.launches_xy_m``): every run and route flies from the launch
+  point that costs it least (``Tour.launch_xy_m``, ``Sortie.home``);
+  :func:`assign_with_launches` keeps each aircraft at one launch point when there are
+  enough aircraft.
 * **Assign** (:func:`assign_sorties`): sorties to ``uavs`` aircraft, each flying its
   sorties back to back with a battery swap between two, minimising the makespan: longest
   processing time first, then moves and swaps of single sorties while they lower it.
