@@ -332,7 +332,7 @@ def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
                  vehicle: Vehicle, limits: Limits, *, uavs: int, swap_s: float,
                  planner: str, seed: int, alt_frame: str, repair_paths: bool) -> FleetPlan:
     """Sorties within the vehicle's usable endurance (mission/sorties.py). A shared loop is
-    not split: its tours get ``notes['continuous_loop']`` (aircraft that keep it flown)."""
+    not split: its tours get ``continuous_loop`` (aircraft that keep it flown)."""
     from .mission import sorties as sorties_stage
 
     if fleet_plan.mode == "shared-loop":
@@ -410,7 +410,7 @@ def _shared_loop_endurance(fleet_plan, terrain, vehicle, limits, swap_s, alt_fra
                                     len(fleet_plan.tours))
     info = {"aircraft": need, "slots": len(fleet_plan.tours), "loop_period_s": loop_s,
             "transit_s": worst_transit, "usable_endurance_s": usable, "swap_s": swap_s}
-    tours = [replace(t, notes={**t.notes, "continuous_loop": info}) for t in fleet_plan.tours]
+    tours = [replace(t, continuous_loop=info) for t in fleet_plan.tours]
     return replace(fleet_plan, tours=tours)
 
 

@@ -113,10 +113,11 @@ def plan_feature_collection(terrain: Terrain, vantage: VantageSet, tours: Sequen
         p, tol = decimate_path(full)
         lon, lat = terrain.frame.to_wgs84(p[:, 0], p[:, 1])
         coords = [[float(a), float(b), float(c)] for a, b, c in zip(lon, lat, p[:, 2])]
-        extra = ({"sortie": int(tour.notes["sortie"])} if tour.notes.get("sortie") is not None
+        extra = ({"sortie": int(tour.sortie_number)} if tour.sortie_number is not None
                  else {})   # one of a UAV's several flights (mission/sorties.py)
+        uav = k if tour.uav_index is None else int(tour.uav_index)
         feats.append(_feature({"type": "LineString", "coordinates": coords}, role="tour",
-                              uav=int(tour.notes.get("uav", k)) + 1, planner=tour.planner,
+                              uav=uav + 1, planner=tour.planner,
                               length_m=tour.length_m, mission_time_s=tour.time_s,
                               simplified={"method": "Douglas-Peucker (3-D, metres)",
                                           "tolerance_m": tol, "vertices": len(p),

@@ -137,7 +137,7 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
         report["schedule_makespan_s"] = (
             None if not plan.fleet.sorties else round(float(max(
                 s.start_s + s.duration_s for s in plan.fleet.sorties)), 3))
-        loop = plan.fleet.tours[0].notes.get("continuous_loop") if plan.fleet.tours else None
+        loop = plan.fleet.tours[0].continuous_loop if plan.fleet.tours else None
         if loop is not None:
             report["fleet"]["continuous_loop"] = {
                 k: (round(v, 3) if isinstance(v, float) and v == v and abs(v) != float("inf")

@@ -100,7 +100,7 @@ def sortie_lines(plan: "SurveyPlan") -> list[str]:
                               f"{100.0 * s.energy_fraction:.0f} %"
                               + (f" from home {s.home}" if several else "") for s in ss)
             out.append(f"    uav-{uav}     {parts}")
-    loop = plan.fleet.tours[0].notes.get("continuous_loop") if plan.fleet.tours else None
+    loop = plan.fleet.tours[0].continuous_loop if plan.fleet.tours else None
     if loop is not None:
         need = loop["aircraft"]
         out.append("  endurance     " + (

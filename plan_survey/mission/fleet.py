@@ -284,7 +284,7 @@ def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
         notes = dict(tour.notes)
         notes.pop("path_t_s", None)
         notes.pop("path_speed_m_s", None)
-        notes.update({"uav": k, "start_offset_s": tau, "loop_period_s": T,
+        notes.update({"start_offset_s": tau, "loop_period_s": T,
                       "loop_path_m": rot, "loop_t_s": rot_t, "transit": transit,
                       "transit_in_s": t_in, "transit_out_s": t_out,
                       "lap_from_hover_s": lap_rest, "min_separation_m": best_sep})
@@ -294,7 +294,8 @@ def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
         tours.append(Tour(path_m=path, waypoints=all_wps, order=list(tour.order),
                           length_m=length, time_s=t_in + lap_rest + t_out,
                           planner=tour.planner + "+shared-loop", status=status_all,
-                          notes=notes, loop_slot=slot, path_repair=tour.path_repair))
+                          notes=notes, loop_slot=slot, path_repair=tour.path_repair,
+                          uav_index=k))
     # transit separation against UAVs already hovering at their start points
     tr_sep = math.inf
     for r_, k in enumerate(deploy):
@@ -480,9 +481,9 @@ def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Cal
     out = []
     for k, t in enumerate(tours):
         notes = dict(t.notes)
-        notes.update({"uav": k, "partition_method": name, "one_uav_time_s": one.time_s})
+        notes.update({"partition_method": name, "one_uav_time_s": one.time_s})
         out.append(replace(t, notes=notes, status=t.status if t.status != PlannerStatus.EXACT
-                           else status))
+                           else status, uav_index=k))
     return FleetPlan(tours=out, mode="partition", start_offsets_s=[0.0] * m,
                      revisit_period_s=makespan)
 

@@ -440,12 +440,12 @@ def plan_sorties(fleet_plan: FleetPlan, terrain, vehicle: Vehicle, limits: Limit
         for n_k, k in enumerate(sorted(group)):
             m = build_mission(sorties[k], terrain, vehicle, limits, alt_frame=alt_frame)
             ft = mission_flight_time(m, terrain, vehicle)
-            t = replace(sorties[k], notes={**sorties[k].notes, "uav": u,
+            t = replace(sorties[k], notes={**sorties[k].notes,
                                            "flight_time_s": ft.total_s,
                                            "sortie_split": choice,
                                            "uav_launch_point": None if at[u] is None
-                                           else at[u] + 1,
-                                           "sortie": n_k + 1 if len(group) > 1 else None})
+                                           else at[u] + 1},
+                        uav_index=u, sortie_number=n_k + 1 if len(group) > 1 else None)
             if not math.isfinite(t.time_s):
                 # a split run: its tour time between the points above home, from its items
                 t = replace(t, time_s=ft.legs_s + ft.return_s)

@@ -149,6 +149,14 @@ class Tour:
     #: the launch point (x, y) this tour takes off from and returns to when not the
     #: terrain's home (a sortie from another ``role: home`` point; mission/sorties.py)
     launch_xy_m: Optional[tuple] = None
+    #: the aircraft (0-based) the fleet or sortie stage gave this tour; None: the tour's
+    #: position in the fleet
+    uav_index: Optional[int] = None
+    #: 1-based number of this sortie among its aircraft's sorties; None: it flies one
+    sortie_number: Optional[int] = None
+    #: a shared loop under an endurance: how many aircraft keep it flown continuously
+    #: (``pipeline.with_sorties``; keys ``aircraft``, ``loop_s``, ``usable_s``, ...)
+    continuous_loop: Optional[dict] = None
 
 
 @dataclass(frozen=True)
