@@ -57,6 +57,19 @@ SAMPLE_STEP_M = PATH_MARGIN_M
 _GRAPH_QUAD_SEGS = 2
 #: how far (m) beyond a blocked leg's box the visibility graph looks for polygons
 _GRAPH_WINDOW_M = 400.0
+#: wider berths (m) tried for a multirotor's detours round corners, besides the least one: a
+#: turn on an arc of radius R is flown at up to √(a_hor·R), so a slightly longer detour on
+#: wider arcs is often quicker than one that hugs the keep-out and brakes at every corner
+WRAP_RADII_M = (6.0, 10.0, 16.0)
+#: corners per quarter circle of those wider berths (each a shaping waypoint)
+_WRAP_QUAD_SEGS = 4
+#: a detour may replace the stretch of the tour from up to this many shaping waypoints (and
+#: at most DETOUR_WINDOW_M of path) before a blocked leg to as many after it: joining the
+#: curve further away turns less sharply where it leaves and rejoins it
+DETOUR_WINDOW_WAYPOINTS = 8
+DETOUR_WINDOW_M = 80.0
+#: path (m) either side of a detour window over which candidate detours are timed
+_CONTEXT_M = 60.0
 
 
 @dataclass(frozen=True)
@@ -69,6 +82,7 @@ class RepairReport:
     raised_waypoints: int = 0
     moved_waypoints: int = 0
     dropped_waypoints: int = 0
+    replaced_waypoints: int = 0   # shaping waypoints a wider detour window replaced
     added_time_s: float = 0.0
     unrepaired: tuple = ()        # human-readable, one per leg that stayed unsafe
 
@@ -77,6 +91,7 @@ class RepairReport:
                 "detours": self.detours, "raised_waypoints": self.raised_waypoints,
                 "moved_waypoints": self.moved_waypoints,
                 "dropped_waypoints": self.dropped_waypoints,
+                "replaced_waypoints": self.replaced_waypoints,
                 "added_time_s": round(self.added_time_s, 3),
                 "unrepaired": list(self.unrepaired)}
 
@@ -255,14 +270,22 @@ def _chain_time_s(chain: Sequence[np.ndarray], vehicle: Vehicle,
 def rounded_polyline(chain: Sequence[np.ndarray], corner_radius_m: float,
                      step_m: float = 1.0) -> np.ndarray:
     """The polyline ``chain`` sampled every ≤ ``step_m`` with each interior corner replaced by
-    a quadratic curve that starts and ends ≤ ``corner_radius_m`` from it (how a multirotor
-    flies through a waypoint's acceptance sphere)."""
+    a quadratic curve (how a multirotor flies through a waypoint's acceptance sphere of
+    radius r = ``corner_radius_m``): cut back l along both legs, where the curve's apex,
+    l·sin(θ/2)/2 from the corner (θ the turn), passes within r/2 of it — the corner rule of
+    :func:`~..flight_time.corner_pass_speed_m_s` and of the simulator — and l ≤ 0.4 of
+    either leg. A gentle kink is so rounded over most of its legs, a sharp one within ~r."""
     pts = [np.asarray(p, float) for p in chain]
     out = [pts[0]]
     for k in range(1, len(pts) - 1):
         a, v, b = pts[k - 1], pts[k], pts[k + 1]
         la, lb = np.linalg.norm(v - a), np.linalg.norm(b - v)
-        r = min(corner_radius_m, 0.4 * la, 0.4 * lb)
+        if la <= 1e-9 or lb <= 1e-9:
+            out.append(v)
+            continue
+        cos_t = float(np.dot(v - a, b - v)) / (la * lb)
+        half_sin = math.sqrt(max(0.0, 0.5 * (1.0 - max(-1.0, min(1.0, cos_t)))))  # sin(θ/2)
+        r = min(corner_radius_m / max(half_sin, 1e-9), 0.4 * la, 0.4 * lb)
         if r <= 1e-6:
             out.append(v)
             continue
@@ -295,6 +318,27 @@ def _under_ceiling(chain, ko: KeepOut) -> bool:
 
 
 def _around_2d(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
+    """A short 2-D path a→b outside ``polygons``: the shortest path (visibility graph) round
+    the polygons that the straight line a→b meets, then round those and every polygon that
+    path meets, and so on until it meets no other (a graph over every polygon nearby is
+    quadratic in their corners); None if a or b is inside one or they are not connected."""
+    if not polygons:
+        return [np.asarray(a_xy), np.asarray(b_xy)]
+    inner = [p.buffer(-1e-3) for p in polygons]
+    tree = shapely.STRtree(inner)
+    line = shapely.LineString([a_xy, b_xy])
+    use = set(int(k) for k in tree.query(line, predicate="intersects"))
+    while True:
+        path = _around_2d_all(a_xy, b_xy, [polygons[k] for k in sorted(use)])
+        if path is None or len(path) < 2:
+            return path
+        more = set(int(k) for k in tree.query(shapely.LineString(path), predicate="intersects"))
+        if more <= use:
+            return path
+        use |= more
+
+
+def _around_2d_all(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
     """Shortest 2-D path a→b outside ``polygons`` (visibility graph over their corners);
     None if a or b is inside one or they are not connected."""
     if not polygons:
@@ -346,31 +390,33 @@ def _around_2d(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
     return [P[k] for k in reversed(path)]
 
 
-def _keep_out_polygons(a, b, ko: KeepOut, floor_amsl_m: float) -> list:
+def _keep_out_polygons(a, b, ko: KeepOut, floor_amsl_m: float, wrap_m: float = 0.0) -> list:
     """Buffered footprints of the obstacles that block at ``floor_amsl_m`` and the no-fly
-    zones, near the leg a→b."""
+    zones, near the leg a→b. With ``wrap_m`` every berth is at least that wide and its corners
+    finer (:data:`_WRAP_QUAD_SEGS`): a detour round them turns on arcs of that radius."""
     xmin, ymin = np.minimum(a[:2], b[:2]) - _GRAPH_WINDOW_M
     xmax, ymax = np.maximum(a[:2], b[:2]) + _GRAPH_WINDOW_M
     window = shapely.box(xmin, ymin, xmax, ymax)
-    circ = 1.0 / math.cos(math.pi / (4 * _GRAPH_QUAD_SEGS))
+    quad = _GRAPH_QUAD_SEGS if wrap_m <= 0 else _WRAP_QUAD_SEGS
+    circ = 1.0 / math.cos(math.pi / (4 * quad))
     polys = []
     if ko.obstacle_tree is not None:
-        r = (ko.c2_m + ko.w_m + 2 * ko.margin_m) * circ
+        r = max(ko.c2_m + ko.w_m + 2 * ko.margin_m, wrap_m) * circ
         for k in ko.obstacle_tree.query(window):
             if ko.tops_amsl_m[k] + ko.c2_m + ko.margin_m > floor_amsl_m:
-                polys.append(ko.footprints[k].buffer(r, quad_segs=_GRAPH_QUAD_SEGS))
+                polys.append(ko.footprints[k].buffer(r, quad_segs=quad))
     if ko.no_fly_tree is not None:
-        r = (ko.w_m + 2 * ko.margin_m) * circ
+        r = max(ko.w_m + 2 * ko.margin_m, wrap_m) * circ
         for k in ko.no_fly_tree.query(window):
-            polys.append(ko.no_fly[k].buffer(r, quad_segs=_GRAPH_QUAD_SEGS))
+            polys.append(ko.no_fly[k].buffer(r, quad_segs=quad))
     return polys
 
 
-def _around_chain(a, b, ko: KeepOut, z_amsl_m: Optional[float] = None):
+def _around_chain(a, b, ko: KeepOut, z_amsl_m: Optional[float] = None, wrap_m: float = 0.0):
     """Detour a→b around what blocks; altitude linear a→b, or flat at ``z_amsl_m`` (then with
-    a vertical climb at a and descent at b)."""
+    a vertical climb at a and descent at b); berths at least ``wrap_m`` wide."""
     floor = min(a[2], b[2]) if z_amsl_m is None else z_amsl_m
-    xy = _around_2d(a[:2], b[:2], _keep_out_polygons(a, b, ko, floor))
+    xy = _around_2d(a[:2], b[:2], _keep_out_polygons(a, b, ko, floor, wrap_m))
     if xy is None:
         return None
     if z_amsl_m is None:
@@ -511,52 +557,87 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     if over_home:
         home_end = np.array([hx, hy, max(pts[-1][2], take_off[2])])
     chain = [take_off, *pts, home_end]
+    n_chain = len(chain)
+    lap = None if slot is None else slot.lap_waypoint_range
+    fixed_orig = {hold} | (set(lap) if lap is not None else set())
+
+    def movable(j: int) -> bool:
+        """Chain point j may be left out of a detour window: a shaping waypoint (not the
+        take-off point, a vantage waypoint, the hold or a lap boundary, or the end)."""
+        if j <= 0 or j >= n_chain - 1:
+            return False
+        k, w = kept[j - 1]
+        return w.vantage_index is None and k not in fixed_orig
+
+    path0 = np.asarray(tour.path_m, float)
+    bounds = [0, *_path_indices(path0, np.array([[w.x_m, w.y_m, w.alt_m] for _, w in kept])),
+              len(path0) - 1]
+    prof0 = None
     climbs = detours = 0
-    added = estimate = 0.0
-    inserted: dict[int, list] = {}
-    if over_home:
-        inserted[len(chain) - 2] = [home_end]
-    for k in range(len(chain) - 1):
+    replaced: dict[tuple[int, int], list] = {}    # (s, e) chain window -> new points between
+    last_end = 0
+    k = 0
+    while k < n_chain - 1:
         a, b = chain[k], chain[k + 1]
         block = check_leg(a, b, ko)
         if not block.blocked:
+            k += 1
             continue
-        repl, kind = safe_chain(a, b, ko, vehicle, block)
-        if repl is None:
-            unrepaired.append(_leg_name(k, len(chain)) + ": " + kind)
+        if prof0 is None:
+            from ..tours.multirotor.velocity import speed_profile
+            prof0 = speed_profile(path0, vehicle)
+        best = _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko, vehicle,
+                            block)
+        if best is None:
+            _, why = safe_chain(a, b, ko, vehicle, block)
+            unrepaired.append(_leg_name(k, n_chain) + ": " + why)
+            k += 1
             continue
-        mid = repl[1:-1]
-        if k == len(chain) - 2 and mid:
-            mid = [*mid, b]   # end over home: the RTL from there is vertical
-        inserted[k] = mid
-        estimate += _chain_time_s(repl, vehicle, ko.limits.delta_m) - _leg_time_s(a, b, vehicle)
+        (s, e), mid, kind = best
+        replaced[(s, e)] = mid
         climbs += kind.startswith("climb")
         detours += kind.endswith("around")
-    if not inserted and not unrepaired and not moved and not dropped:
+        last_end = e
+        k = e
+    if over_home:   # end over home: the RTL from there is vertical
+        last = next(((s, e) for (s, e) in replaced if e == n_chain - 1), None)
+        if last is None:
+            replaced[(n_chain - 2, n_chain - 1)] = [home_end]
+            climbs += 1
+        elif replaced[last]:
+            replaced[last] = [*replaced[last], home_end]
+    dropped_in = {j for (s, e) in replaced for j in range(s + 1, e)}
+    if not replaced and not unrepaired and not moved and not dropped:
         return tour, RepairReport(legs_checked=len(wps) + 1)
-    if over_home and inserted.get(len(chain) - 2) == [home_end]:
-        climbs += 1
-    path = _splice_path(tour.path_m, [wps[k] for k, _ in kept], inserted, ko)
-    if inserted:
+    added = 0.0
+    path = _splice_windows(path0, bounds, replaced, ko)
+    if replaced:
         # the detours' cost under the velocity model, on the same footing as the tour's
         # own time: the spliced path against the planner's path, both from rest to rest
         from ..tours.multirotor.velocity import speed_profile
-        # (never below the detours' own estimate: rounding the junctions of a planner's
-        # polyline path can make the spliced profile quicker than the original)
+        # (never below the detours' own estimate, rest to rest over each window: rounding
+        # the junctions of a planner's coarse polyline path can make the spliced profile
+        # quicker than the original)
+        estimate = sum(_chain_time_s([chain[s], *mid, chain[e]], vehicle, ko.limits.delta_m)
+                       - _chain_time_s(chain[s:e + 1], vehicle, ko.limits.delta_m)
+                       for (s, e), mid in replaced.items())
         added = max(speed_profile(path, vehicle).time_s
-                    - speed_profile(np.asarray(tour.path_m, float), vehicle).time_s,
-                    estimate, 0.0)
+                    - speed_profile(path0, vehicle).time_s, estimate, 0.0)
     report = RepairReport(legs_checked=len(wps) + 1, climbs=climbs, detours=detours,
                           moved_waypoints=moved, dropped_waypoints=dropped,
+                          replaced_waypoints=len(dropped_in),
                           added_time_s=added, unrepaired=tuple(unrepaired))
-    # leg k of the chain ends at kept waypoint k (k < len(kept)); the last leg is the return
+    # chain point j ≥ 1 is kept waypoint j − 1; a window's new points go before its end
+    before_point = {e: mid for (s, e), mid in replaced.items()}
     new_wps: list[TourWaypoint] = []
     index_map = {}
-    for j, (k, w) in enumerate(kept):
-        new_wps.extend(_shaping_waypoint(ko, p) for p in inserted.get(j, []))
+    for j, (k, w) in enumerate(kept, start=1):
+        new_wps.extend(_shaping_waypoint(ko, p) for p in before_point.get(j, []))
+        if j in dropped_in:
+            continue
         index_map[k] = len(new_wps)
         new_wps.append(w)
-    new_wps.extend(_shaping_waypoint(ko, p) for p in inserted.get(len(kept), []))
+    new_wps.extend(_shaping_waypoint(ko, p) for p in before_point.get(n_chain - 1, []))
     notes = dict(tour.notes)
     if slot is not None:
         lap = slot.lap_waypoint_range
@@ -587,34 +668,124 @@ def _back_by(path: np.ndarray, i: int, dist_m: float, lo: int = 0,
     return k
 
 
-def _splice_path(path_m: np.ndarray, kept_original: Sequence[TourWaypoint], inserted: dict,
-                 ko: KeepOut) -> np.ndarray:
-    """The planner's sampled path (x, y, alt AGL) with each repaired leg's stretch replaced by
-    its detour (corners rounded within δ): the rest of the curve, and so its timing, is kept.
-    Leg j runs from kept waypoint j − 1 (the path's start for j = 0) to kept waypoint j (the
-    path's end for the return leg)."""
-    path = np.asarray(path_m, float)
-    idx = _path_indices(path, np.array([[w.x_m, w.y_m, w.alt_m] for w in kept_original]))
-    bounds = [0, *idx, len(path) - 1]
+def _splice_windows(path: np.ndarray, bounds: Sequence[int], replaced: dict,
+                    ko: KeepOut) -> np.ndarray:
+    """The planner's sampled path (x, y, alt AGL) with each detour window's stretch replaced
+    by its detour (corners rounded within δ): the rest of the curve, and so its timing, is
+    kept. Chain point j is path sample ``bounds[j]``; window (s, e) replaces the path from
+    chain point s to chain point e by the points ``replaced[(s, e)]`` (x, y, z AMSL)."""
     pieces, last = [], 0
-    for j in sorted(inserted):
-        i0, i1 = bounds[j], bounds[j + 1]
+    for (s, e) in sorted(replaced):
+        i0, i1 = bounds[s], bounds[e]
         if i1 < i0:
             continue
-        mid = [np.array([p[0], p[1], p[2] - float(ko.ground_amsl(p[0], p[1]))])
-               for p in inserted[j]]
-        # join the curve a little before and after, so that the junctions are rounded too
-        r = ko.limits.delta_m
-        a0 = _back_by(path, i0, 2 * r, lo=last)
-        b1 = _back_by(path, i1, -2 * r, hi=bounds[j + 2] if j + 2 < len(bounds) else None)
-        corners = [path[a0], path[i0], *mid, path[i1], path[b1]]
-        detour = rounded_polyline([c for k, c in enumerate(corners)
-                                   if k == 0 or np.linalg.norm(c - corners[k - 1]) > 1e-9], r)
+        nxt = [bounds[s2] for (s2, _) in replaced if s2 >= e]
+        a0, detour, b1 = _detour_piece(path, i0, i1, replaced[(s, e)], ko, last,
+                                       min(nxt) if nxt else None)
         pieces.append(path[last:a0])
         pieces.append(detour[:-1])
         last = b1
     pieces.append(path[last:])
     return np.vstack([p for p in pieces if len(p)])
+
+
+def _detour_piece(path: np.ndarray, i0: int, i1: int, mid_amsl: Sequence[np.ndarray],
+                  ko: KeepOut, lo: int = 0, hi: Optional[int] = None):
+    """(a0, the rounded detour from path[a0] to path[b1], b1): the detour's points joined to
+    the path a little before sample i0 and after sample i1, so the junctions are rounded."""
+    mid = [np.array([p[0], p[1], p[2] - float(ko.ground_amsl(p[0], p[1]))]) for p in mid_amsl]
+    r = ko.limits.delta_m
+    a0 = _back_by(path, i0, 2 * r, lo=lo)
+    b1 = _back_by(path, i1, -2 * r, hi=hi)
+    corners = [path[a0], path[i0], *mid, path[i1], path[b1]]
+    detour = rounded_polyline([c for k, c in enumerate(corners)
+                               if k == 0 or np.linalg.norm(c - corners[k - 1]) > 1e-9], r)
+    return a0, detour, b1
+
+
+def _detour_shapes(a: np.ndarray, b: np.ndarray, ko: KeepOut, block: LegBlock) -> list:
+    """Candidate replacements (kind, chain a → … → b) of the leg a→b: straight (if safe), the
+    climbs, the detours round what blocks (least berth and every :data:`WRAP_RADII_M`), and
+    the detour at the climb altitude."""
+    if not block.blocked:
+        return [("straight", [a, b])]
+    out = []
+    H = block.needed_amsl_m + 0.05   # a little above what the check needs (rounding)
+    if not block.no_fly and math.isfinite(H):
+        # ramp up to H where the leg first becomes unsafe, down after it last is: the leg
+        # only ever goes higher than before, so what was safe stays safe
+        t0, t1 = block.t_range
+        p0 = a + (b - a) * t0
+        p1 = a + (b - a) * t1
+        out.append(("climb", _dedupe([a, np.array([p0[0], p0[1], max(p0[2], H)]),
+                                      np.array([p1[0], p1[1], max(p1[2], H)]), b])))
+        out.append(("climb", _dedupe([a, np.array([a[0], a[1], max(a[2], H)]),
+                                      np.array([b[0], b[1], max(b[2], H)]), b])))
+    base = ko.c2_m + ko.w_m + 2 * ko.margin_m
+    for wrap in (0.0, *(r for r in WRAP_RADII_M if r > base)):
+        around = _around_chain(a, b, ko, wrap_m=wrap)
+        if around is not None:
+            out.append(("around", around))
+    if math.isfinite(H):
+        high = _around_chain(a, b, ko, z_amsl_m=max(H, a[2], b[2]))
+        if high is not None:
+            out.append(("climb+around", high))
+    return out
+
+
+def _windows(k: int, n_chain: int, last_end: int, movable, bounds, path) -> list:
+    """Detour windows (s, e) ∋ leg k: the leg itself, and the leg widened over shaping
+    waypoints either side (:data:`DETOUR_WINDOW_WAYPOINTS`, :data:`DETOUR_WINDOW_M`),
+    never back into an earlier detour (s ≥ ``last_end``)."""
+    s_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+
+    def reach(j, step):
+        out = [j]
+        while len(out) <= DETOUR_WINDOW_WAYPOINTS:
+            q = out[-1]
+            if not movable(q) or (step < 0 and q - 1 < last_end):
+                break
+            if abs(s_arc[bounds[q + step]] - s_arc[bounds[j]]) > DETOUR_WINDOW_M:
+                break
+            out.append(q + step)
+        return out
+
+    back, fwd = reach(k, -1), reach(k + 1, +1)
+    wins = {(back[min(i, len(back) - 1)], fwd[min(i, len(fwd) - 1)])
+            for i in range(max(len(back), len(fwd)))}
+    return sorted(wins, key=lambda w: w[1] - w[0])
+
+
+def _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko: KeepOut,
+                 vehicle: Vehicle, block: LegBlock):
+    """The quickest safe replacement of blocked leg k of ``chain``: over every window
+    (:func:`_windows`) and shape (:func:`_detour_shapes`), each spliced into the planner's
+    path and timed there by the velocity model over the window and :data:`_CONTEXT_M` either
+    side (entered and left at the planner's speeds), so the turns where a detour leaves and
+    rejoins the tour count. ((s, e), the points between, kind), or None."""
+    from ..tours.multirotor.velocity import speed_profile
+
+    n_chain = len(chain)
+    wins = _windows(k, n_chain, last_end, movable, bounds, path0)
+    s_min = min(s for s, _ in wins)
+    e_max = max(e for _, e in wins)
+    lo = _back_by(path0, bounds[s_min], _CONTEXT_M + 2 * ko.limits.delta_m)
+    hi = _back_by(path0, bounds[e_max], -(_CONTEXT_M + 2 * ko.limits.delta_m))
+    best, best_t = None, math.inf
+    for s, e in wins:
+        a, b = chain[s], chain[e]
+        blk = block if (s, e) == (k, k + 1) else check_leg(a, b, ko)
+        for kind, repl in _detour_shapes(a, b, ko, blk):
+            if kind != "straight" and not (_under_ceiling(repl, ko) and _chain_safe(repl, ko)):
+                continue
+            a0, piece, b1 = _detour_piece(path0, bounds[s], bounds[e], repl[1:-1], ko)
+            local = np.vstack([p for p in (path0[lo:a0], piece[:-1], path0[b1:hi + 1])
+                               if len(p)])
+            t = speed_profile(local, vehicle, v_start_m_s=float(prof0.speed_m_s[lo]),
+                              v_end_m_s=float(prof0.speed_m_s[hi])).time_s
+            if t < best_t:
+                best, best_t = ((s, e), list(repl[1:-1]), kind), t
+    return best
 
 
 def _first_kept_at_or_after(index_map: dict, i: int, default: int) -> int:
