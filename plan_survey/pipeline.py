@@ -186,6 +186,8 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     name, plan_one = resolve_planner(vehicle, planner)
     points = vantage.points_m
     home = home_pose_m(terrain, vantage)
+    if repair_paths and terrain.no_fly and name == "som":
+        plan_one = _crossing_aware(plan_one, terrain, limits)
     if isinstance(vehicle, FixedWing):
         from .mission.tours.fixedwing import planners as tours_fixedwing
         fw_fleet = getattr(fleet_stage, "plan_fixed_wing_fleet",
@@ -208,6 +210,17 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     # simulator, while it still circled back for overshot waypoints and so drifted off the
     # planned timing; since it tracks legs and turns on arcs they keep 44 m there too
     return fleet_stage.shared_loop(tour, uavs, vehicle, limits, transit="straight")
+
+
+def _crossing_aware(plan_one, terrain: Terrain, limits: Limits):
+    """The SOM planner with the time its legs would add round the no-fly zones in its order
+    (:func:`.mission.safety.repair.crossing_penalty_s`), so the tour crosses them less."""
+    from .mission.safety.repair import crossing_penalty_s
+
+    def plan(points_m, home_m, vehicle, limits_=limits, **kw):
+        pen = crossing_penalty_s(points_m, home_m, terrain, vehicle, limits_)
+        return plan_one(points_m, home_m, vehicle, limits_, leg_penalty_s=pen, **kw)
+    return plan
 
 
 def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,

@@ -171,3 +171,53 @@ def test_detour_choice_is_the_quickest_spliced_candidate(height_m):
                 - speed_profile(path0, v).time_s
             assert fixed.time_s <= t_alone + 0.05, kind
     assert tried >= 2
+
+
+def strip_terrain():
+    """A 100 m x 120 m area split by a no-fly strip x ∈ [48, 52] with a gap north of y = 100
+    (the strip runs far south, so the only way round is north)."""
+    return terrain(box(0, 0, 100, 120), [], no_fly=(box(48, -500, 52, 100),), home=(2.0, 2.0))
+
+
+def test_crossing_penalty_is_the_detour_round_the_strip():
+    """Zero for a leg the strip does not cut; for one it cuts, at least the extra length of
+    the shortest way round the strip itself (through its north corners, computed here) at
+    v_hor, and symmetric."""
+    t = strip_terrain()
+    v, lim = Multirotor(), Limits(max_alt_m=60)
+    home = np.array([2.0, 2.0, 20.0])
+    pts = np.array([[30.0, 10.0, 20.0], [70.0, 10.0, 20.0], [30.0, 60.0, 20.0]])
+    pen = R.crossing_penalty_s(pts, home, t, v, lim)
+    assert pen.shape == (4, 4) and np.allclose(pen, pen.T)
+    assert pen[1, 3] == 0.0 and pen[0, 1] == 0.0          # same side of the strip
+    a, b = pts[0, :2], pts[1, :2]
+    round_m = (np.linalg.norm(a - [48, 100]) + 4.0 + np.linalg.norm(b - [52, 100]))
+    assert pen[1, 2] >= (round_m - np.linalg.norm(a - b)) / v.v_hor_m_s - 1e-9
+    assert R.crossing_penalty_s(pts, home, terrain(box(0, 0, 100, 120), [], home=(2.0, 2.0)),
+                                v, lim) is None
+
+
+def test_som_order_with_crossing_penalty_crosses_less():
+    """The SOM planner given the penalties chooses an order whose legs add no more detour
+    time (by the same matrix) than the order it chooses without them, and says so."""
+    from plan_survey.mission.tours.multirotor.som import plan_som
+
+    t = strip_terrain()
+    v, lim = Multirotor(), Limits(max_alt_m=60)
+    home = np.array([2.0, 2.0, 20.0])
+    xs, ys = [10.0, 30.0, 70.0, 90.0], [10.0, 40.0, 70.0]
+    pts = np.array([[x, y, 20.0 + 2.0 * (k % 3)] for k, (x, y) in
+                    enumerate((x, y) for x in xs for y in ys)])
+    pen = R.crossing_penalty_s(pts, home, t, v, lim)
+    plain = plan_som(pts, home, v, lim, seed=0)
+    aware = plan_som(pts, home, v, lim, seed=0, leg_penalty_s=pen)
+
+    def cost(tour):
+        o = np.concatenate([[0], np.asarray(tour.order) + 1])
+        return float(pen[o, np.roll(o, -1)].sum())
+
+    assert cost(aware) <= cost(plain) + 1e-9
+    assert aware.notes["leg_penalty_s"] == pytest.approx(cost(aware))
+    assert sorted(aware.order) == list(range(len(pts)))
+    with pytest.raises(ValueError):
+        plan_som(pts, home, v, lim, leg_penalty_s=pen[:-1, :-1])

@@ -1234,3 +1234,66 @@ def repair_fleet(fleet_plan: FleetPlan, terrain: Terrain, vehicle: Vehicle,
     tours = [repair_tour(t, terrain.home_xy_m, ko, vehicle, vantage_points_m)[0]
              for t in fleet_plan.tours]
     return replace(fleet_plan, tours=tours)
+
+
+# --------------------------------------------------------------------------- tour order
+
+#: time (s) a multirotor is taken to lose at each bend of a detour, for ranking tour orders
+#: only (half a stop from cruise speed: v_hor / (2·a_hor))
+def _bend_s(vehicle: Multirotor) -> float:
+    return 0.5 * float(vehicle.v_hor_m_s) / float(vehicle.a_hor_m_s2)
+
+
+def crossing_penalty_s(points_m: np.ndarray, home_m: np.ndarray, terrain: Terrain,
+                       vehicle: Vehicle, limits: Limits) -> Optional[np.ndarray]:
+    """For a multirotor tour planner's order: the time (s) that the straight leg between
+    two of home and the points (row 0 home, then ``points_m`` (n, 3) x, y, alt AGL in the
+    local frame) would add when the repair takes it round the no-fly zones: the extra
+    length of the shortest path round them (one visibility graph over the zones' keep-out
+    corners and all the points, Dijkstra from each) at v_hor, plus :func:`_bend_s` per bend.
+    (Obstacles are left out: a climb over one is often cheap, and a crude estimate of it
+    ranked orders worse on the urban block.) An estimate for ranking orders (the repaired
+    tour is timed by the velocity model); 0 where no path is found; None without no-fly
+    zones or for a fixed wing."""
+    if not terrain.no_fly or not isinstance(vehicle, Multirotor):
+        return None
+    ko = KeepOut.build(terrain, vehicle, limits)
+    return _no_fly_penalty_s(points_m, home_m, ko, vehicle)
+
+
+def _no_fly_penalty_s(points_m, home_m, ko: KeepOut, vehicle: Multirotor) -> np.ndarray:
+    nodes_xy = np.vstack([np.asarray(home_m, float)[None, :2],
+                          np.asarray(points_m, float).reshape(-1, 3)[:, :2]])
+    m = len(nodes_xy)
+    circ = 1.0 / math.cos(math.pi / (4 * _GRAPH_QUAD_SEGS))
+    polys = [z.buffer((ko.w_m + 2 * ko.margin_m) * circ, quad_segs=_GRAPH_QUAD_SEGS)
+             for z in ko.no_fly]
+    blocked = unary_union(polys)
+    inner = blocked.buffer(-1e-3)
+    shapely.prepare(inner)
+    corners = [np.asarray(r.coords)[:-1, :2] for g in getattr(blocked, "geoms", [blocked])
+               for r in [g.exterior, *g.interiors]]
+    P = np.vstack([nodes_xy, *corners])
+    N = len(P)
+    ii, jj = np.triu_indices(N, 1)
+    lines = shapely.linestrings(np.stack([P[ii], P[jj]], axis=1))
+    free = ~shapely.intersects(lines, inner)
+    straight = np.hypot(*(P[ii] - P[jj]).T)
+    fi, fj, fw = ii[free], jj[free], straight[free]
+    graph = csr_matrix((np.concatenate([fw, fw]), (np.concatenate([fi, fj]),
+                                                   np.concatenate([fj, fi]))), shape=(N, N))
+    dist, pred = dijkstra(graph, indices=np.arange(m), return_predecessors=True)
+    direct = np.hypot(*(nodes_xy[:, None, :] - nodes_xy[None, :, :]).transpose(2, 0, 1))
+    pen = np.zeros((m, m))
+    bend = _bend_s(vehicle)
+    for i in range(m):
+        for j in range(i + 1, m):
+            if not math.isfinite(dist[i, j]) or dist[i, j] <= direct[i, j] + 1e-6:
+                continue
+            bends, k = 0, int(pred[i, j])
+            while k != i and k >= 0:
+                bends += 1
+                k = int(pred[i, k])
+            pen[i, j] = pen[j, i] = (dist[i, j] - direct[i, j]) / vehicle.v_hor_m_s \
+                + bend * bends
+    return pen

@@ -285,7 +285,8 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
              shortlist: Optional[int] = None,
              ils_kicks: Optional[int] = None, z_monotone: bool = True,
              footprint_tan: Optional[float] = None,
-             wp_tolerance_m: Optional[float] = None) -> Tour:
+             wp_tolerance_m: Optional[float] = None,
+             leg_penalty_s: Optional[np.ndarray] = None) -> Tour:
     """Shortest-time closed multirotor tour from home through the δ-neighbourhood of every
     vantage point (x, y, alt AGL; metres), at rest at home at both ends.
 
@@ -306,6 +307,11 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     waypoints stay in the part of the δ-ball where the footprint on flat ground contains
     the vantage point's own (at least d_h/tan(α/2) higher when d_h off horizontally);
     default None keeps the thesis's whole ball.
+    ``leg_penalty_s`` ((n+1) × (n+1), row 0 home, then the points in input order): time (s)
+    a straight leg between two of them would add when flown safely (a detour round a no-fly
+    zone, from :func:`..safety.repair.crossing_penalty_s`); the candidate orders are then
+    ranked with it, an order solved on the metric plus it competes, and the shortlist is
+    decided by LIO time plus the penalties of the order's legs (``notes['leg_penalty_s']``).
     Deterministic for a given ``seed`` (it only seeds the SOM's presentation orders and
     the local search's kicks). Status EXACT when every vantage point's δ-ball is visited
     (always, by construction: the curves pass through waypoints inside the balls;
@@ -362,6 +368,25 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         # beyond, its search stops on a clock) in the cruise-time and Euclidean metrics
         extra = [("lk-time", _lk_order(targets, wz)), ("lk-euclid", _lk_order(targets, 0.0))]
         runs.append((runs[0][0], runs[0][1], [(k, o) for k, o in extra if o is not None]))
+    pen = None
+    if leg_penalty_s is not None:
+        pen = np.asarray(leg_penalty_s, float)
+        if pen.shape != (n + 1, n + 1):
+            raise ValueError(f"leg_penalty_s has shape {pen.shape}, expected {(n + 1, n + 1)}")
+        if polish and n + 1 > 3 and pen.any():
+            from ..etsp import solve_tsp_matrix
+            d = targets[:, None, :] - targets[None, :, :]
+            metric = np.maximum(np.linalg.norm(d[..., :2], axis=-1), wz * np.abs(d[..., 2]))
+            aware = np.asarray(solve_tsp_matrix(metric + pen * vehicle.v_hor_m_s, start=0,
+                                                seed=seed), np.int64)
+            runs.append((runs[0][0], runs[0][1], [("crossing-aware", aware)]))
+
+    def penalty(order) -> float:
+        if pen is None:
+            return 0.0
+        o = np.asarray(order)
+        return float(pen[o, np.roll(o, -1)].sum())
+
     pool = []
     for order0, winners, variants in runs:
         for source, order in variants:
@@ -372,7 +397,8 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
             if key in seen:
                 continue
             seen.add(key)
-            pool.append((_metric_cost(targets[order], wz), source, order, order0, winners))
+            pool.append((_metric_cost(targets[order], wz) + penalty(order) * vehicle.v_hor_m_s,
+                         source, order, order0, winners))
     # rank by the cruise-time tour cost; a short LIO decides among the best few
     pool.sort(key=lambda c: c[0])
     if shortlist is None:
@@ -401,7 +427,8 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
         t_q, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, quick, 0.3, 0.4, 0.5, 1e-4,
                        zmin, zmax, z_monotone, cone)
         candidates.append((t_q, order, W, P, R, th, ps, la, lb, source))
-    t_q, order, W, P, R, th, ps, la, lb, source = min(candidates, key=lambda c: c[0])
+    t_q, order, W, P, R, th, ps, la, lb, source = min(
+        candidates, key=lambda c: c[0] + penalty(c[1]))
     t_lio, _ = K.lio(W, P, R, th, ps, la, lb, tgrid, lim_a, lio_sweeps, 0.15, 0.2, 0.25, 1e-4,
                      zmin, zmax, z_monotone, cone)
     H = headings_from_angles(th, ps)
@@ -415,6 +442,7 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
                       wp_tolerance_m=wp_tolerance_m,
                       notes={"som_epochs": epochs, "lio_time_s": float(t_lio),
                              "order_source": source, "candidates": len(candidates),
+                             **({} if pen is None else {"leg_penalty_s": penalty(order)}),
                              "ctrl_m": ctrl, "seed": seed})
     tour.notes["planning_time_s"] = time.perf_counter() - t0
     return tour
