@@ -16,9 +16,13 @@ above the highest ground the corridor can meet. A blocked leg a→b becomes the 
   buffered polygons' corners (shapely does the buffering), altitude linear from a to b;
 * **climb and go around** — the detour flown at H, for legs that meet both.
 
-Times are rest-to-rest straight legs under the velocity model (multirotor; closed forms in
-:mod:`.velocity`) or length over airspeed (fixed wing), so the detour's time is added to the
-tour's time honestly (an over-estimate: the autopilot does not stop at shaping points).
+A multirotor's blocked leg is replaced together with up to :data:`DETOUR_WINDOW_WAYPOINTS`
+shaping waypoints either side (a wider window joins the tour where it turns less), and the
+candidates (every window × climb / around / wider berths / both / the straight chord) are
+compared by their time spliced into the planner's path under the velocity model
+(:mod:`.velocity`), the corners rounded as the autopilot flies them
+(:func:`rounded_polyline`); the tour's time grows by the spliced path's time over the
+planner's path's. A fixed wing's detours are timed as length over airspeed.
 
 A fixed wing cannot climb on the spot: its blocked legs are repaired by raising the altitude
 profile of the waypoints around them within the climb gradient v_ver/v (never above Z_max);
@@ -68,6 +72,10 @@ _WRAP_QUAD_SEGS = 4
 #: curve further away turns less sharply where it leaves and rejoins it
 DETOUR_WINDOW_WAYPOINTS = 8
 DETOUR_WINDOW_M = 80.0
+#: sample spacing (m) of a detour spliced into a planner's path: no coarser than the
+#: shared loop's own resampling (loop length / 3000), which would otherwise redraw the
+#: whole loop as a polyline whose corners the velocity profile brakes for
+DETOUR_SAMPLE_M = 1.0
 #: path (m) either side of a detour window over which candidate detours are timed
 _CONTEXT_M = 60.0
 
@@ -291,7 +299,9 @@ def rounded_polyline(chain: Sequence[np.ndarray], corner_radius_m: float,
             continue
         p0 = v + (a - v) * (r / la)
         p1 = v + (b - v) * (r / lb)
-        t = np.linspace(0.0, 1.0, 9)[:, None]
+        # sampled as finely as the straight parts, so that finite differences see the
+        # curve's own curvature (not spikes at the vertices of a coarse chord polygon)
+        t = np.linspace(0.0, 1.0, max(9, int(math.ceil(2.0 * r / step_m)) + 1))[:, None]
         out.extend((1 - t) ** 2 * p0 + 2 * (1 - t) * t * v + t ** 2 * p1)
     out.append(pts[-1])
     dense = [out[0][None]]
@@ -615,14 +625,10 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
         # the detours' cost under the velocity model, on the same footing as the tour's
         # own time: the spliced path against the planner's path, both from rest to rest
         from ..tours.multirotor.velocity import speed_profile
-        # (never below the detours' own estimate, rest to rest over each window: rounding
-        # the junctions of a planner's coarse polyline path can make the spliced profile
-        # quicker than the original)
-        estimate = sum(_chain_time_s([chain[s], *mid, chain[e]], vehicle, ko.limits.delta_m)
-                       - _chain_time_s(chain[s:e + 1], vehicle, ko.limits.delta_m)
-                       for (s, e), mid in replaced.items())
-        added = max(speed_profile(path, vehicle).time_s
-                    - speed_profile(path0, vehicle).time_s, estimate, 0.0)
+        # (both resampled to ≤ 1 m steps: a planner's coarse polyline path is otherwise
+        # timed as if its corners were not there, and its splice as if they were)
+        added = max(speed_profile(_resampled(path), vehicle).time_s
+                    - speed_profile(_resampled(path0), vehicle).time_s, 0.0)
     report = RepairReport(legs_checked=len(wps) + 1, climbs=climbs, detours=detours,
                           moved_waypoints=moved, dropped_waypoints=dropped,
                           replaced_waypoints=len(dropped_in),
@@ -699,7 +705,8 @@ def _detour_piece(path: np.ndarray, i0: int, i1: int, mid_amsl: Sequence[np.ndar
     b1 = _back_by(path, i1, -2 * r, hi=hi)
     corners = [path[a0], path[i0], *mid, path[i1], path[b1]]
     detour = rounded_polyline([c for k, c in enumerate(corners)
-                               if k == 0 or np.linalg.norm(c - corners[k - 1]) > 1e-9], r)
+                               if k == 0 or np.linalg.norm(c - corners[k - 1]) > 1e-9], r,
+                              step_m=DETOUR_SAMPLE_M)
     return a0, detour, b1
 
 
@@ -786,6 +793,19 @@ def _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko: KeepOut,
             if t < best_t:
                 best, best_t = ((s, e), list(repl[1:-1]), kind), t
     return best
+
+
+def _resampled(path: np.ndarray, step_m: float = 1.0) -> np.ndarray:
+    """``path`` with every step longer than ``step_m`` cut into equal pieces ≤ ``step_m``."""
+    p = np.asarray(path, float)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    if len(p) < 2 or seg.max() <= step_m:
+        return p
+    k = np.maximum(1, np.ceil(seg / step_m).astype(int))
+    out = [p[:1]]
+    for a, b, n in zip(p[:-1], p[1:], k):
+        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.vstack(out)
 
 
 def _first_kept_at_or_after(index_map: dict, i: int, default: int) -> int:
