@@ -304,8 +304,21 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
         raise InputError("fleet", f"unknown fleet mode '{fleet}'; choose from "
                                     f"{', '.join(FLEET_MODES)}")
     name, plan_one = resolve_planner(vehicle, planner)
+    if repair_paths and terrain.no_fly and name == "som":
+        plan_one = _crossing_aware(plan_one, terrain, limits)
     return fleet_stage.plan(vantage, terrain, vehicle, limits, plan_one=plan_one, uavs=uavs,
                             fleet=fleet, seed=seed, repair_paths=repair_paths)
+
+
+def _crossing_aware(plan_one, terrain: Terrain, limits: Limits):
+    """The SOM planner with the time its legs would add round the no-fly zones in its order
+    (:func:`.mission.safety.repair.crossing_penalty_s`), so the tour crosses them less."""
+    from .mission.safety.repair import crossing_penalty_s
+
+    def plan(points_m, home_m, vehicle, limits_=limits, **kw):
+        pen = crossing_penalty_s(points_m, home_m, terrain, vehicle, limits_)
+        return plan_one(points_m, home_m, vehicle, limits_, leg_penalty_s=pen, **kw)
+    return plan
 
 
 def with_time_bounds(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
