@@ -91,3 +91,36 @@ def test_report_gives_each_multirotor_tour_its_lower_bound():
             bound = tour_time_lower_bound(pts, home, VEH, lim.delta_m).time_s
             assert math.isclose(row["mission_time_lower_bound_s"], bound, abs_tol=1e-3)
             assert 0 < bound <= row["mission_time_s"] + 1e-3
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 60),
+       flat=st.booleans(), side=st.sampled_from([5.0, 20.0, 400.0]))
+def test_matrix_free_one_tree_equals_the_dense_one(seed, n, flat, side):
+    """Above DENSE_MAX_POINTS the 1-tree is Prim's tree computed leg by leg (O(n) memory):
+    on small instances it must equal the dense matrix's 1-tree (scipy's spanning tree plus
+    the two cheapest home legs), coincident and co-altitude points included."""
+    from plan_survey.mission.tours.multirotor.time_bound import _one_tree_prim
+
+    pts, home = _instance(seed, n, side)
+    if flat:
+        pts[:, 2] = 3.0
+    if n > 3:
+        pts[1] = pts[0]          # a zero-cost leg (csgraph's "no edge" case)
+    dense = _one_tree(leg_bounds_s(pts, home, VEH, LIM.delta_m))
+    free = _one_tree_prim(pts, home, VEH, LIM.delta_m)
+    assert math.isclose(free, dense, rel_tol=1e-9, abs_tol=1e-9)
+
+
+def test_large_sets_take_the_matrix_free_bound_and_stay_below_a_tour(monkeypatch):
+    """The switch to the matrix-free 1-tree (patched down to 30 points here) gives the same
+    bound as the dense path, and it stays below an actual planned tour's time."""
+    from plan_survey.mission.tours.multirotor import time_bound as tb
+
+    pts, home = _instance(3, 40, side=60.0)
+    dense = tb.tour_time_lower_bound(pts, home, VEH, LIM.delta_m)
+    monkeypatch.setattr(tb, "DENSE_MAX_POINTS", 30)
+    free = tb.tour_time_lower_bound(pts, home, VEH, LIM.delta_m)
+    assert not free.exact_cycle and math.isclose(free.time_s, dense.time_s, rel_tol=1e-9)
+    tour = plan_tos(pts, home, VEH, LIM)
+    assert free.time_s <= tour.time_s + 1e-9
