@@ -347,7 +347,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
         raise InputError("alt_frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")
     from .terrain.checks import check_problem_size
-    check_problem_size(terrain, camera, limits, uavs)
+    check_problem_size(terrain, camera, limits, uavs, vehicle_kind=vehicle.kind,
+                       planner=planner)
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say("vantage points")

@@ -310,6 +310,15 @@ def shared_loop(tour: Tour, uavs: int, vehicle, limits: Limits, *,
 
 # ------------------------------------------------------------------------- partition
 
+def _leg_costs_s(a: np.ndarray, b: np.ndarray, vehicle) -> np.ndarray:
+    """:func:`_cost_matrix_s` for the legs a[k] -> b[k] only (rows broadcast)."""
+    d = np.asarray(b, float) - np.asarray(a, float)
+    h = np.linalg.norm(d[..., :2], axis=-1)
+    if isinstance(vehicle, Multirotor):
+        return np.maximum(h / vehicle.v_hor_m_s, np.abs(d[..., 2]) / vehicle.v_ver_m_s)
+    return np.linalg.norm(d, axis=-1) / vehicle.cruise_speed_m_s
+
+
 def _cost_matrix_s(nodes: np.ndarray, vehicle) -> np.ndarray:
     """Estimated flight time between nodes (s): cruise time of the straight leg."""
     d = nodes[:, None, :] - nodes[None, :, :]
@@ -370,14 +379,22 @@ def _split_tour(order: Sequence[int], nodes, vehicle, m, one_time_s):
     order = list(order)
     if not order:
         return [[] for _ in range(m)]
-    cost = _cost_matrix_s(nodes, vehicle)
-    seq = [0] + [i + 1 for i in order] + [0]
-    est = sum(cost[seq[i], seq[i + 1]] for i in range(len(seq) - 1))
+    # only the legs along the order and to and from home are needed (no n² matrix): a run
+    # is a contiguous slice of the order, so its time is a difference of prefix sums
+    seq = np.array([0] + [i + 1 for i in order] + [0])
+    along = _leg_costs_s(nodes[seq[:-1]], nodes[seq[1:]], vehicle)   # seq[k] -> seq[k+1]
+    home_leg = _leg_costs_s(nodes[:1], nodes, vehicle)                # 0 -> node
+    est = float(along.sum())
     f = one_time_s / est if est > 0 else 1.0
+    inner = np.concatenate([[0.0], np.cumsum(along[1:-1])])   # legs between order entries
+    where = {v: k for k, v in enumerate(order)}
+
+    def span_time(first, last):   # the run of the order from vantage first to last
+        a, b = where[first], where[last]
+        return f * float(home_leg[first + 1] + (inner[b] - inner[a]) + home_leg[last + 1])
 
     def run_time(run):
-        s = [0] + [i + 1 for i in run] + [0]
-        return f * sum(cost[s[i], s[i + 1]] for i in range(len(s) - 1))
+        return span_time(run[0], run[-1])
 
     # binary search the largest run time that allows ≤ m runs
     lo, hi = 0.0, run_time(order)
@@ -387,10 +404,10 @@ def _split_tour(order: Sequence[int], nodes, vehicle, m, one_time_s):
         runs, cur = [], []
         feasible = True
         for i in order:
-            if cur and run_time(cur + [i]) > mid:
+            if cur and span_time(cur[0], i) > mid:
                 runs.append(cur)
                 cur = []
-            if run_time([i]) > mid:
+            if span_time(i, i) > mid:
                 feasible = False
                 break
             cur.append(i)
@@ -438,7 +455,6 @@ def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Cal
     if m <= 1:
         return single(one)
     nodes = np.vstack([home, pts])
-    cost = _cost_matrix_s(nodes, vehicle)
 
     def plan_parts(parts):
         tours = []
@@ -455,6 +471,7 @@ def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Cal
     split = _split_tour(one.order, nodes, vehicle, m, one.time_s)
     candidates.append(("tour-split", plan_parts(split)))
     if m <= len(pts) <= ortools_max_points:
+        cost = _cost_matrix_s(nodes, vehicle)   # small: at most ortools_max_points + 1 nodes
         scales = [1.0] * m
         for rnd in range(2):
             parts = _ortools_parts(cost, m, scales, seed=seed,

@@ -135,8 +135,24 @@ def clamp_alt(alt_agl_m: float, lo: float, limits: Limits) -> Optional[float]:
 
 
 #: most vantage points a plan may need, estimated before planning (the lattice at the
-#: highest allowed altitude); planning time grows about quadratically with the count
+#: highest allowed altitude), with obstacles or a DEM (line of sight)
 MAX_VANTAGE_ESTIMATE = 5_000
+#: the same on flat open ground (no obstacles, no DEM): the lattice generator, its
+#: certificate, the multirotor tours and the bound scale near-linearly there (issue 16)
+MAX_VANTAGE_ESTIMATE_OPEN = 20_000
+
+
+#: the tour planners whose memory is linear in the count (the others build n × n matrices)
+LINEAR_MEMORY_PLANNERS = ("auto", "som")
+
+
+def vantage_estimate_limit(terrain: Terrain, vehicle_kind: Optional[str] = None,
+                           planner: str = "auto") -> int:
+    """MAX_VANTAGE_ESTIMATE_OPEN on flat open ground for a multirotor with the default
+    (SOM) planner, MAX_VANTAGE_ESTIMATE otherwise (and when the vehicle is not given)."""
+    open_ground = not terrain.obstacles and terrain.is_flat
+    lean = vehicle_kind == "multirotor" and planner in LINEAR_MEMORY_PLANNERS
+    return MAX_VANTAGE_ESTIMATE_OPEN if open_ground and lean else MAX_VANTAGE_ESTIMATE
 
 
 def estimated_vantage_count(terrain: Terrain, camera, limits: Limits) -> int:
@@ -149,10 +165,13 @@ def estimated_vantage_count(terrain: Terrain, camera, limits: Limits) -> int:
     return max(len(terrain.areas), int(math.ceil(terrain.area_m2 / cell_m2)))
 
 
-def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int) -> None:
+def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int, *,
+                       vehicle_kind: Optional[str] = None, planner: str = "auto") -> None:
     """Refuse, before any planning, a problem beyond the stated limits (docs/terrain-input.md,
     "Limits"): more than MAX_UAVS UAVs, or an area needing more than MAX_VANTAGE_ESTIMATE
-    vantage points (this holds with --force too: it bounds memory and time)."""
+    vantage points (MAX_VANTAGE_ESTIMATE_OPEN on flat open ground for a multirotor with the
+    SOM planner, see :func:`vantage_estimate_limit`; this holds with --force too: it bounds
+    memory and time)."""
     from ..models import MAX_UAVS
 
     if uavs > MAX_UAVS:
@@ -162,9 +181,10 @@ def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int) -> N
 
     check_vertex_limit(terrain, camera, limits)
     n = estimated_vantage_count(terrain, camera, limits)
-    if n > MAX_VANTAGE_ESTIMATE:
+    cap = vantage_estimate_limit(terrain, vehicle_kind, planner)
+    if n > cap:
         alt = limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m
         raise InputError(terrain.source, f"the area ({terrain.area_m2 / 1e6:,.1f} km²) needs "
                          f"about {n:,} vantage points at {alt:g} m, above the limit of "
-                         f"{MAX_VANTAGE_ESTIMATE:,}; raise --max-alt or --fov, or split the area")
+                         f"{cap:,}; raise --max-alt or --fov, or split the area")
 

@@ -201,8 +201,11 @@ def _prune(pb: _Problem, sites: np.ndarray) -> np.ndarray:
     tree = cKDTree(sites)
     full_hex = 1.5 * SQRT3 * r * r
     for i in np.argsort(share):
-        if not alive[i] or share[i] >= full_hex * (1.0 - 1e-9):
-            continue  # interior lattice cells are never redundant (their centre is only theirs)
+        if not alive[i] or share[i] >= full_hex * (1.0 - 1e-6):
+            # interior lattice cells are never redundant (their centre is only theirs); the
+            # sites' 1e-8·R jitter moves a full hexagon's area by ~1e-8 either way, so the
+            # test allows 1e-6 (at 1e-9 a third of the interior was tested in vain)
+            continue
         nb = [j for j in tree.query_ball_point(sites[i], 3.0 * r) if j != i and alive[j]]
         if not nb:
             continue
@@ -352,6 +355,78 @@ _EFFORT = dict(restarts=48, aligned_edges=4, aligned_offsets=8, keep_best=3,
                slp_within=1.06, slp_iterations=40, reduce_starts=3, multi_start_below=16)
 
 
+#: above this many points the descent polishes in spatial blocks (:func:`blocked_polish`)
+#: instead of one minimax + LP problem over the whole set (whose LP grows superlinearly)
+BLOCKED_POLISH_ABOVE = 400
+#: side of a polishing block, in footprint radii
+BLOCK_SIDE_R = 8.0
+
+
+def e_max_attempts(effort: dict) -> int:
+    return int({**_EFFORT, **effort}["max_attempts"])
+
+
+def descent_trial_worth(n: int, alt_m: float, max_attempts: int) -> bool:
+    """Whether the descent should run the whole fixed-altitude algorithm one metre lower.
+
+    A covering's count grows like 1/R² ∝ 1/z²: one metre lower needs about
+    n·((z/(z−1))² − 1) more points than the n found at z, while the reduction removes at most
+    ``max_attempts`` points per run. When that estimate exceeds the reduction's budget twice
+    over, the trial (a whole rerun of the set) is skipped and the descent stops at z; the
+    step is recorded as (z − 1, None) in ``notes['altitude_steps']``. Below ~1,000 points
+    the estimate is within the budget and the trial is always run, as before."""
+    if alt_m <= 1.0:
+        return False
+    extra = n * ((alt_m / (alt_m - 1.0)) ** 2 - 1.0)
+    return extra <= 2.0 * max_attempts
+
+
+def blocked_polish(pb: "_Problem", sites: np.ndarray, *, block_side_r: float = BLOCK_SIDE_R,
+                   lloyd_iterations: int = 20, slp_iterations: int = 30
+                   ) -> tuple[float, np.ndarray]:
+    """Lower the covering radius of a large set block by block (linear in the set's size).
+
+    The sites are cut into square blocks of ``block_side_r``·R. For each block in turn, its
+    sites move (minimax-Lloyd, then the LP polish) on the sub-problem made of their clipped
+    cells, with the sites within 3.3·R of the block fixed; a block's new positions are kept
+    only if the sub-problem's covering radius fell. This is exact for the same reason as
+    the reduction's local sub-problems: only the block's sites move, so every point outside
+    the block's cells keeps its (unmoved) owner within the same distance, and the block's
+    cells are covered within the sub-problem's radius. Returns (the covering radius of the
+    whole set, recomputed from scratch, and the sites)."""
+    r = pb.r
+    p = sites.copy()
+    side = block_side_r * r
+    x0, y0 = p.min(axis=0)
+    key = np.floor((p - (x0, y0)) / side).astype(np.int64)
+    blocks: dict = {}
+    for i, k in enumerate(map(tuple, key)):
+        blocks.setdefault(k, []).append(i)
+    for k in sorted(blocks):
+        idx = np.array(blocks[k], int)
+        tree = cKDTree(p)
+        near = set()
+        for i in idx:
+            near.update(tree.query_ball_point(p[i], 3.3 * r))
+        fixed = np.array(sorted(near.difference(idx.tolist())), int)
+        loc = np.vstack([p[idx], p[fixed]]) if len(fixed) else p[idx].copy()
+        # the block's cells among the local sites only: each contains the block site's true
+        # cell (fewer competitors), so their union covers every point a block site owns
+        piece = shapely.union_all(clipped_cells(loc, pb.region, r)[: len(idx)])
+        if piece.is_empty:
+            continue
+        movable = np.zeros(len(loc), bool)
+        movable[: len(idx)] = True
+        before = covering_radius_m(loc, piece, r)
+        rad, new, _ = pb.polish(loc, lloyd_iterations, target=False, piece=piece,
+                                movable=movable)
+        rad, new, _ = slp_polish(new, piece, pb.allowed, pb.inner, target_radius_m=None,
+                                 scale_m=r, iterations=slp_iterations, movable=movable)
+        if rad < before:
+            p[idx] = new[: len(idx)]
+    return covering_radius_m(p, pb.region, r), p
+
+
 def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: float,
                         separation_m: float, *, seed: int = 0, **effort) -> dict:
     """The fixed-radius pipeline (steps 1–5 of the module doc) in whatever frame the
@@ -435,9 +510,13 @@ def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
         steps.append((alt, len(res["sites"])))
         for _ in range(8):
             pb = res["problem"]
-            rho, polished, _ = pb.polish(res["sites"], 20, target=False)
-            rho, polished, _ = slp_polish(polished, pb.region, pb.allowed, pb.inner,
-                                          target_radius_m=None, scale_m=pb.r, iterations=30)
+            if len(res["sites"]) > BLOCKED_POLISH_ABOVE:
+                rho, polished = blocked_polish(pb, res["sites"])
+            else:
+                rho, polished, _ = pb.polish(res["sites"], 20, target=False)
+                rho, polished, _ = slp_polish(polished, pb.region, pb.allowed, pb.inner,
+                                              target_radius_m=None, scale_m=pb.r,
+                                              iterations=30)
             # ρ is the covering radius reached; its altitude is the lowest whole metre whose
             # planning radius still covers ρ (the polished points must keep c1 apart)
             if len(cKDTree(polished).query_pairs(limits.separation_m, output_type="ndarray")):
@@ -453,6 +532,9 @@ def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                     res = run(alt)
                 steps.append((alt, len(res["sites"])))
             if alt - 1.0 < limits.min_alt_m:
+                break
+            if not descent_trial_worth(len(res["sites"]), alt, e_max_attempts(effort)):
+                steps.append((alt - 1.0, None))   # not tried: see descent_trial_worth
                 break
             lower = run(alt - 1.0)
             steps.append((alt - 1.0, len(lower["sites"])))
@@ -473,7 +555,8 @@ def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
         lattice_restarts=res["restarts"], lattice_only_count=res["lattice_only_count"],
         pruned_count=res["pruned_count"], reduce_removed=res["reduce_removed"],
         reduce_attempts=res["reduce_attempts"], count=n,
-        altitude_steps=[(float(a), int(c)) for a, c in steps], altitude_m=float(alt),
+        altitude_steps=[(float(a), None if c is None else int(c)) for a, c in steps],
+        altitude_m=float(alt),
         planning_radius_m=planning_radius_m(R), separation_ok=bool(res["separated"]),
         seed=seed, time_s=time.perf_counter() - t0,
     )

@@ -101,6 +101,34 @@ def _som_order(targets, radii, rng, n_neurons_factor=2.0):
     return order.astype(np.int64), nu[winner[order]], int(epochs)
 
 
+#: above this many vantage points the SOM is replaced by a Hilbert-curve start order
+SOM_MAX_POINTS = 2_000
+
+
+def hilbert_order(targets: np.ndarray, bits: int = 16) -> np.ndarray:
+    """Visiting order of the targets (row 0, home, first) along a Hilbert curve over their
+    horizontal bounding square: O(n log n), nearby targets mostly consecutive."""
+    xy = np.asarray(targets, float)[:, :2]
+    lo = xy.min(axis=0)
+    span = max(float((xy.max(axis=0) - lo).max()), 1e-9)
+    side = (1 << bits) - 1
+    x, y = (np.rint((xy - lo) / span * side).astype(np.int64)).T
+    d = np.zeros(len(xy), np.int64)
+    s_ = 1 << (bits - 1)
+    while s_ > 0:
+        rx = ((x & s_) > 0).astype(np.int64)
+        ry = ((y & s_) > 0).astype(np.int64)
+        d += s_ * s_ * ((3 * rx) ^ ry)
+        flip = ry == 0
+        swap_x = np.where(flip & (rx == 1), side - x, x)
+        swap_y = np.where(flip & (rx == 1), side - y, y)
+        x, y = np.where(flip, swap_y, swap_x), np.where(flip, swap_x, swap_y)
+        s_ >>= 1
+    order = np.argsort(d, kind="stable")
+    k0 = int(np.flatnonzero(order == 0)[0])
+    return np.roll(order, -k0).astype(np.int64)
+
+
 def _neighbour_lists(P, wz, k=10):
     """The k nearest other targets of each target in the tour metric (cruise time with
     ``wz`` > 0, else Euclidean), nearest first: candidates from a k-d tree in the space
@@ -343,7 +371,12 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     nbr_euclid = _neighbour_lists(targets, 0.0)
     for r in range(max(1, restarts)):
         rng = np.random.default_rng([seed, r])
-        order0, winners, ep = _som_order(targets * scale, radii, rng)
+        if n > SOM_MAX_POINTS:
+            # the SOM costs O(n²) per epoch (every target against 2n neurons): a Hilbert
+            # curve order starts the same local search instead (notes: som_epochs 0)
+            order0, winners, ep = hilbert_order(targets), targets * scale, 0
+        else:
+            order0, winners, ep = _som_order(targets * scale, radii, rng)
         epochs = max(epochs, ep)
         winners = winners / scale
         if polish:
