@@ -140,3 +140,25 @@ def test_many_vertex_boundary_certifies_on_the_exact_boundary():
     samples = _dense_samples(poly, 3.0)
     d, _ = cKDTree(vantage.xy_m).query(samples)
     assert d.max() <= float(np.min(vantage.footprint_radius_m))
+
+
+def test_etsp_row_blocked_matrix_and_neighbours_equal_the_dense_ones():
+    """solve_etsp builds its matrix and neighbour lists in row blocks (one n × n array):
+    the tour equals the one from the dense construction (n above one block)."""
+    from plan_survey.mission.tours import etsp
+    from plan_survey.mission.tours._tsp_kernels import ils_tour
+
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(0, 1000, (etsp._ROW_BLOCK + 77, 2))
+    pts[5] = pts[4]                                   # a tie
+    n = len(pts)
+    D = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=-1))
+    masked = D + np.diag(np.full(n, np.inf))
+    k = etsp.NEIGHBOURS
+    nbr = np.argpartition(masked, k - 1, axis=1)[:, :k]
+    rows = np.arange(n)[:, None]
+    nbr = nbr[rows, np.lexsort((nbr, masked[rows, nbr]), axis=1)].astype(np.int64)
+    dense = ils_tour(D, etsp._nearest_neighbour(D, 0), np.ascontiguousarray(nbr),
+                     etsp.default_kicks(n), 0).tolist()
+    k0 = dense.index(0)
+    assert etsp.solve_etsp(pts) == dense[k0:] + dense[:k0]

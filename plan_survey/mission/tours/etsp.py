@@ -25,6 +25,8 @@ def tour_length_m(points_m: np.ndarray, order, closed: bool = True) -> float:
 EXACT_MAX_NODES = 16
 #: neighbour-list length of the local search
 NEIGHBOURS = 10
+#: rows per block when building the matrix and the neighbour lists
+_ROW_BLOCK = 256
 
 
 def default_kicks(n: int) -> int:
@@ -64,10 +66,14 @@ def solve_tsp_matrix(dist: np.ndarray, *, start: int = 0, kicks: int | None = No
     else:
         from ._tsp_kernels import ils_tour
         k = min(NEIGHBOURS, n - 1)
-        masked = D + np.diag(np.full(n, np.inf))
-        nbr = np.argpartition(masked, k - 1, axis=1)[:, :k]
-        rows = np.arange(n)[:, None]
-        nbr = nbr[rows, np.lexsort((nbr, masked[rows, nbr]), axis=1)].astype(np.int64)
+        nbr = np.empty((n, k), np.int64)
+        for a in range(0, n, _ROW_BLOCK):   # row blocks: no second n × n array
+            masked = D[a:a + _ROW_BLOCK].copy()
+            b = len(masked)
+            masked[np.arange(b), np.arange(a, a + b)] = np.inf
+            part = np.argpartition(masked, k - 1, axis=1)[:, :k]
+            rows = np.arange(b)[:, None]
+            nbr[a:a + b] = part[rows, np.lexsort((part, masked[rows, part]), axis=1)]
         budget = default_kicks(n) if kicks is None else int(kicks)
         order = ils_tour(D, _nearest_neighbour(D, start), np.ascontiguousarray(nbr), budget,
                          int(seed) & 0xFFFFFFFF).tolist()
@@ -86,6 +92,10 @@ def solve_etsp(points_m: np.ndarray, *, start: int = 0, kicks: int | None = None
     n = len(pts)
     if n <= 3:
         return [start] + [i for i in range(n) if i != start]
-    # numpy, not scipy.spatial: importing that costs ~0.2 s of every CLI start-up
-    dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=-1))
+    # numpy, not scipy.spatial: importing that costs ~0.2 s of every CLI start-up; in row
+    # blocks, so that the only n × n array is the matrix itself
+    dist = np.empty((n, n))
+    for a in range(0, n, _ROW_BLOCK):
+        dist[a:a + _ROW_BLOCK] = np.sqrt(((pts[a:a + _ROW_BLOCK, None, :] - pts[None, :, :])
+                                          ** 2).sum(axis=-1))
     return solve_tsp_matrix(dist, start=start, kicks=kicks)
