@@ -72,24 +72,26 @@ def _dense_samples(region, step):
 
 
 @settings(max_examples=6, deadline=None)
-@given(seed=st.integers(0, 1000), side=st.floats(3.0, 5.0))
-def test_blocked_polish_returns_an_exact_covering_radius_no_worse(seed, side):
-    """blocked_polish (several blocks here): its radius is the true covering radius of the
-    returned sites (checked against dense sampling, an independent oracle) and no larger
-    than the starting one; only positions move."""
+@given(seed=st.integers(0, 1000), side=st.floats(3.0, 5.0), aim=st.floats(0.9, 1.0))
+def test_blocked_polish_returns_an_exact_radius_within_target_or_the_sites_unchanged(
+        seed, side, aim):
+    """blocked_polish (several blocks here): the radius it returns is the true covering
+    radius of the sites it returns (checked against dense sampling, an independent oracle);
+    either that is within the target, or the sites are the ones given."""
     rng = np.random.default_rng(seed)
     region = Polygon([(0, 0), (900, 0), (900, 500), (300, 700), (0, 500)])
     r = 60.0
-    sites = lattice_vertices(r * 1.02, float(rng.uniform(0, 1)), 0.0, 0.0, region.bounds, r)
+    sites = lattice_vertices(r * 0.97, float(rng.uniform(0, 1)), 0.0, 0.0, region.bounds, r)
     sites = sites[shapely.contains_xy(region.buffer(r * 0.5), sites[:, 0], sites[:, 1])]
-    sites = sites + rng.uniform(-5.0, 5.0, sites.shape)
+    sites = sites + rng.uniform(-4.0, 4.0, sites.shape)
     sites = sites[shapely.contains_xy(region, sites[:, 0], sites[:, 1])]
     pb = _Problem(region, region, r)
     start = covering_radius_m(sites, region, r)
-    rho, out = blocked_polish(pb, sites, block_side_r=side, lloyd_iterations=5,
-                              slp_iterations=5)
+    target = aim * start
+    rho, out = blocked_polish(pb, sites, target, block_side_r=side, lloyd_iterations=8,
+                              slp_iterations=8)
     assert out.shape == sites.shape
-    assert rho <= start + 1e-9
+    assert rho <= target or (np.array_equal(out, sites) and rho == start)
     samples = _dense_samples(region, 2.0)
     d, _ = cKDTree(out).query(samples)
     assert d.max() <= rho + 1e-6            # the radius covers every sampled point

@@ -51,7 +51,8 @@ from ...models import Camera, Limits
 from ...terrain.checks import allowed_positions
 from ...terrain.model import Terrain
 from ..coverage.flat import planning_radius_m
-from .disk_cover import clipped_cells, covering_radius_m, minimax_polish, project_inside, slp_polish
+from .disk_cover import (cell_radii_m, clipped_cells, covering_radius_m, minimax_polish,
+                         project_inside, slp_polish)
 from ..types import PlannerStatus, VantageSet
 
 SQRT3 = math.sqrt(3.0)
@@ -381,20 +382,26 @@ def descent_trial_worth(n: int, alt_m: float, max_attempts: int) -> bool:
     return extra <= 2.0 * max_attempts
 
 
-def blocked_polish(pb: "_Problem", sites: np.ndarray, *, block_side_r: float = BLOCK_SIDE_R,
-                   lloyd_iterations: int = 20, slp_iterations: int = 30
-                   ) -> tuple[float, np.ndarray]:
-    """Lower the covering radius of a large set block by block (linear in the set's size).
+def blocked_polish(pb: "_Problem", sites: np.ndarray, target_radius_m: float, *,
+                   block_side_r: float = BLOCK_SIDE_R, lloyd_iterations: int = 20,
+                   slp_iterations: int = 30) -> tuple[float, np.ndarray]:
+    """Bring the covering radius of a large set down to ``target_radius_m`` block by block,
+    or give up early (cost linear in the set's size, and small when it cannot succeed).
 
-    The sites are cut into square blocks of ``block_side_r``·R. For each block in turn, its
-    sites move (minimax-Lloyd, then the LP polish) on the sub-problem made of their clipped
-    cells, with the sites within 3.3·R of the block fixed; a block's new positions are kept
-    only if the sub-problem's covering radius fell. This is exact for the same reason as
-    the reduction's local sub-problems: only the block's sites move, so every point outside
-    the block's cells keeps its (unmoved) owner within the same distance, and the block's
-    cells are covered within the sub-problem's radius. Returns (the covering radius of the
-    whole set, recomputed from scratch, and the sites)."""
+    The sites are cut into square blocks of ``block_side_r``·R. Blocks whose cells already
+    lie within the target are left alone; the others, worst first, move their sites
+    (minimax-Lloyd, then the LP polish, both stopping at the target) on the sub-problem
+    made of their clipped cells — computed among the sites within 3.3·R, each contains the
+    site's true cell — with those neighbours fixed. Only a block's sites move, so every
+    point outside its cells keeps its (unmoved) owner. The first block that cannot reach
+    the target ends the attempt (a regular lattice's interior cannot shrink without more
+    points, so one failed block decides it). Returns (covering radius, sites): the whole
+    set's radius recomputed from scratch, for the polished sites if it is within the
+    target, else for the sites given (unchanged)."""
     r = pb.r
+    base = covering_radius_m(sites, pb.region, r)
+    if base <= target_radius_m:
+        return base, sites
     p = sites.copy()
     side = block_side_r * r
     x0, y0 = p.min(axis=0)
@@ -402,7 +409,11 @@ def blocked_polish(pb: "_Problem", sites: np.ndarray, *, block_side_r: float = B
     blocks: dict = {}
     for i, k in enumerate(map(tuple, key)):
         blocks.setdefault(k, []).append(i)
-    for k in sorted(blocks):
+    radii = cell_radii_m(p, clipped_cells(p, pb.region, r))
+    worst = {k: float(radii[idx].max()) for k, idx in blocks.items()}
+    for k in sorted(blocks, key=lambda k: (-worst[k], k)):
+        if worst[k] <= target_radius_m:
+            break
         idx = np.array(blocks[k], int)
         tree = cKDTree(p)
         near = set()
@@ -410,21 +421,23 @@ def blocked_polish(pb: "_Problem", sites: np.ndarray, *, block_side_r: float = B
             near.update(tree.query_ball_point(p[i], 3.3 * r))
         fixed = np.array(sorted(near.difference(idx.tolist())), int)
         loc = np.vstack([p[idx], p[fixed]]) if len(fixed) else p[idx].copy()
-        # the block's cells among the local sites only: each contains the block site's true
-        # cell (fewer competitors), so their union covers every point a block site owns
         piece = shapely.union_all(clipped_cells(loc, pb.region, r)[: len(idx)])
         if piece.is_empty:
             continue
         movable = np.zeros(len(loc), bool)
         movable[: len(idx)] = True
-        before = covering_radius_m(loc, piece, r)
-        rad, new, _ = pb.polish(loc, lloyd_iterations, target=False, piece=piece,
-                                movable=movable)
-        rad, new, _ = slp_polish(new, piece, pb.allowed, pb.inner, target_radius_m=None,
-                                 scale_m=r, iterations=slp_iterations, movable=movable)
-        if rad < before:
-            p[idx] = new[: len(idx)]
-    return covering_radius_m(p, pb.region, r), p
+        rad, new, _ = minimax_polish(loc, piece, pb.allowed, pb.inner,
+                                     target_radius_m=target_radius_m, scale_m=r,
+                                     iterations=lloyd_iterations, movable=movable)
+        if rad > target_radius_m:
+            rad, new, _ = slp_polish(new, piece, pb.allowed, pb.inner,
+                                     target_radius_m=target_radius_m, scale_m=r,
+                                     iterations=slp_iterations, movable=movable)
+        if rad > target_radius_m:
+            return base, sites
+        p[idx] = new[: len(idx)]
+    rho = covering_radius_m(p, pb.region, r)
+    return (rho, p) if rho <= target_radius_m else (base, sites)
 
 
 def plan_fixed_altitude(region: BaseGeometry, allowed: BaseGeometry, radius_m: float,
@@ -511,7 +524,13 @@ def lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
         for _ in range(8):
             pb = res["problem"]
             if len(res["sites"]) > BLOCKED_POLISH_ABOVE:
-                rho, polished = blocked_polish(pb, res["sites"])
+                # aim for the next whole metre down (the loop tries the one after)
+                z_next = math.ceil(alt - 1e-9) - 1.0
+                target = z_next * planning_radius_m(1.0) * tan
+                if z_next < limits.min_alt_m:
+                    rho, polished = covering_radius_m(res["sites"], pb.region, pb.r), res["sites"]
+                else:
+                    rho, polished = blocked_polish(pb, res["sites"], target)
             else:
                 rho, polished, _ = pb.polish(res["sites"], 20, target=False)
                 rho, polished, _ = slp_polish(polished, pb.region, pb.allowed, pb.inner,
