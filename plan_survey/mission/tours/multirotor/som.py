@@ -308,7 +308,7 @@ def _visited(path_m, targets_m, delta_m, waypoints_m) -> bool:
 
 def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
              *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
-             lio_sweeps: int = 40, ball_fraction: float = DEFAULT_BALL_FRACTION,
+             lio_sweeps: Optional[int] = None, ball_fraction: float = DEFAULT_BALL_FRACTION,
              restarts: Optional[int] = None, tsp_orders: bool = True,
              shortlist: Optional[int] = None,
              ils_kicks: Optional[int] = None, z_monotone: bool = True,
@@ -322,9 +322,10 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     Or-opt with ``ils_kicks`` local double-bridge kicks per restart, default
     min(50·n, 50,000)) and in the Euclidean one (a quarter of the kicks); up to 19 points
     (``tsp_orders``) the exact TSP orders of fast-tsp in both metrics compete too. The
-    ``shortlist`` (default 6 up to 50 points, else 3) candidates of least cruise-time
-    tour cost get a short LIO and the
-    fastest is optimised fully (``notes['order_source']`` says which won).
+    ``shortlist`` (default 6 up to 50 points, 3 up to SOM_MAX_POINTS, else 1) candidates
+    of least cruise-time tour cost get a short LIO and the fastest is optimised fully
+    (``lio_sweeps``, default 40, 12 above SOM_MAX_POINTS; ``notes['order_source']`` says
+    which won). Above SOM_MAX_POINTS (2,000) a Hilbert-curve order replaces the SOM's.
     Altitude: the tour never leaves [min(floor, home, lowest point), max(ceiling, highest
     point)] (``limits.min_alt_m``/``max_alt_m``, AGL); with ``z_monotone`` (default) each
     curve also stays between the altitudes of its two waypoints, so it never climbs above
@@ -409,7 +410,11 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     # rank by the cruise-time tour cost; a short LIO decides among the best few
     pool.sort(key=lambda c: c[0])
     if shortlist is None:
-        shortlist = 6 if n <= 50 else 3
+        shortlist = 6 if n <= 50 else (3 if n <= SOM_MAX_POINTS else 1)
+    if lio_sweeps is None:
+        # above SOM_MAX_POINTS: 12 sweeps (2,640 points: mission time +0.08 %, a quarter
+        # less planning time than 3 candidates and 40 sweeps)
+        lio_sweeps = 40 if n <= SOM_MAX_POINTS else 12
     quick = 4   # sweeps of the ranking LIO
     cone = -1.0 if footprint_tan is None else float(footprint_tan)
     for _, source, order, order0, winners in pool[:shortlist]:
