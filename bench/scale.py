@@ -21,7 +21,9 @@ plan's altitude and n ÷ bound, the coverage fraction report.json gives; then th
 exponents, of wall and of CPU time: least-squares slope of log(time) on log(area) over the
 squares, and of log(time) on log(V) over the boundaries, and the ratio time(v10k) / time(v10).
 
-``--quick``: sq1, sq3, v10, v1k only (a few minutes). ``--profile NAME`` runs one case in
+``--quick``: sq1, sq3, v10, v1k only (a few minutes). ``--baseline DIR`` plans the cases
+(or ``--baseline-cases``) again with another tree's code, in the same run, and prints the
+CPU-time ratios. ``--profile NAME`` runs one case in
 this process under cProfile and prints the 30 most expensive functions by cumulative time.
 
 The 30 km row through Dask is ``bench/scale_tiled.py`` (issue 16, item 2; another session's):
@@ -126,11 +128,12 @@ def _maxrss_children_bytes() -> int:
     return kb * 1024 if sys.platform != "darwin" else kb
 
 
-def run_case(name: str, workdir: Path, timeout_s: float, extra: list[str]) -> dict:
+def run_case(name: str, workdir: Path, timeout_s: float, extra: list[str],
+             tree: Path = REPO) -> dict:
     ring = ring_of(name)
     src = workdir / f"{name}.geojson"
     write_geojson(src, ring)
-    out = workdir / f"{name}-plan"
+    out = workdir / f"{name}-plan{'' if tree == REPO else '-baseline'}"
     cmd = [sys.executable, "-m", "plan_survey.cli", str(src), "--out", str(out), "--quiet",
            *extra]
     # a fresh interpreter per case whose only child is plan-survey: its RUSAGE_CHILDREN
@@ -144,7 +147,7 @@ def run_case(name: str, workdir: Path, timeout_s: float, extra: list[str]) -> di
     row = dict(case=name, vertices=len(ring), area_m2=area_of(ring))
     try:
         r = subprocess.run([sys.executable, "-c", probe, str(timeout_s), *cmd],
-                           capture_output=True, text=True, cwd=REPO,
+                           capture_output=True, text=True, cwd=tree,   # -m: cwd first
                            timeout=timeout_s + 60)
     except subprocess.TimeoutExpired:
         return {**row, "error": f"timeout {timeout_s:.0f} s"}
@@ -209,6 +212,11 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", metavar="NAME", help="profile one case in-process")
     ap.add_argument("--tiled", action="store_true",
                     help="also run bench/scale_tiled.py (the 30 km Dask row) if present")
+    ap.add_argument("--baseline", metavar="DIR", type=Path,
+                    help="also plan each case with the plan_survey tree in DIR (e.g. "
+                         "`git worktree add` or `git archive` of an older commit) in the "
+                         "same run, and print the CPU-time ratio")
+    ap.add_argument("--baseline-cases", help="cases for the baseline (default: all run)")
     ap.add_argument("extra", nargs="*", help="extra plan-survey flags (after --)")
     args = ap.parse_args(argv)
     if args.profile:
@@ -238,6 +246,20 @@ def main(argv=None) -> int:
                   f"{ratio if ratio else float('nan'):>10.3f} "
                   f"{row['fraction'] if row['fraction'] is not None else float('nan'):>8.4f}",
                   flush=True)
+        if args.baseline:
+            base_names = (args.baseline_cases.split(",") if args.baseline_cases
+                          else names)
+            print(f"# baseline: {args.baseline}")
+            for name in base_names:
+                b = run_case(name, Path(tmp), args.timeout, args.extra, tree=args.baseline)
+                mine = next((r for r in rows if r["case"] == name and "error" not in r), None)
+                if "error" in b:
+                    print(f"{name:6} baseline FAILED: {b['error']}", flush=True)
+                    continue
+                ratio = f"{mine['cpu_s'] / b['cpu_s']:.2f}" if mine else "—"
+                print(f"{name:6} baseline wall {b['wall_s']:.1f} s, CPU {b['cpu_s']:.1f} s, "
+                      f"RSS {b['rss_mib']:.0f} MiB, n {b['n']}, coverage {b['fraction']}; "
+                      f"CPU this tree / baseline {ratio}", flush=True)
     ok = {r["case"]: r for r in rows if "error" not in r}
     sq = [ok[c] for c in ("sq1", "sq3", "sq10") if c in ok]
     bd = [ok[c] for c in ("v10", "v1k", "v10k") if c in ok]

@@ -119,7 +119,7 @@ HOSTILE = [
      ["below the 1 m minimum"]),
     ("flag-speedup-inf", collection(AREA), ["--speedup", "inf"], "--speedup", ["(0, 1000]"]),
     ("force-on-a-continent", collection(feature(polygon(box_m(0, 0, 3e6, 3e6)))),
-     ["--force"], "FILE", ["vantage points", "limit of 20,000"]),
+     ["--force"], "FILE", ["vantage points", "limit of 10,000"]),
     ("area-covered-by-a-roof", collection(SMALL, OB_ROOF), [], "FILE",
      ["feature 1", "obstacle covers the whole area (feature 0)", "no ground is left"]),
     ("area-covered-by-roofs", collection(

@@ -137,9 +137,11 @@ def clamp_alt(alt_agl_m: float, lo: float, limits: Limits) -> Optional[float]:
 #: most vantage points a plan may need, estimated before planning (the lattice at the
 #: highest allowed altitude), with obstacles or a DEM (line of sight)
 MAX_VANTAGE_ESTIMATE = 5_000
-#: the same on flat open ground (no obstacles, no DEM): the lattice generator, its
-#: certificate, the multirotor tours and the bound scale near-linearly there (issue 16)
-MAX_VANTAGE_ESTIMATE_OPEN = 20_000
+#: the same on flat open ground (no obstacles, no DEM) for a multirotor with the SOM planner:
+#: every stage's time and memory scale near-linearly there (issue 16); peak RSS is about
+#: 250 MB + 0.16 MB per vantage point (1.6 GB at 8,976), so ~2 GB at this estimate (real
+#: counts run ~1.1x the estimate)
+MAX_VANTAGE_ESTIMATE_OPEN = 10_000
 
 
 #: the tour planners whose memory is linear in the count (the others build n × n matrices)
