@@ -164,3 +164,30 @@ def test_etsp_row_blocked_matrix_and_neighbours_equal_the_dense_ones():
                      etsp.default_kicks(n), 0).tolist()
     k0 = dense.index(0)
     assert etsp.solve_etsp(pts) == dense[k0:] + dense[:k0]
+
+
+def test_open_ground_limit_only_for_a_multirotor_with_the_linear_memory_planner():
+    """An 8 km square at the defaults (~5,100 estimated points): refused for the fixed
+    wing and the etsp planner (n × n matrices, limit 5,000), accepted for the SOM planner
+    on open ground (limit 10,000); an obstacle brings the 5,000 limit back."""
+    import pytest
+
+    from plan_survey.errors import InputError
+    from plan_survey.terrain.checks import (MAX_VANTAGE_ESTIMATE, MAX_VANTAGE_ESTIMATE_OPEN,
+                                            check_problem_size, estimated_vantage_count)
+    from plan_survey.terrain.model import Obstacle
+
+    t = _terrain(Polygon([(0, 0), (8000, 0), (8000, 8000), (0, 8000)]))
+    cam, lim = Camera(), Limits()
+    n = estimated_vantage_count(t, cam, lim)
+    assert MAX_VANTAGE_ESTIMATE < n < MAX_VANTAGE_ESTIMATE_OPEN
+    check_problem_size(t, cam, lim, 1, vehicle_kind="multirotor", planner="auto")
+    check_problem_size(t, cam, lim, 1, vehicle_kind="multirotor", planner="som")
+    for kind, planner in (("fixed-wing", "auto"), ("multirotor", "etsp"), (None, "auto")):
+        with pytest.raises(InputError, match="limit of 5,000"):
+            check_problem_size(t, cam, lim, 1, vehicle_kind=kind, planner=planner)
+    from dataclasses import replace
+    tri = Polygon([(10, 10), (20, 10), (20, 20)])
+    walled = replace(t, obstacles=(Obstacle(footprint=tri, top=tri, height_m=5.0),))
+    with pytest.raises(InputError, match="limit of 5,000"):
+        check_problem_size(walled, cam, lim, 1, vehicle_kind="multirotor", planner="som")
