@@ -476,7 +476,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if tile_m is not None and footprint == "rectangle":
         raise InputError("footprint", "rectangle footprints are not tiled yet; plan the "
                                         "cone, or without tiles")
-    check_problem_size(terrain, camera, limits, uavs, tiled=tile_m is not None)
+    check_problem_size(terrain, camera, limits, uavs, tiled=tile_m is not None,
+                       vehicle_kind=vehicle.kind, planner=planner)
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say("vantage points")

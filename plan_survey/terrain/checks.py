@@ -135,11 +135,29 @@ def clamp_alt(alt_agl_m: float, lo: float, limits: Limits) -> Optional[float]:
 
 
 #: most vantage points a plan may need, estimated before planning (the lattice at the
-#: highest allowed altitude); planning time grows about quadratically with the count
+#: highest allowed altitude), with obstacles or a DEM (line of sight)
 MAX_VANTAGE_ESTIMATE = 5_000
 #: the same for a tiled plan (each tile holds a few hundred; the seams and the whole-area
 #: certificate grow about linearly): a 30 km × 30 km square at 120 m needs ~72,000
 MAX_TILED_VANTAGE_ESTIMATE = 200_000
+#: the same on flat open ground (no obstacles, no DEM) for a multirotor with the SOM planner:
+#: every stage's time and memory scale near-linearly there (issue 16); peak RSS is about
+#: 250 MB + 0.16 MB per vantage point (1.6 GB at 8,976), so ~2 GB at this estimate (real
+#: counts run ~1.1x the estimate)
+MAX_VANTAGE_ESTIMATE_OPEN = 10_000
+
+
+#: the tour planners whose memory is linear in the count (the others build n × n matrices)
+LINEAR_MEMORY_PLANNERS = ("auto", "som")
+
+
+def vantage_estimate_limit(terrain: Terrain, vehicle_kind: Optional[str] = None,
+                           planner: str = "auto") -> int:
+    """MAX_VANTAGE_ESTIMATE_OPEN on flat open ground for a multirotor with the default
+    (SOM) planner, MAX_VANTAGE_ESTIMATE otherwise (and when the vehicle is not given)."""
+    open_ground = not terrain.obstacles and terrain.is_flat
+    lean = vehicle_kind == "multirotor" and planner in LINEAR_MEMORY_PLANNERS
+    return MAX_VANTAGE_ESTIMATE_OPEN if open_ground and lean else MAX_VANTAGE_ESTIMATE
 
 
 def estimated_vantage_count(terrain: Terrain, camera, limits: Limits) -> int:
@@ -153,10 +171,13 @@ def estimated_vantage_count(terrain: Terrain, camera, limits: Limits) -> int:
 
 
 def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int, *,
-                       tiled: bool = False) -> None:
+                       tiled: bool = False, vehicle_kind: Optional[str] = None,
+                       planner: str = "auto") -> None:
     """Refuse, before any planning, a problem beyond the stated limits (docs/terrain-input.md,
     "Limits"): more than MAX_UAVS UAVs, or an area needing more than MAX_VANTAGE_ESTIMATE
-    vantage points (this holds with --force too: it bounds memory and time)."""
+    vantage points (MAX_VANTAGE_ESTIMATE_OPEN on flat open ground for a multirotor with the
+    SOM planner, see :func:`vantage_estimate_limit`; this holds with --force too: it bounds
+    memory and time)."""
     from ..models import MAX_UAVS
 
     if uavs > MAX_UAVS:
@@ -166,7 +187,8 @@ def check_problem_size(terrain: Terrain, camera, limits: Limits, uavs: int, *,
 
     check_vertex_limit(terrain, camera, limits)
     n = estimated_vantage_count(terrain, camera, limits)
-    limit = MAX_TILED_VANTAGE_ESTIMATE if tiled else MAX_VANTAGE_ESTIMATE
+    limit = (MAX_TILED_VANTAGE_ESTIMATE if tiled
+             else vantage_estimate_limit(terrain, vehicle_kind, planner))
     if n > limit:
         alt = limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m
         raise InputError(terrain.source, f"the area ({terrain.area_m2 / 1e6:,.1f} km²) needs "

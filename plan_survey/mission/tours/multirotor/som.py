@@ -101,6 +101,34 @@ def _som_order(targets, radii, rng, n_neurons_factor=2.0):
     return order.astype(np.int64), nu[winner[order]], int(epochs)
 
 
+#: above this many vantage points the SOM is replaced by a Hilbert-curve start order
+SOM_MAX_POINTS = 2_000
+
+
+def hilbert_order(targets: np.ndarray, bits: int = 16) -> np.ndarray:
+    """Visiting order of the targets (row 0, home, first) along a Hilbert curve over their
+    horizontal bounding square: O(n log n), nearby targets mostly consecutive."""
+    xy = np.asarray(targets, float)[:, :2]
+    lo = xy.min(axis=0)
+    span = max(float((xy.max(axis=0) - lo).max()), 1e-9)
+    side = (1 << bits) - 1
+    x, y = (np.rint((xy - lo) / span * side).astype(np.int64)).T
+    d = np.zeros(len(xy), np.int64)
+    s_ = 1 << (bits - 1)
+    while s_ > 0:
+        rx = ((x & s_) > 0).astype(np.int64)
+        ry = ((y & s_) > 0).astype(np.int64)
+        d += s_ * s_ * ((3 * rx) ^ ry)
+        flip = ry == 0
+        swap_x = np.where(flip & (rx == 1), side - x, x)
+        swap_y = np.where(flip & (rx == 1), side - y, y)
+        x, y = np.where(flip, swap_y, swap_x), np.where(flip, swap_x, swap_y)
+        s_ >>= 1
+    order = np.argsort(d, kind="stable")
+    k0 = int(np.flatnonzero(order == 0)[0])
+    return np.roll(order, -k0).astype(np.int64)
+
+
 def _neighbour_lists(P, wz, k=10):
     """The k nearest other targets of each target in the tour metric (cruise time with
     ``wz`` > 0, else Euclidean), nearest first: candidates from a k-d tree in the space
@@ -280,7 +308,7 @@ def _visited(path_m, targets_m, delta_m, waypoints_m) -> bool:
 
 def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limits: Limits,
              *, seed: int = 0, polish: bool = True, lio_samples: int = 16,
-             lio_sweeps: int = 40, ball_fraction: float = DEFAULT_BALL_FRACTION,
+             lio_sweeps: Optional[int] = None, ball_fraction: float = DEFAULT_BALL_FRACTION,
              restarts: Optional[int] = None, tsp_orders: bool = True,
              shortlist: Optional[int] = None,
              ils_kicks: Optional[int] = None, z_monotone: bool = True,
@@ -295,9 +323,10 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     Or-opt with ``ils_kicks`` local double-bridge kicks per restart, default
     min(50·n, 50,000)) and in the Euclidean one (a quarter of the kicks); up to 19 points
     (``tsp_orders``) the exact TSP orders of fast-tsp in both metrics compete too. The
-    ``shortlist`` (default 6 up to 50 points, else 3) candidates of least cruise-time
-    tour cost get a short LIO and the
-    fastest is optimised fully (``notes['order_source']`` says which won).
+    ``shortlist`` (default 6 up to 50 points, 3 up to SOM_MAX_POINTS, else 1) candidates
+    of least cruise-time tour cost get a short LIO and the fastest is optimised fully
+    (``lio_sweeps``, default 40, 12 above SOM_MAX_POINTS; ``notes['order_source']`` says
+    which won). Above SOM_MAX_POINTS (2,000) a Hilbert-curve order replaces the SOM's.
     Altitude: the tour never leaves [min(floor, home, lowest point), max(ceiling, highest
     point)] (``limits.min_alt_m``/``max_alt_m``, AGL); with ``z_monotone`` (default) each
     curve also stays between the altitudes of its two waypoints, so it never climbs above
@@ -349,7 +378,12 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     nbr_euclid = _neighbour_lists(targets, 0.0)
     for r in range(max(1, restarts)):
         rng = np.random.default_rng([seed, r])
-        order0, winners, ep = _som_order(targets * scale, radii, rng)
+        if n > SOM_MAX_POINTS:
+            # the SOM costs O(n²) per epoch (every target against 2n neurons): a Hilbert
+            # curve order starts the same local search instead (notes: som_epochs 0)
+            order0, winners, ep = hilbert_order(targets), targets * scale, 0
+        else:
+            order0, winners, ep = _som_order(targets * scale, radii, rng)
         epochs = max(epochs, ep)
         winners = winners / scale
         if polish:
@@ -402,7 +436,11 @@ def plan_som(points_m: np.ndarray, home_m: np.ndarray, vehicle: Multirotor, limi
     # rank by the cruise-time tour cost; a short LIO decides among the best few
     pool.sort(key=lambda c: c[0])
     if shortlist is None:
-        shortlist = 6 if n <= 50 else 3
+        shortlist = 6 if n <= 50 else (3 if n <= SOM_MAX_POINTS else 1)
+    if lio_sweeps is None:
+        # above SOM_MAX_POINTS: 12 sweeps (2,640 points: mission time +0.08 %, a quarter
+        # less planning time than 3 candidates and 40 sweeps)
+        lio_sweeps = 40 if n <= SOM_MAX_POINTS else 12
     quick = 4   # sweeps of the ranking LIO
     cone = -1.0 if footprint_tan is None else float(footprint_tan)
     for _, source, order, order0, winners in pool[:shortlist]:
