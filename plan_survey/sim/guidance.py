@@ -39,6 +39,16 @@ class CornerArc:
     wy: float
 
 
+def _corner(target_m, ox: float, oy: float, nxt) -> tuple[float, float, float]:
+    """At the waypoint ``target_m`` between the leg from (ox, oy) and the next waypoint:
+    (incoming leg m, outgoing leg m, cosine of the turn; 1 when a leg has no length)."""
+    tx, ty = target_m[0], target_m[1]
+    ax, ay = tx - ox, ty - oy
+    bx, by = nxt[0] - tx, nxt[1] - ty
+    na, nb = math.hypot(ax, ay), math.hypot(bx, by)
+    return na, nb, ((ax * bx + ay * by) / (na * nb) if na > 1e-6 and nb > 1e-6 else 1.0)
+
+
 @dataclass
 class NavState:
     """The NAV item being flown (set up by the executor's ``begin_item``)."""
@@ -299,11 +309,7 @@ class MultirotorGuidance(Guidance):
         return True
 
     def plan_pass(self, nav: NavState, ox, oy, nxt) -> None:
-        tx, ty, _ = nav.target_m
-        ax, ay = tx - ox, ty - oy
-        bx, by = nxt[0] - tx, nxt[1] - ty
-        na, nb = math.hypot(ax, ay), math.hypot(bx, by)
-        cos_t = (ax * bx + ay * by) / (na * nb) if na > 1e-6 and nb > 1e-6 else 1.0
+        na, nb, cos_t = _corner(nav.target_m, ox, oy, nxt)
         if na <= 1e-6 or nb <= 1e-6:
             # a repeated waypoint or a climb on the spot: the turn is unknown, stop
             nav.pass_m_s = 0.0
@@ -481,11 +487,7 @@ class FixedWingGuidance(Guidance):
         return cmd == M.MAV_CMD_NAV_WAYPOINT
 
     def plan_pass(self, nav: NavState, ox, oy, nxt) -> None:
-        tx, ty, _ = nav.target_m
-        ax, ay = tx - ox, ty - oy
-        bx, by = nxt[0] - tx, nxt[1] - ty
-        na, nb = math.hypot(ax, ay), math.hypot(bx, by)
-        cos_t = (ax * bx + ay * by) / (na * nb) if na > 1e-6 and nb > 1e-6 else 1.0
+        na, nb, cos_t = _corner(nav.target_m, ox, oy, nxt)
         nav.path_next_m = nxt
         nav.pass_m_s = self.cruise_speed * max(0.0, cos_t)
 

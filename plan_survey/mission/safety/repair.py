@@ -445,6 +445,17 @@ def _dedupe(chain):
     return out
 
 
+def _climb_ramp(a: np.ndarray, b: np.ndarray, block: "LegBlock", H: float) -> list:
+    """The leg a → b ramped up to altitude ``H`` (m AMSL) where it first becomes unsafe and
+    down after it last is: it only ever goes higher than before, so what was safe stays
+    safe."""
+    t0, t1 = block.t_range
+    p0 = a + (b - a) * t0
+    p1 = a + (b - a) * t1
+    return _dedupe([a, np.array([p0[0], p0[1], max(p0[2], H)]),
+                    np.array([p1[0], p1[1], max(p1[2], H)]), b])
+
+
 def safe_chain(a: np.ndarray, b: np.ndarray, ko: KeepOut, vehicle: Vehicle,
                block: Optional[LegBlock] = None) -> tuple[Optional[list], str]:
     """The quickest safe replacement a → … → b of a blocked multirotor leg, and its kind
@@ -455,13 +466,7 @@ def safe_chain(a: np.ndarray, b: np.ndarray, ko: KeepOut, vehicle: Vehicle,
     options = []
     H = block.needed_amsl_m + 0.05   # a little above what the check needs (rounding)
     if not block.no_fly and math.isfinite(H):
-        # ramp up to H where the leg first becomes unsafe, down after it last is: the leg
-        # only ever goes higher than before, so what was safe stays safe
-        t0, t1 = block.t_range
-        p0 = a + (b - a) * t0
-        p1 = a + (b - a) * t1
-        ramp = _dedupe([a, np.array([p0[0], p0[1], max(p0[2], H)]),
-                        np.array([p1[0], p1[1], max(p1[2], H)]), b])
+        ramp = _climb_ramp(a, b, block, H)
         options.append(("climb", ramp))
         chain = _dedupe([a, np.array([a[0], a[1], max(a[2], H)]),
                          np.array([b[0], b[1], max(b[2], H)]), b])
@@ -719,13 +724,7 @@ def _detour_shapes(a: np.ndarray, b: np.ndarray, ko: KeepOut, block: LegBlock) -
     out = []
     H = block.needed_amsl_m + 0.05   # a little above what the check needs (rounding)
     if not block.no_fly and math.isfinite(H):
-        # ramp up to H where the leg first becomes unsafe, down after it last is: the leg
-        # only ever goes higher than before, so what was safe stays safe
-        t0, t1 = block.t_range
-        p0 = a + (b - a) * t0
-        p1 = a + (b - a) * t1
-        out.append(("climb", _dedupe([a, np.array([p0[0], p0[1], max(p0[2], H)]),
-                                      np.array([p1[0], p1[1], max(p1[2], H)]), b])))
+        out.append(("climb", _climb_ramp(a, b, block, H)))
         out.append(("climb", _dedupe([a, np.array([a[0], a[1], max(a[2], H)]),
                                       np.array([b[0], b[1], max(b[2], H)]), b])))
     base = ko.c2_m + ko.w_m + 2 * ko.margin_m
