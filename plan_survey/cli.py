@@ -412,10 +412,12 @@ def _check_capacity(args, missions) -> None:
 
 def _check_flown_coverage(plan, args) -> None:
     """Exit 3 (FlownCoverageNotCertified) when the simulated flight's photos do not see the
-    whole area. With obstacles or a DEM the line-of-sight certificate holds at the vantage
-    points only, not for every camera position within δ of them (issue 14 item 5), so there a
-    shortfall of a flight that photographed every vantage point is one warning line instead
-    (the report and summary still say the flown coverage is not certified)."""
+    whole area. The planned certificate is δ-robust (``certificate.delta_robust_m``): every
+    photo taken within δ of its vantage point sees what the point was credited with. Only a
+    line-of-sight certificate that holds at the vantage points alone (not δ-robust, e.g. a
+    hand-built plan) turns the shortfall of a flight that photographed every vantage point
+    into one warning line instead (the report and summary still say the flown coverage is
+    not certified)."""
     f = plan.flown
     if f.get("coverage_certified", True):
         return
@@ -424,7 +426,7 @@ def _check_flown_coverage(plan, args) -> None:
     all_taken = (f.get("coverage_basis") == "video"
                  or (expected > 0 and f.get("nadir_photos", 0) >= expected))
     los = bool(plan.terrain.obstacles) or not plan.terrain.is_flat
-    if los and all_taken:
+    if los and all_taken and getattr(plan.certificate, "delta_robust_m", None) is None:
         if not args.quiet:
             sys.stderr.write(
                 f"plan-survey: warning: flown coverage {100 * f['coverage_fraction']:.4f} % "

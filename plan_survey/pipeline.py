@@ -66,6 +66,10 @@ def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
     from .mission.coverage.flat import repair_and_prune
 
     certify = choose_certifier(terrain)
+    if _needs_line_of_sight(terrain):
+        # δ-robust: a cell counts for a point only if seen from its whole δ-ball
+        from functools import partial
+        certify = partial(certify, delta_m=limits.delta_m)
     certificate = certify(vantage, terrain, camera)
     unsafe = False
     if _needs_line_of_sight(terrain):
@@ -115,8 +119,9 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
 
     On flat open ground the certificate holds for every camera position within δ of each
     vantage point (:func:`delta_robust_altitude_shift_m`); ``footprint_radius_m`` is that
-    guaranteed radius. With obstacles or a DEM the line-of-sight certificate is for the
-    vantage points themselves.
+    guaranteed radius. With obstacles or a DEM the line-of-sight certificate is δ-robust by
+    its seen-sets (:mod:`.mission.coverage.los`). ``certificate.delta_robust_m`` is δ
+    in both cases.
     """
     say = progress or (lambda message: None)
     if _needs_line_of_sight(terrain) or method == "colouring":
@@ -135,7 +140,8 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     alt = np.where(whole <= limits.max_alt_m, whole, raised)
     if limits.altitude_m is not None:
         alt = np.full_like(raised, limits.altitude_m)
-    return replace(vantage, alt_m=alt, notes=notes), certificate
+    return replace(vantage, alt_m=alt, notes=notes), replace(certificate,
+                                                            delta_robust_m=limits.delta_m)
 
 
 FOOTPRINTS = ("cone", "rectangle")
@@ -172,7 +178,8 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
     notes = {**vantage.notes, "delta_robust_shift_m": shift}
     alt = vantage.alt_m + shift if limits.altitude_m is None else \
         np.full_like(vantage.alt_m, limits.altitude_m)
-    return replace(vantage, alt_m=alt, notes=notes), certificate
+    return replace(vantage, alt_m=alt, notes=notes), replace(certificate,
+                                                            delta_robust_m=limits.delta_m)
 
 
 def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,

@@ -131,11 +131,13 @@ def test_capture_coverage_on_more_examples(name):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 14 item 5: the line-of-sight certificate holds "
-                                       "at the vantage points, not within δ of them (photo "
-                                       "coverage 0.9901 on urban-block)")
-def test_capture_coverage_on_urban_block():
-    _check_flight(_plan("urban-block"), "px4")
+@pytest.mark.parametrize("name", ["urban-block", "thesis-occlusion-20x20"])
+def test_capture_coverage_with_obstacles(name):
+    """The δ-robust line-of-sight certificate (issue 14 item 5): photos taken where the
+    aircraft reaches each vantage point's δ-sphere see the whole area."""
+    plan = _plan(name)
+    assert plan.certificate.delta_robust_m == plan.limits.delta_m
+    _check_flight(plan, "px4")
 
 
 def test_cli_with_obstacles_warns_instead_of_exit_3_when_every_photo_was_taken(tmp_path,

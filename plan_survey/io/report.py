@@ -85,6 +85,8 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
         "uncovered_area_m2": float(c.uncovered_area_m2),
         "certificate_method": c.method,
         "certificate_resolution_m": c.resolution_m,
+        # δ when the certificate holds for every camera position within δ of each point
+        "certificate_delta_robust_m": c.delta_robust_m,
         "vantage_point_count": len(v),
         "vantage_method": v.method,
         "altitude_m": {"min": float(np.min(v.alt_m)) if len(v) else None,

@@ -133,7 +133,9 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         capture_line(plan),
         f"  coverage      {100.0 * c.fraction_seen:.4f} % "
         + ("certified" if c.certified else "NOT certified") + f" ({c.method}"
-        + (f", {c.resolution_m:g} m cells" if c.resolution_m else "") + ")",
+        + (f", {c.resolution_m:g} m cells" if c.resolution_m else "")
+        + (f", δ-robust: from anywhere within {c.delta_robust_m:g} m of each point"
+           if c.delta_robust_m else ", at the vantage points only") + ")",
     ]
     ps = plan.path_safety
     if ps is not None:

@@ -74,6 +74,9 @@ class CoverageCertificate:
     method: str
     uncovered: object = None
     resolution_m: Optional[float] = None
+    #: δ (m) when the certificate was checked for every camera position within δ of each
+    #: vantage point (δ-robust); None when it holds at the vantage points only
+    delta_robust_m: Optional[float] = None
 
     @property
     def certified(self) -> bool:

@@ -27,6 +27,7 @@ the callers with :func:`vantage_amsl_m`.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -284,21 +285,248 @@ def in_cone(p: np.ndarray, gx, gy, gz, tan_half: float) -> np.ndarray:
 
 
 def visible(p: np.ndarray, gx, gy, gz, occ: Occluders, tan_half: float, *,
-            step_m: Optional[float] = None) -> np.ndarray:
-    """Seen from p (x, y, z AMSL): inside the cone and not occluded. Vectorised over g."""
+            step_m: Optional[float] = None, delta_m: float = 0.0) -> np.ndarray:
+    """Seen from p (x, y, z AMSL): inside the cone and not occluded. Vectorised over g.
+
+    With ``delta_m`` > 0, seen from *every* camera position within ``delta_m`` of p
+    (the δ-robust tests below :func:`robust_in_cone`)."""
     gx = np.asarray(gx, float)
     gy = np.asarray(gy, float)
     gz = np.asarray(gz, float)
-    seen = in_cone(p, gx, gy, gz, tan_half)
+    robust = delta_m > 0.0
+    seen = (robust_in_cone(p, gx, gy, gz, tan_half, delta_m) if robust
+            else in_cone(p, gx, gy, gz, tan_half))
     idx = np.nonzero(seen)[0]
     if len(idx) and occ.slabs:
+        # blocked from p is blocked from its ball: the cheap point test goes first
         b = blocked_by_obstacles(p, gx[idx], gy[idx], gz[idx], occ.slabs)
         seen[idx[b]] = False
         idx = idx[~b]
+        if robust and len(idx):
+            b = robust_blocked_by_obstacles(p, gx[idx], gy[idx], gz[idx], occ.slabs, delta_m)
+            seen[idx[b]] = False
+            idx = idx[~b]
     if len(idx) and occ.dem is not None:
-        b = blocked_by_terrain(p, gx[idx], gy[idx], gz[idx], occ.dem, step_m=step_m)
+        b = (robust_blocked_by_terrain(p, gx[idx], gy[idx], gz[idx], occ.dem, delta_m,
+                                       step_m=step_m) if robust
+             else blocked_by_terrain(p, gx[idx], gy[idx], gz[idx], occ.dem, step_m=step_m))
         seen[idx[b]] = False
     return seen
+
+
+# -- δ-robust visibility ------------------------------------------------------------------
+#
+# A camera that takes its picture anywhere within δ of the vantage point p (a ball B(p, δ))
+# must still see the cell g. For q ∈ B(p, δ) write q = p + b, |b| ≤ δ, and the segment
+# q→g as g + μ(q − g), μ ∈ [0, 1] (μ = 0 at the cell). Its point at μ is
+# g + μ(p − g) + μb: horizontally within μδ of s(μ) = g + μ(p − g) (the 2-D segment g→p),
+# and at height z_g + μ(z_p − z_g + b_z) ≥ z_g + μ(D − δ), D = z_p − z_g. The tests below
+# are sufficient conditions for every such segment being clear (proofs in the docstrings);
+# they are exact geometry (the terrain test, too, with the point test's convention that the
+# cell's own facet, half a post spacing around it, is not tested).
+
+#: the δ-robust obstacle test's disks are replaced by circumscribed regular 16-gons
+_UNIT_POLY = np.column_stack([np.cos(np.arange(16) * np.pi / 8),
+                              np.sin(np.arange(16) * np.pi / 8)])
+_POLY_OUT = 1.0 / math.cos(math.pi / 16) * (1 + 1e-9)
+
+#: near the cell the terrain test's intervals grow geometrically, each κ·(its distance) long
+_ROBUST_KAPPA = 0.125
+
+_SLOPE_BOUNDS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def robust_in_cone(p: np.ndarray, gx, gy, gz, tan_half: float, delta_m: float) -> np.ndarray:
+    """Inside the cone of *every* camera position within δ of p: the horizontal distance
+    grows by at most δ and the height drops by at most δ, so
+    ``r + δ ≤ (h − δ)·tan(α/2)`` (with h > δ) is sufficient (and tight for the ball)."""
+    h = float(p[2]) - gz
+    r = np.hypot(gx - float(p[0]), gy - float(p[1]))
+    return (h > delta_m) & (r + delta_m <= (h - delta_m) * tan_half * (1 + 1e-12))
+
+
+def robust_blocked_by_obstacles(p: np.ndarray, gx, gy, gz, slabs: Sequence[Slab],
+                                delta_m: float) -> np.ndarray:
+    """True where some segment q→g, q within δ of p, may meet an obstacle slab.
+
+    Proven sufficient for "clear": a segment point at parameter μ (see above) is inside the
+    slab's heights [z_lo, z_hi] only for μ ∈ [μ_lo, μ_hi] = [(z_lo − z_g)/(D + δ),
+    (z_hi − z_g)/(D − δ)] ∩ [0, 1], and lies horizontally in the disk (s(μ), μδ) around the
+    2-D segment point s(μ). Centre and radius are linear in μ, so every such disk is a
+    convex combination of the two end disks and lies in their convex hull; the slab is clear
+    when the polygon misses the hull of the end disks' circumscribed 16-gons (shapely,
+    touching counts as blocked). Needs D > δ (:func:`robust_in_cone`)."""
+    gx = np.asarray(gx, float)
+    gy = np.asarray(gy, float)
+    gz = np.asarray(gz, float)
+    px, py, pz = float(p[0]), float(p[1]), float(p[2])
+    blocked = np.zeros(len(gx), bool)
+    if not len(slabs) or not len(gx):
+        return blocked
+    d = delta_m
+    sxmin = np.minimum(gx, px) - d
+    sxmax = np.maximum(gx, px) + d
+    symin = np.minimum(gy, py) - d
+    symax = np.maximum(gy, py) + d
+    D = pz - gz
+    ux, uy = px - gx, py - gy
+    for slab in slabs:
+        bx0, by0, bx1, by1 = slab.bbox
+        cand = (~blocked & (sxmax >= bx0) & (sxmin <= bx1) & (symax >= by0) & (symin <= by1)
+                & (gz <= slab.z_hi_m))
+        if not cand.any():
+            continue
+        c = np.nonzero(cand)[0]
+        Dc = np.maximum(D[c] - d, _EPS_M)
+        mu_hi = np.clip((slab.z_hi_m - gz[c]) / Dc, 0.0, 1.0)
+        mu_lo = (np.zeros(len(c)) if slab.z_lo_m == -math.inf
+                 else np.clip((slab.z_lo_m - gz[c]) / (D[c] + d), 0.0, 1.0))
+        live = mu_lo <= mu_hi
+        c, mu_lo, mu_hi = c[live], mu_lo[live], mu_hi[live]
+        if not len(c):
+            continue
+        # quick reject: a sub-segment that misses the polygon grown by δ (mitred: a superset
+        # of the round growth) is farther than δ ≥ μ_b·δ from it
+        grown = _grown_slab(slab, d)
+        near = _segments_hit_polygon(gx[c] + mu_lo * ux[c], gy[c] + mu_lo * uy[c],
+                                     gx[c] + mu_hi * ux[c], gy[c] + mu_hi * uy[c], grown)
+        c, mu_lo, mu_hi = c[near], mu_lo[near], mu_hi[near]
+        if not len(c):
+            continue
+        # second reject: the whole sub-segment farther than μ_hi·δ from the polygon
+        seg = np.empty((len(c), 2, 2))
+        seg[:, 0, 0] = gx[c] + mu_lo * ux[c]
+        seg[:, 0, 1] = gy[c] + mu_lo * uy[c]
+        seg[:, 1, 0] = gx[c] + mu_hi * ux[c]
+        seg[:, 1, 1] = gy[c] + mu_hi * uy[c]
+        near = shapely.dwithin(slab.polygon, shapely.linestrings(seg), mu_hi * d + 1e-9)
+        c, mu_lo, mu_hi = c[near], mu_lo[near], mu_hi[near]
+        if not len(c):
+            continue
+        # the bundle's horizontal shadow over [μ_lo, μ_hi] is the union of the disks
+        # (s(μ), μδ), centre and radius linear in μ: inside the convex hull of its two end
+        # disks, each inside its circumscribed 16-gon
+        ca = np.column_stack([gx[c] + mu_lo * ux[c], gy[c] + mu_lo * uy[c]])
+        cb = np.column_stack([gx[c] + mu_hi * ux[c], gy[c] + mu_hi * uy[c]])
+        ra = (mu_lo * d * _POLY_OUT)[:, None, None]
+        rb = (mu_hi * d * _POLY_OUT)[:, None, None]
+        ring = np.concatenate([ca[:, None, :] + ra * _UNIT_POLY[None],
+                               cb[:, None, :] + rb * _UNIT_POLY[None]], axis=1)
+        hulls = shapely.convex_hull(shapely.multipoints(ring))
+        hit = shapely.intersects(slab.polygon, hulls)
+        blocked[c[hit]] = True
+    return blocked
+
+
+_GROWN: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _grown_slab(slab: Slab, r_m: float) -> Slab:
+    """``slab`` with its polygon grown by ``r_m`` (mitre joins), cached per slab."""
+    cache = _GROWN.setdefault(slab, {})
+    if r_m not in cache:
+        poly = slab.polygon.buffer(r_m, join_style="mitre", mitre_limit=10.0)
+        cache[r_m] = _make_slab(poly, slab.z_lo_m, slab.z_hi_m, slab.obstacle_index)
+    return cache[r_m]
+
+
+def dem_slope_bound(dem: Dem, radius_m: float) -> np.ndarray:
+    """(ny−1, nx−1): for each DEM cell, an upper bound of the bilinear ground's gradient
+    norm over every cell within ``radius_m`` of it (so over any disk of that radius around
+    a point of the cell). Per cell, |∂z/∂x| ≤ max of its two x-edge differences / res and
+    likewise in y (the bilinear derivatives interpolate the edge differences)."""
+    k = int(math.ceil(radius_m / dem.res_m)) + 1
+    key = (round(radius_m, 9), k)
+    cache = _SLOPE_BOUNDS.setdefault(dem, {})
+    if key in cache:
+        return cache[key]
+    z = dem.z_m
+    gxc = np.maximum(np.abs(z[:-1, 1:] - z[:-1, :-1]), np.abs(z[1:, 1:] - z[1:, :-1]))
+    gyc = np.maximum(np.abs(z[1:, :-1] - z[:-1, :-1]), np.abs(z[1:, 1:] - z[:-1, 1:]))
+    lip = np.hypot(gxc, gyc) / dem.res_m
+    out = lip.copy()
+    for axis in (0, 1):                      # separable square max filter of half-width k
+        src = out
+        out = src.copy()
+        n = src.shape[axis]
+        for s in range(1, k + 1):
+            if s >= n:
+                break
+            lo = [slice(None)] * 2
+            hi = [slice(None)] * 2
+            lo[axis], hi[axis] = slice(0, n - s), slice(s, n)
+            out[tuple(lo)] = np.maximum(out[tuple(lo)], src[tuple(hi)])
+            out[tuple(hi)] = np.maximum(out[tuple(hi)], src[tuple(lo)])
+    cache[key] = out
+    return out
+
+
+def robust_blocked_by_terrain(p: np.ndarray, gx, gy, gz, dem: Dem, delta_m: float, *,
+                              step_m: Optional[float] = None) -> np.ndarray:
+    """:func:`blocked_by_terrain` for every camera position within δ of p, without gaps.
+
+    Proven for the bilinear ground, with the point test's convention that the ground within
+    half a post spacing (horizontally) of the cell is its own facet and is not tested. The
+    segments from B(p, δ) are cut into μ-intervals [a, b], from μ = (res/2)/(d + δ)
+    (d = |p − g| horizontally: below it every segment is within res/2 of g) to 1, of
+    horizontal length κ·μ·d near the cell (the clearance there shrinks with μ) and at most
+    ``step`` (half a post spacing) along s. Over an interval the segments pass no
+    lower than z_g + a(D − δ) (heights grow with μ) and within h + bδ of the interval's
+    mid-point s_m horizontally (h its half length), where the ground is at most
+    ground(s_m) + (h + bδ)·L, L the slope bound of :func:`dem_slope_bound` around s_m. The
+    interval is clear when that bound is below the lowest segment height."""
+    px, py, pz = float(p[0]), float(p[1]), float(p[2])
+    gx = np.asarray(gx, float)
+    gy = np.asarray(gy, float)
+    gz = np.asarray(gz, float)
+    n = len(gx)
+    blocked = np.zeros(n, bool)
+    if n == 0:
+        return blocked
+    step = step_m if step_m is not None else 0.5 * dem.res_m
+    lip = dem_slope_bound(dem, delta_m + step)
+    ny, nx = lip.shape
+    d = np.maximum(np.hypot(gx - px, gy - py), _EPS_M)
+    low = np.maximum(pz - gz - delta_m, _EPS_M)            # D − δ
+    zmax = dem.max_within_m(px, py, float(d.max())) + (step + delta_m) * float(lip.max())
+    mu0 = np.minimum(1.0, _END_FRAC * dem.res_m / (d + delta_m))
+    mu_top = np.minimum(1.0, (zmax - gz) / low)            # above it no interval can block
+    # interval ends: geometric (length κ·μ·d) near the cell, where the clearance is small,
+    # then every `step`
+    kappa = _ROBUST_KAPPA
+    n_geo = np.ceil(np.log(np.maximum(step / (kappa * mu0 * d), 1.0))
+                    / math.log1p(kappa)).astype(np.intp)
+    mu_geo = np.minimum(mu0 * (1.0 + kappa) ** n_geo, 1.0)
+    dmu = step / d
+    n_uni = np.ceil(np.maximum(mu_top - mu_geo, 0.0) / dmu).astype(np.intp)
+    n_geo_live = np.where(mu0 < mu_top, np.minimum(n_geo, np.ceil(
+        np.log(np.maximum(mu_top / mu0, 1.0)) / math.log1p(kappa)).astype(np.intp) + 1), 0)
+    count = np.where(mu0 < mu_top, n_geo_live + n_uni, 0)
+    todo = np.nonzero(count > 0)[0]
+    if not len(todo):
+        return blocked
+    order = todo[np.argsort(count[todo], kind="stable")]
+    m = max(1, _CHUNK_SAMPLES // int(count[todo].max()))
+    for i in range(0, len(order), m):
+        ii = order[i:i + m]
+        kk = int(count[ii].max())
+        k = np.arange(kk + 1)[None, :]
+        ng = n_geo[ii, None]
+        ends = np.where(k <= ng, mu0[ii, None] * (1.0 + kappa) ** np.minimum(k, ng),
+                        mu_geo[ii, None] + (k - ng) * dmu[ii, None])
+        ends = np.minimum(ends, 1.0)
+        a, b = ends[:, :-1], ends[:, 1:]
+        valid = (np.arange(kk)[None, :] < count[ii, None]) & (a < mu_top[ii, None]) & (b > a)
+        mid = 0.5 * (a + b)
+        sx = gx[ii, None] + mid * (px - gx[ii, None])
+        sy = gy[ii, None] + mid * (py - gy[ii, None])
+        half = 0.5 * (b - a) * d[ii, None]
+        ci = np.clip(((sx - dem.x0_m) / dem.res_m).astype(np.intp), 0, nx - 1)
+        cj = np.clip(((sy - dem.y0_m) / dem.res_m).astype(np.intp), 0, ny - 1)
+        ground = dem.elevation(sx, sy) + (half + b * delta_m) * lip[cj, ci]
+        ray = gz[ii, None] + a * low[ii, None]
+        blocked[ii] = np.any(valid & (ground > ray + 1e-6), axis=1)
+    return blocked
 
 
 # -- ground cells -----------------------------------------------------------------------
@@ -407,12 +635,13 @@ def vantage_amsl_m(xy_m: np.ndarray, alt_agl_m: np.ndarray, occ: Occluders) -> n
 
 
 def cells_seen_from(p_amsl: np.ndarray, grid: CellGrid, occ: Occluders, tan_half: float,
-                    *, step_m: Optional[float] = None) -> np.ndarray:
-    """Cell numbers seen from p (x, y, z AMSL): windowed to the cone's largest footprint."""
+                    *, step_m: Optional[float] = None, delta_m: float = 0.0) -> np.ndarray:
+    """Cell numbers seen from p (x, y, z AMSL): windowed to the cone's largest footprint.
+    ``delta_m`` > 0: seen from every camera position within δ of p (:func:`visible`)."""
     r = max(0.0, (float(p_amsl[2]) - grid.z_min_m) * tan_half)
     idx = grid.window(float(p_amsl[0]), float(p_amsl[1]), r)
     if not len(idx):
         return idx
     ok = visible(p_amsl, grid.x_m[idx], grid.y_m[idx], grid.z_m[idx], occ, tan_half,
-                 step_m=step_m)
+                 step_m=step_m, delta_m=delta_m)
     return idx[ok]

@@ -12,12 +12,26 @@ obstacle — :mod:`plan_survey.terrain.visibility`). ``fraction_seen`` is seen c
 squares. It is a raster certificate: it proves every *cell centre* is seen, not every
 point between them — say so when you quote it.
 
+**δ-robust** (``delta_m`` > 0, what the planner uses with δ = ``limits.delta_m``): a cell
+counts for a vantage point p only if it is seen from *every* camera position within δ of p
+(the ball B(p, δ)), because a capture happens wherever the aircraft is when it passes
+within δ. Proven (:mod:`plan_survey.terrain.visibility`, "δ-robust visibility"): the cone
+condition for the whole ball (``r + δ ≤ (h − δ)·tan(α/2)``) and obstacle occlusion for every
+segment from the ball (each slab against the segment bundle's horizontal spread μδ,
+exact shapely distances); terrain occlusion for every such segment at the point test's
+ray samples (the lowered ray against the ground raised by a bilinear slope bound × μδ).
+The certificate then carries ``delta_robust_m = δ``; a photo taken anywhere within δ of its
+vantage point sees every cell its point was credited with.
+
 **Repair** (:func:`repair_los`): greedy set cover of the unseen cells over candidate
 positions and altitudes — lattices at several altitudes between Z_min and Z_max, plus
 points straight above unseen cells (a vertical ray is never blocked by a prism, a frustum or
 the terrain, so such a candidate always sees its cell) — followed by pruning of points
 whose cells are all seen by others. Every point kept obeys the safety envelope of
-:mod:`plan_survey.terrain.checks` and the c1 separation.
+:mod:`plan_survey.terrain.checks` and the c1 separation. The repair is δ-robust by default
+(``robust=True``: seen-sets from the whole δ-ball); a vertical ray then no longer guarantees
+its cell (a camera δ to the side may look past a wall), so points a few δ to the side of
+each unseen cell join the candidates.
 """
 from __future__ import annotations
 
@@ -44,11 +58,14 @@ _MAX_UNCOVERED_SQUARES = 20_000
 
 def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
                 resolution_m: Optional[float] = None, occ: Optional[Occluders] = None,
-                grid: Optional[CellGrid] = None) -> CoverageCertificate:
+                grid: Optional[CellGrid] = None, delta_m: float = 0.0) -> CoverageCertificate:
     """Raster line-of-sight certificate of ``vantage`` over the whole surveyed region.
 
     ``resolution_m`` defaults to the DEM's post spacing (refined on small areas) or, on flat
-    ground, to √(A/40000); ``occ``/``grid`` may be passed to reuse them.
+    ground, to √(A/40000); ``occ``/``grid`` may be passed to reuse them. ``delta_m`` > 0:
+    δ-robust (a cell is seen by a point only if seen from its whole δ-ball); the
+    certificate's ``delta_robust_m`` says so. 0: at the vantage points themselves (e.g.
+    photos, whose positions are known).
     """
     occ = occ or build_occluders(terrain, resolution_m=resolution_m)
     grid = grid or cell_grid(terrain, resolution_m, occ=occ)
@@ -61,7 +78,7 @@ def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
         with track(current(), "line-of-sight certificate (vantage points)",
                    total=len(pts)) as step:
             for p in pts:
-                seen[cells_seen_from(p, grid, occ, tan_half)] = True
+                seen[cells_seen_from(p, grid, occ, tan_half, delta_m=delta_m)] = True
                 step.advance()
     unseen = np.nonzero(~seen)[0]
     cell_a = grid.res_m ** 2
@@ -77,14 +94,15 @@ def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
         fraction_seen=frac, uncovered_area_m2=float(len(unseen) * cell_a) if n else (
             0.0 if region_area == 0 else region_area),
         area_m2=region_area, method="raster-los", uncovered=uncovered,
-        resolution_m=float(grid.res_m))
+        resolution_m=float(grid.res_m), delta_robust_m=float(delta_m) if delta_m > 0 else None)
 
 
 class _Cover:
     """Book-keeping of the greedy set cover: candidates' cell sets, chosen points, counts."""
 
-    def __init__(self, terrain, camera, limits, occ, grid):
+    def __init__(self, terrain, camera, limits, occ, grid, delta_m=0.0):
         self.terrain, self.camera, self.limits = terrain, camera, limits
+        self.delta_m = float(delta_m)
         self.occ, self.grid = occ, grid
         self.tan = camera.half_angle_tan
         self.allowed = allowed_positions(terrain, limits).buffer(1e-7)
@@ -112,7 +130,7 @@ class _Cover:
         return bool(d.min() >= self.limits.separation_m)
 
     def cells(self, p) -> np.ndarray:
-        return cells_seen_from(p, self.grid, self.occ, self.tan)
+        return cells_seen_from(p, self.grid, self.occ, self.tan, delta_m=self.delta_m)
 
     def add(self, x, y, alt, p, cells) -> None:
         self.chosen.append((float(x), float(y), float(alt)))
@@ -176,6 +194,13 @@ def _descend(cov: _Cover, keep: np.ndarray, *, steps: int = 7) -> int:
     return lowered
 
 
+def _side_offsets(rng: np.random.Generator, dist_m: float, k: int = 4) -> np.ndarray:
+    """``k`` horizontal offsets of length ``dist_m`` in evenly spaced directions (random
+    start)."""
+    a = rng.uniform(0, 2 * math.pi) + np.arange(k) * (2 * math.pi / k)
+    return dist_m * np.column_stack([np.cos(a), np.sin(a)])
+
+
 def candidate_lattice(region, spacing: float, rng: np.random.Generator) -> np.ndarray:
     """Triangular lattice points (spacing between neighbours) inside ``region``'s bounds
     buffered by one spacing, with a random offset."""
@@ -200,8 +225,8 @@ def altitude_levels(limits: Limits, k: int = 4) -> np.ndarray:
 def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Limits, *,
                resolution_m: Optional[float] = None, seed: int = 0,
                max_candidates_per_round: int = 400, max_rounds: int = 60,
-               lattice_levels: int = 4, extra_candidates=(), descend: bool = True
-               ) -> tuple[VantageSet, CoverageCertificate]:
+               lattice_levels: int = 4, extra_candidates=(), descend: bool = True,
+               robust: bool = True) -> tuple[VantageSet, CoverageCertificate]:
     """Repair ``vantage`` until :func:`certify_los` reaches 1.0, then prune; return the new
     set and its (recomputed) certificate.
 
@@ -213,11 +238,14 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
     With ``descend`` (and no fixed altitude), every kept point is then lowered as far as
     its coverage duty allows (:func:`_descend`): the same count at the best resolution.
     Status EXACT when certified, INFEASIBLE otherwise (with the unseen count in notes).
+    ``robust``: seen-sets and the certificate for every camera position within
+    ``limits.delta_m`` of each point (δ-robust, see the module docstring).
     """
     rng = np.random.default_rng(seed)
     occ = build_occluders(terrain, resolution_m=resolution_m)
     grid = cell_grid(terrain, resolution_m, occ=occ)
-    cov = _Cover(terrain, camera, limits, occ, grid)
+    delta = float(limits.delta_m) if robust else 0.0
+    cov = _Cover(terrain, camera, limits, occ, grid, delta)
     dropped = 0
     for (x, y), a in zip(np.asarray(vantage.xy_m, float).reshape(-1, 2), vantage.alt_m):
         a2 = cov.safe_alt(x, y, float(a)) if cov.position_ok(x, y) else None
@@ -286,6 +314,13 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
                 alts = {lo, 0.5 * (lo + limits.max_alt_m), limits.max_alt_m}
             for alt in sorted(alts):
                 consider(x, y, float(alt))
+                if delta > 0:
+                    # to the side: a camera δ off a vertical ray may look past a wall, one
+                    # a few δ away on the open side looks away from it
+                    for ox, oy in _side_offsets(rng, 3.0 * delta + grid.res_m):
+                        sx, sy = x + ox, y + oy
+                        if cov.position_ok(sx, sy):
+                            consider(sx, sy, float(alt))
         push_new()
         progress = False
         while uncovered.any() and heap:
@@ -322,7 +357,8 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
                          "pruned": int((~keep).sum()), "repair_rounds": rounds,
                          "lowered": lowered,
                          "certificate_resolution_m": grid.res_m})
-    cert = certify_los(out, terrain, camera, resolution_m=grid.res_m, occ=occ, grid=grid)
+    cert = certify_los(out, terrain, camera, resolution_m=grid.res_m, occ=occ, grid=grid,
+                       delta_m=delta)
     status = PlannerStatus.EXACT if cert.certified else PlannerStatus.INFEASIBLE
     if not cert.certified:
         out = replace(out, notes={**out.notes, "unseen_cells": int(round(
