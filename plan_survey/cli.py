@@ -33,6 +33,7 @@ _FLAG_OF_FIELD = {
     "clearance_m": "--clearance", "speed_m_s": "--speed", "turn_radius_m": "--turn-radius",
     "bank_deg": "--bank-deg", "v_hor_m_s": "--v-hor", "a_hor_m_s2": "--a-hor",
     "v_ver_m_s": "--v-ver", "a_ver_m_s2": "--a-ver",
+    "overlap_front_pct": "--overlap", "overlap_side_pct": "--overlap",
 }
 # API parameter -> CLI flag: errors below the CLI name the field or parameter (``min_alt_m``,
 # ``planner``); the CLI says which flag the user typed
@@ -91,6 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--yaw", type=float, metavar="DEG",
                    help="with --footprint rectangle: the footprints' yaw, compass degrees "
                         "(default: searched)")
+    g.add_argument("--overlap", type=float, nargs=2, metavar=("FRONT", "SIDE"),
+                   help="with --footprint rectangle: photogrammetric overlaps in percent "
+                        "(front along the image height, side across it) for stitched maps; "
+                        "planned and certified with the footprints shrunk by them")
     g.add_argument("--capture", default="photo", choices=["photo", "video", "none"],
                    help="camera items in the missions: one photo per vantage point, video "
                         "from the first to the last, or none (photo)")
@@ -210,6 +215,22 @@ def _models(args):
 
 
 def _camera(args):
+    """:func:`_camera_of_flags` with the --overlap percentages."""
+    camera = _camera_of_flags(args)
+    if args.overlap is None:
+        return camera
+    if args.footprint != "rectangle":
+        raise InputError("--overlap", "only with --footprint rectangle")
+    front, side = args.overlap
+    from .models import MAX_OVERLAP_PCT
+    for v in (front, side):
+        if not (math.isfinite(v) and 0.0 <= v <= MAX_OVERLAP_PCT):
+            raise InputError("--overlap", f"percentages must be within 0..{MAX_OVERLAP_PCT:g}, "
+                                          f"got {v}")
+    return camera.model_copy(update={"overlap_front_pct": front, "overlap_side_pct": side})
+
+
+def _camera_of_flags(args):
     """The camera of the flags: the thesis cone (--fov, 60 deg by default), a catalogue camera
     (--camera NAME) or one given in full (--sensor-mm W H --focal-mm F --image-px W H)."""
     from .models import Camera, camera_catalogue, catalogue_camera

@@ -26,6 +26,7 @@ MAX_SEED = 2**32 - 1          #: seeds are unsigned 32-bit
 MAX_SENSOR_MM = 100.0         #: camera sensor sides (medium format is 54 mm)
 MAX_FOCAL_MM = 2_000.0        #: camera focal length
 MAX_IMAGE_PX = 100_000        #: image sides in pixels
+MAX_OVERLAP_PCT = 95.0        #: photogrammetric overlap (a stitched map needs < 100 %)
 MAX_ENDURANCE_S = 48 * 3600.0  #: a battery (or tank) lasting two days is not a survey UAV
 
 
@@ -67,11 +68,18 @@ class Camera(_Model):
     focal_length_mm: Optional[float] = Field(None, gt=0.0, le=MAX_FOCAL_MM)
     image_width_px: Optional[int] = Field(None, ge=1, le=MAX_IMAGE_PX)
     image_height_px: Optional[int] = Field(None, ge=1, le=MAX_IMAGE_PX)
+    #: photogrammetric overlaps (percent) for stitched maps, rectangle footprints only:
+    #: front along the image's height (the yaw direction), side across it
+    overlap_front_pct: float = Field(0.0, ge=0.0, le=MAX_OVERLAP_PCT)
+    overlap_side_pct: float = Field(0.0, ge=0.0, le=MAX_OVERLAP_PCT)
 
     @model_validator(mode="after")
     def _rectangle(self) -> "Camera":
         given = [getattr(self, f) is not None for f in _SENSOR_FIELDS]
         if not any(given):
+            if self.overlap_front_pct or self.overlap_side_pct:
+                raise ValueError("overlaps need a rectangular camera (sensor, focal length "
+                                 "and image size)")
             return self
         if not all(given):
             missing = [f for f, g in zip(_SENSOR_FIELDS, given) if not g]
@@ -140,6 +148,18 @@ class Camera(_Model):
             return d, d
         return (height_m * self.sensor_width_mm / self.focal_length_mm,
                 height_m * self.sensor_height_mm / self.focal_length_mm)
+
+    def stitch_footprint_size_m(self, height_m: float) -> tuple[float, float]:
+        """The footprint shrunk by the overlaps, (width·(1 − side), height·(1 − front)): the
+        rectangle the plan and its certificate use, so that photos whose shrunk rectangles
+        meet overlap by at least the percentages (docs/camera.md, "Overlap")."""
+        w, h = self.footprint_size_m(height_m)
+        return (w * (1.0 - self.overlap_side_pct / 100.0),
+                h * (1.0 - self.overlap_front_pct / 100.0))
+
+    @property
+    def has_overlap(self) -> bool:
+        return bool(self.overlap_front_pct or self.overlap_side_pct)
 
     @property
     def half_angle_tan(self) -> float:

@@ -170,7 +170,9 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
         raise InputError("footprint", "rectangle footprints need a multirotor (the yaw is "
                                         "commanded at each waypoint)")
     say = progress or (lambda message: None)
-    shift = delta_robust_altitude_shift_m(camera, limits)
+    # a = the smaller half-size per metre of the (overlap-shrunk) rectangle
+    a = min(camera.stitch_footprint_size_m(1.0)) / 2.0
+    shift = limits.delta_m * (1.0 + 1.0 / a)
     low = _shift_limits(limits, shift)
     vantage = rect_lattice_vantage_set(terrain, camera, low, yaw_deg=yaw_deg, seed=seed)
     say("coverage certificate")
@@ -350,6 +352,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if footprint not in FOOTPRINTS:
         raise InputError("footprint", f"unknown footprint model '{footprint}'; choose from "
                                         f"{', '.join(FOOTPRINTS)}")
+    if camera.has_overlap and footprint != "rectangle" and vantage_set is None:
+        raise InputError("footprint", "overlaps are planned with rectangle footprints only")
     if alt_frame not in ALT_FRAMES:
         raise InputError("alt_frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")

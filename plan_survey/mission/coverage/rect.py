@@ -5,6 +5,14 @@ direction the top of the image faces) sees on flat ground the rectangle centred 
 with half-sizes h·W/(2F) across the heading and h·H/(2F) along it (sensor W × H, focal F).
 The certificate is the area minus the shapely union of those rectangles, in coordinates
 shifted to the area's lower-left corner (as the disk certificate does).
+
+**Overlap** (``camera.overlap_front_pct``/``overlap_side_pct``, ``--overlap FRONT SIDE``):
+the rectangles are the footprints shrunk by the overlaps (width × (1 − side), height ×
+(1 − front), :meth:`Camera.stitch_footprint_size_m`), and the certificate is the coverage by
+the *shrunk* rectangles (method ``exact-rectangle-union-overlap``). Two photos at one altitude
+and yaw whose shrunk rectangles meet have centres at most (1 − side)·W apart across and
+(1 − front)·H along, so their full footprints overlap by at least side·W × front·H; and as
+the shrunk rectangles cover the (connected) area, every photo meets a neighbour that way.
 """
 from __future__ import annotations
 
@@ -21,18 +29,31 @@ METHOD = "exact-rectangle-union"
 
 def rectangle_corners_m(xy_m: np.ndarray, alt_m: np.ndarray, yaw_deg: np.ndarray,
                         camera: Camera, shrink: float = 0.0) -> np.ndarray:
-    """(n, 4, 2) corners of the footprints (counter-clockwise); ``shrink`` (relative) makes
-    them smaller, for generators that must be certified by the full-size ones."""
+    """(n, 4, 2) corners of the footprints (counter-clockwise), shrunk by the camera's
+    overlaps if it has any; ``shrink`` (relative) makes them smaller still, for generators
+    that must be certified by the full-size ones. ``full_footprint_corners_m`` ignores the
+    overlaps."""
     xy = np.asarray(xy_m, float).reshape(-1, 2)
     alt = np.asarray(alt_m, float).reshape(-1)
     psi = np.radians(np.asarray(yaw_deg, float).reshape(-1))
-    half_w = alt * camera.sensor_width_mm / (2.0 * camera.focal_length_mm) * (1.0 - shrink)
-    half_h = alt * camera.sensor_height_mm / (2.0 * camera.focal_length_mm) * (1.0 - shrink)
+    w1, h1 = camera.stitch_footprint_size_m(1.0)       # the full footprint without overlap
+    half_w = alt * w1 / 2.0 * (1.0 - shrink)
+    half_h = alt * h1 / 2.0 * (1.0 - shrink)
     fwd = np.column_stack([np.sin(psi), np.cos(psi)])        # image up: the heading
     right = np.column_stack([np.cos(psi), -np.sin(psi)])
     signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)   # (right, fwd)
     return (xy[:, None, :] + signs[None, :, 0:1] * (half_w[:, None, None] * right[:, None, :])
             + signs[None, :, 1:2] * (half_h[:, None, None] * fwd[:, None, :]))
+
+
+def full_footprint_corners_m(xy_m, alt_m, yaw_deg, camera: Camera) -> np.ndarray:
+    """The photos' whole footprints (overlaps ignored), corners as :func:`rectangle_corners_m`."""
+    return rectangle_corners_m(xy_m, alt_m, yaw_deg, camera.model_copy(
+        update={"overlap_front_pct": 0.0, "overlap_side_pct": 0.0}))
+
+
+def method_of(camera: Camera) -> str:
+    return METHOD + "-overlap" if camera.has_overlap else METHOD
 
 
 def rectangles(xy_m, alt_m, yaw_deg, camera: Camera, shrink: float = 0.0) -> np.ndarray:
@@ -52,8 +73,8 @@ def certify_rectangles(vantage: VantageSet, terrain: Terrain, camera: Camera
     area = float(region.area)
     if len(vantage) == 0:
         return CoverageCertificate(fraction_seen=0.0 if area > 0 else 1.0,
-                                   uncovered_area_m2=area, area_m2=area, method=METHOD,
-                                   uncovered=region)
+                                   uncovered_area_m2=area, area_m2=area,
+                                   method=method_of(camera), uncovered=region)
     if vantage.yaw_deg is None:
         raise ValueError("rectangle footprints need a yaw per vantage point")
     origin = np.array(region.bounds[:2])
@@ -63,5 +84,5 @@ def certify_rectangles(vantage: VantageSet, terrain: Terrain, camera: Camera
     unc = float(rest.area)
     uncovered = shapely.transform(rest, lambda c: c + origin) if not rest.is_empty else rest
     return CoverageCertificate(fraction_seen=1.0 if unc <= 0.0 else max(0.0, 1.0 - unc / area),
-                               uncovered_area_m2=unc, area_m2=area, method=METHOD,
-                               uncovered=uncovered)
+                               uncovered_area_m2=unc, area_m2=area,
+                               method=method_of(camera), uncovered=uncovered)

@@ -21,7 +21,9 @@ area see all of it. The generator, as the hexagonal one (:mod:`.lattice`):
 Planning uses rectangles smaller by a relative 1e-6 so that the full-size certificate
 (:func:`..coverage.rect.certify_rectangles`) holds with the rounding of GEOS, on a lattice
 3e-6 tighter still, so that neighbours overlap rather than abut. One yaw for the
-whole set (written into each vantage waypoint's NAV_WAYPOINT param4).
+whole set (written into each vantage waypoint's NAV_WAYPOINT param4). With overlaps
+(``--overlap``) every size here is the footprint shrunk by them
+(:meth:`Camera.stitch_footprint_size_m`), as in the certificate.
 """
 from __future__ import annotations
 
@@ -93,7 +95,7 @@ def search_lattice(region, camera: Camera, alt_m: float, yaws_deg, *, restarts: 
                    seed: int = 0) -> tuple[np.ndarray, float, list]:
     """(points, yaw, [(yaw, count), ...]): the fewest lattice rectangles meeting the area."""
     rng = np.random.default_rng(seed)
-    w, h = camera.footprint_size_m(alt_m)
+    w, h = camera.stitch_footprint_size_m(alt_m)
     # spacing a little below the planning rectangles: neighbours overlap (by 2e-6 of a side)
     # instead of abutting, where GEOS would leave rounding slivers between them
     su, sv = w * (1.0 - 3 * PLAN_SHRINK), h * (1.0 - 3 * PLAN_SHRINK)
@@ -148,7 +150,7 @@ def _move_keeping_share(p: np.ndarray, share, allowed, camera, alt, yaw) -> np.n
     fwd = np.array([math.sin(psi), math.cos(psi)])
     c = np.asarray(shapely.get_coordinates(share))
     u, v = c @ right, c @ fwd
-    w, h = camera.footprint_size_m(alt)
+    w, h = camera.stitch_footprint_size_m(alt)
     a, b = w / 2 * (1 - PLAN_SHRINK), h / 2 * (1 - PLAN_SHRINK)
     u0, u1, v0, v1 = u.max() - a, u.min() + a, v.max() - b, v.min() + b
     if u0 > u1 or v0 > v1:
@@ -231,12 +233,13 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
     status = (PlannerStatus.EXACT if covered and sep_ok else
               PlannerStatus.APPROXIMATE if covered else PlannerStatus.INFEASIBLE)
     n = len(pts)
-    w, h = camera.footprint_size_m(alt)
+    w, h = camera.stitch_footprint_size_m(alt)
     notes = dict(generator="rectangular lattice + move inside + repair + prune",
                  yaw_deg=yaw, yaws_tried=sorted({y for y, _ in tried}),
                  lattice_count=lattice_count, moved_inside=moved,
                  moved_keeping_share=kept_share, repair_added=added,
-                 count=n, altitude_m=alt, footprint_m=[w, h], separation_ok=bool(sep_ok),
+                 count=n, altitude_m=alt, footprint_m=list(camera.footprint_size_m(alt)),
+                 planned_footprint_m=[w, h], separation_ok=bool(sep_ok),
                  seed=seed, time_s=time.perf_counter() - t0)
     return VantageSet(xy_m=pts + origin, alt_m=np.full(n, alt),
                       footprint_radius_m=np.full(n, camera.footprint_radius_m(alt)),
