@@ -325,10 +325,6 @@ def visible(p: np.ndarray, gx, gy, gz, occ: Occluders, tan_half: float, *,
 # they are exact geometry (the terrain test, too, with the point test's convention that the
 # cell's own facet, half a post spacing around it, is not tested).
 
-#: the δ-robust obstacle test's disks are replaced by circumscribed regular 16-gons
-_UNIT_POLY = np.column_stack([np.cos(np.arange(16) * np.pi / 8),
-                              np.sin(np.arange(16) * np.pi / 8)])
-_POLY_OUT = 1.0 / math.cos(math.pi / 16) * (1 + 1e-9)
 
 #: near the cell the terrain test's intervals grow geometrically, each κ·(its distance) long
 _ROBUST_KAPPA = 0.125
@@ -352,10 +348,10 @@ def robust_blocked_by_obstacles(p: np.ndarray, gx, gy, gz, slabs: Sequence[Slab]
     Proven sufficient for "clear": a segment point at parameter μ (see above) is inside the
     slab's heights [z_lo, z_hi] only for μ ∈ [μ_lo, μ_hi] = [(z_lo − z_g)/(D + δ),
     (z_hi − z_g)/(D − δ)] ∩ [0, 1], and lies horizontally in the disk (s(μ), μδ) around the
-    2-D segment point s(μ). Centre and radius are linear in μ, so every such disk is a
-    convex combination of the two end disks and lies in their convex hull; the slab is clear
-    when the polygon misses the hull of the end disks' circumscribed 16-gons (shapely,
-    touching counts as blocked). Needs D > δ (:func:`robust_in_cone`)."""
+    2-D segment point s(μ). The slab is clear when no such disk meets the polygon: the
+    centre segment misses it (shapely) and no disk meets one of its edges
+    (:func:`_disks_meet_edges`, a convex minimisation per edge with a conservative error
+    bound); touching counts as blocked. Needs D > δ (:func:`robust_in_cone`)."""
     gx = np.asarray(gx, float)
     gy = np.asarray(gy, float)
     gz = np.asarray(gz, float)
@@ -399,26 +395,72 @@ def robust_blocked_by_obstacles(p: np.ndarray, gx, gy, gz, slabs: Sequence[Slab]
         seg[:, 0, 1] = gy[c] + mu_lo * uy[c]
         seg[:, 1, 0] = gx[c] + mu_hi * ux[c]
         seg[:, 1, 1] = gy[c] + mu_hi * uy[c]
-        near = shapely.dwithin(slab.polygon, shapely.linestrings(seg), mu_hi * d + 1e-9)
-        c, mu_lo, mu_hi = c[near], mu_lo[near], mu_hi[near]
+        lines = shapely.linestrings(seg)
+        near = shapely.dwithin(slab.polygon, lines, mu_hi * d + 1e-9)
+        c, mu_lo, mu_hi, lines = c[near], mu_lo[near], mu_hi[near], lines[near]
         if not len(c):
             continue
-        # the bundle's horizontal shadow over [μ_lo, μ_hi] is the union of the disks
-        # (s(μ), μδ), centre and radius linear in μ: inside the convex hull of its two end
-        # disks, each inside its circumscribed 16-gon
-        ca = np.column_stack([gx[c] + mu_lo * ux[c], gy[c] + mu_lo * uy[c]])
-        cb = np.column_stack([gx[c] + mu_hi * ux[c], gy[c] + mu_hi * uy[c]])
-        ra = (mu_lo * d * _POLY_OUT)[:, None, None]
-        rb = (mu_hi * d * _POLY_OUT)[:, None, None]
-        ring = np.concatenate([ca[:, None, :] + ra * _UNIT_POLY[None],
-                               cb[:, None, :] + rb * _UNIT_POLY[None]], axis=1)
-        hulls = shapely.convex_hull(shapely.multipoints(ring))
-        hit = shapely.intersects(slab.polygon, hulls)
+        # the centre segment itself meets the polygon: blocked
+        hit = shapely.intersects(slab.polygon, lines)
+        rest = np.nonzero(~hit)[0]
+        if len(rest):
+            hit[rest] = _disks_meet_edges(gx[c[rest]], gy[c[rest]], ux[c[rest]],
+                                          uy[c[rest]], mu_lo[rest], mu_hi[rest], d, slab)
         blocked[c[hit]] = True
     return blocked
 
 
 _GROWN: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+#: golden-section steps of :func:`_disks_meet_edges` (the bracket shrinks to 0.618^K)
+_SEARCH_STEPS = 20
+_GOLD = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def _point_segment_distance(px, py, ax, ay, bx, by):
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    t = np.clip(((px - ax) * dx + (py - ay) * dy) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    return np.hypot(px - (ax + t * dx), py - (ay + t * dy))
+
+
+def _disks_meet_edges(gx, gy, ux, uy, mu_lo, mu_hi, delta_m: float, slab: Slab) -> np.ndarray:
+    """Does some disk (g + μu, μδ), μ ∈ [μ_lo, μ_hi], meet an edge of the slab's polygon?
+
+    For an edge e, φ(μ) = dist(g + μu, e) − μδ is convex in μ (the distance from a point
+    moving on a line to a convex set is convex), so a golden-section search finds its minimum; the
+    answer is "yes" when the minimum found is within the search's error bound (the bracket
+    left × the slope bound |u| + δ) of 0, i.e. conservatively. Vectorised over rays × edges."""
+    e0x, e0y = slab.e0[None, :, 0], slab.e0[None, :, 1]
+    e1x, e1y = slab.e1[None, :, 0], slab.e1[None, :, 1]
+    out = np.zeros(len(gx), bool)
+    step = max(1, 200_000 // max(1, slab.e0.shape[0]))
+    for s0 in range(0, len(gx), step):
+        sl = slice(s0, s0 + step)
+        Gx, Gy, Ux, Uy = gx[sl, None], gy[sl, None], ux[sl, None], uy[sl, None]
+        lo = np.broadcast_to(mu_lo[sl, None], (len(Gx), e0x.shape[1])).copy()
+        hi = np.broadcast_to(mu_hi[sl, None], lo.shape).copy()
+
+        def phi(mu):
+            return _point_segment_distance(Gx + mu * Ux, Gy + mu * Uy, e0x, e0y, e1x,
+                                           e1y) - mu * delta_m
+        # golden-section search: one new evaluation per step
+        m1 = hi - _GOLD * (hi - lo)
+        m2 = lo + _GOLD * (hi - lo)
+        f1, f2 = phi(m1), phi(m2)
+        for _ in range(_SEARCH_STEPS):
+            left = f1 <= f2
+            hi = np.where(left, m2, hi)
+            lo = np.where(left, lo, m1)
+            m_new = np.where(left, hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo))
+            f_new = phi(m_new)
+            m2, f2 = np.where(left, m1, m2), np.where(left, f1, f2)
+            m1, f1 = np.where(left, m_new, m1), np.where(left, f_new, f1)
+            m1, m2 = np.where(left, m1, m2), np.where(left, m2, m_new)
+            f1, f2 = np.where(left, f1, f2), np.where(left, f2, f_new)
+        mid = 0.5 * (lo + hi)
+        slack = (hi - lo) * (np.hypot(Ux, Uy) + delta_m) + 1e-9
+        out[sl] = np.any(phi(mid) <= slack, axis=1)
+    return out
 
 
 def _grown_slab(slab: Slab, r_m: float) -> Slab:
