@@ -134,3 +134,25 @@ def test_bad_overlap_exits_2(tmp_path, capsys, flags):
     assert main([_small(tmp_path), "--out", str(out), "--quiet", *flags]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--overlap" in err[0] and not out.exists()
+
+
+def test_html_map_draws_rectangle_footprints():
+    from shapely.geometry import Point, Polygon
+    from plan_survey.io.html_map import map_data
+    terrain = _terrain(box(251000, 6267000, 251200, 6267150))
+    cam = _with(60.0, 30.0)
+    plan = plan_survey(terrain, camera=cam, planner="etsp", footprint="rectangle",
+                       yaw_deg=30.0, limits=Limits(max_alt_m=50))
+    data = map_data(plan)
+    assert len(data["vantage"]) == len(plan.vantage)
+    full, _, w, l = _oracle(plan.vantage, 60.0, 30.0)
+    for entry, oracle in zip(data["vantage"], full):
+        lon, lat = zip(*[(b, a) for a, b in entry["rect"]])
+        x, y = terrain.frame.to_local(np.array(lon), np.array(lat))
+        drawn = Polygon(np.column_stack([x, y]))
+        # the whole footprint (not the overlap-shrunk one), where the oracle puts it
+        assert drawn.symmetric_difference(oracle).area <= 1e-3 * oracle.area
+        assert drawn.area == pytest.approx(w * l, rel=1e-4)
+    # a cone plan keeps its circles
+    cone = map_data(plan_survey(terrain, planner="etsp"))
+    assert all("rect" not in e for e in cone["vantage"])

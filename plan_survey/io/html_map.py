@@ -234,11 +234,18 @@ def map_data(plan: "SurveyPlan", *, coverage=None) -> dict:
         for pos, i in enumerate(tour["order"]):
             visit.setdefault(i, (tour["uav"], pos + 1))
     pts = _latlon(t, v.xy_m) if len(v) else []
+    corners = None
+    if getattr(v, "yaw_deg", None) is not None and len(v) and plan.camera.is_rectangular:
+        # rectangle footprints: each photo's whole footprint at its yaw (overlaps ignored)
+        from ..mission.coverage.rect import full_footprint_corners_m
+        corners = full_footprint_corners_m(v.xy_m, v.alt_m, v.yaw_deg, plan.camera)
     vantage = []
     for i in range(len(v)):
         uav, pos = visit.get(i, (None, None))
         entry = {"i": i, "lat": pts[i][0], "lon": pts[i][1], "alt_m": round(float(v.alt_m[i]), 3),
                  "r_m": round(float(v.footprint_radius_m[i]), 3), "uav": uav, "visit": pos}
+        if corners is not None:
+            entry["rect"] = _latlon(t, corners[i])
         if coverage is not None and coverage.seen_cells:
             entry["seen_m2"] = round(coverage.seen_area_m2(i), 1)
             entry["sole_m2"] = round(coverage.sole_area_m2(i), 1)
@@ -453,8 +460,11 @@ _PAGE_JS = r"""
     }));
   }
   var footprints = data.vantage.map(function (p) {
-    return L.circle([p.lat, p.lon], { radius: p.r_m, className: "footprint",
-      color: altColour(p.alt_m), weight: 1, opacity: 0.6, fill: false, interactive: false });
+    var style = { className: "footprint", color: altColour(p.alt_m), weight: 1,
+                  opacity: 0.6, fill: false, interactive: false };
+    if (p.rect) { return L.polygon(p.rect, style); }     // rectangle footprints
+    style.radius = p.r_m;
+    return L.circle([p.lat, p.lon], style);
   });
   group("footprints", footprints);
   if (data.path_safety && data.path_safety.worst_latlon) {

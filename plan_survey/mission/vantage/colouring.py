@@ -273,13 +273,15 @@ def algorithm3_points(terrain: Terrain, camera: Camera, limits: Limits, *,
 def colouring_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                           seed: int = 0, resolution_m: Optional[float] = None,
                           even_ground_m: float = 0.0, repair: bool = True,
-                          lattice_candidates: bool = True) -> VantageSet:
+                          lattice_candidates: bool = True, robust: bool = True) -> VantageSet:
     """Algorithm 3 vantage set, certified by line of sight and repaired until 1.0.
 
     Raises InputError for obstacles no plan can handle (:func:`check_obstacles`). The
     certificate is in ``notes['certificate']`` (a CoverageCertificate); status EXACT when it
     is 1.0, INFEASIBLE otherwise; ``repair=False`` returns the raw Steps I–II output with
-    status APPROXIMATE (unproven).
+    status APPROXIMATE (unproven). ``robust``: the repair and certificate are δ-robust
+    (seen from every camera position within ``limits.delta_m``, :mod:`..coverage.los`);
+    False certifies at the points only (for comparisons).
     """
     check_obstacles(terrain, limits)
     xy, alt, notes = algorithm3_points(terrain, camera, limits, even_ground_m=even_ground_m)
@@ -291,7 +293,7 @@ def colouring_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
         return raw
     if not lattice_candidates:
         out, cert = repair_los(raw, terrain, camera, limits, resolution_m=resolution_m,
-                               seed=seed)
+                               seed=seed, robust=robust)
         return replace(out, notes={**out.notes, "certificate": cert, "variant": "colouring"})
     # The optimised flat-ground lattice at Z_max (§5.2.2.1) helps on open stretches. It is
     # tried two ways — as extra candidates of the greedy cover, and as seeds next to the
@@ -306,14 +308,14 @@ def colouring_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     for variant in ("lattice-candidates", "lattice-seeds"):
         if variant == "lattice-candidates":
             out, cert = repair_los(raw, terrain, camera, limits, resolution_m=resolution_m,
-                                   seed=seed, extra_candidates=extra)
+                                   seed=seed, extra_candidates=extra, robust=robust)
         else:
             seeds = replace(raw, xy_m=np.vstack([raw.xy_m, lat.xy_m]),
                             alt_m=np.concatenate([raw.alt_m, lat.alt_m]),
                             footprint_radius_m=np.concatenate([raw.footprint_radius_m,
                                                                lat.footprint_radius_m]))
             out, cert = repair_los(seeds, terrain, camera, limits, resolution_m=resolution_m,
-                                   seed=seed)
+                                   seed=seed, robust=robust)
         key = (not cert.certified, len(out))
         if best is None or key < best[0]:
             best = (key, out, cert, variant)
