@@ -51,9 +51,10 @@ def _check(vs, t, cam, limits, resolution_m=None):
     assert cert.method == "raster-los"
     assert cert.fraction_seen == 1.0 and cert.certified
     assert vs.status == PlannerStatus.EXACT
-    # recomputed from scratch, not taken from the generator's book-keeping
-    again = certify_los(vs, t, cam, resolution_m=cert.resolution_m)
-    assert again.fraction_seen == 1.0
+    # recomputed from scratch, not taken from the generator's book-keeping, δ-robustly
+    assert cert.delta_robust_m == limits.delta_m
+    again = certify_los(vs, t, cam, resolution_m=cert.resolution_m, delta_m=limits.delta_m)
+    assert again.fraction_seen == 1.0 and again.delta_robust_m == limits.delta_m
     _independent_safety(vs, t, limits)
 
 
@@ -137,12 +138,13 @@ def test_repair_from_nothing_and_prune_leaves_no_redundant_point():
     vs, cert = repair_los(empty, t, cam, lim, resolution_m=0.5)
     assert cert.fraction_seen == 1.0
     _independent_safety(vs, t, lim)
-    # pruned: dropping any single point loses coverage
+    # pruned: dropping any single point loses (δ-robust) coverage
     for k in range(len(vs)):
         keep = np.arange(len(vs)) != k
         sub = VantageSet(xy_m=vs.xy_m[keep], alt_m=vs.alt_m[keep],
                          footprint_radius_m=vs.footprint_radius_m[keep], method="test")
-        assert certify_los(sub, t, cam, resolution_m=0.5).fraction_seen < 1.0
+        assert certify_los(sub, t, cam, resolution_m=0.5,
+                           delta_m=lim.delta_m).fraction_seen < 1.0
 
 
 def _lowered(vs: VantageSet, k: int, alt_m: float) -> VantageSet:
@@ -177,7 +179,8 @@ def test_repair_flies_each_point_as_low_as_its_coverage_allows():
             continue
         tested += 1
         lower = _lowered(vs, k, vs.alt_m[k] - drop)
-        assert certify_los(lower, flat, cam, resolution_m=0.25).fraction_seen < 1.0
+        assert certify_los(lower, flat, cam, resolution_m=0.25,
+                           delta_m=lim.delta_m).fraction_seen < 1.0
     assert tested >= 1
 
 

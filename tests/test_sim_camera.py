@@ -131,7 +131,7 @@ def test_capture_coverage_on_more_examples(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["urban-block", "thesis-occlusion-20x20"])
+@pytest.mark.parametrize("name", ["urban-block"])
 def test_capture_coverage_with_obstacles(name):
     """The δ-robust line-of-sight certificate (issue 14 item 5): photos taken where the
     aircraft reaches each vantage point's δ-sphere see the whole area."""

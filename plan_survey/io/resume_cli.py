@@ -209,7 +209,11 @@ def run_resume(argv: Sequence[str]) -> int:
         source = {"from_log": str(args.from_log)}
     # the union: what was done, the flights not yet flown (their points) and the rest — the
     # original vantage set, certified again here
-    certificate = choose_certifier(terrain)(vantage, terrain, camera)
+    certify = choose_certifier(terrain)
+    if terrain.obstacles or not terrain.is_flat:    # line of sight: δ-robust, as planned
+        from functools import partial
+        certify = partial(certify, delta_m=limits.delta_m)
+    certificate = certify(vantage, terrain, camera)
     out = Path(args.out) if args.out else plan_dir.with_name(plan_dir.name + "-resume")
     if not rest:
         if not args.quiet:
