@@ -33,6 +33,7 @@ _FLAG_OF_FIELD = {
     "clearance_m": "--clearance", "speed_m_s": "--speed", "turn_radius_m": "--turn-radius",
     "bank_deg": "--bank-deg", "v_hor_m_s": "--v-hor", "a_hor_m_s2": "--a-hor",
     "v_ver_m_s": "--v-ver", "a_ver_m_s2": "--a-ver",
+    "overlap_front_pct": "--overlap", "overlap_side_pct": "--overlap",
 }
 # API parameter -> CLI flag: errors below the CLI name the field or parameter (``min_alt_m``,
 # ``planner``); the CLI says which flag the user typed
@@ -92,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--yaw", type=float, metavar="DEG",
                    help="with --footprint rectangle: the footprints' yaw, compass degrees "
                         "(default: searched)")
+    g.add_argument("--overlap", type=float, nargs=2, metavar=("FRONT", "SIDE"),
+                   help="with --footprint rectangle: photogrammetric overlaps in percent "
+                        "(front along the image height, side across it) for stitched maps; "
+                        "planned and certified with the footprints shrunk by them")
     g.add_argument("--capture", default="photo", choices=["photo", "video", "none"],
                    help="camera items in the missions: one photo per vantage point, video "
                         "from the first to the last, or none (photo)")
@@ -223,6 +228,22 @@ def _models(args):
 
 
 def _camera(args):
+    """:func:`_camera_of_flags` with the --overlap percentages."""
+    camera = _camera_of_flags(args)
+    if args.overlap is None:
+        return camera
+    if args.footprint != "rectangle":
+        raise InputError("--overlap", "only with --footprint rectangle")
+    front, side = args.overlap
+    from .models import MAX_OVERLAP_PCT
+    for v in (front, side):
+        if not (math.isfinite(v) and 0.0 <= v <= MAX_OVERLAP_PCT):
+            raise InputError("--overlap", f"percentages must be within 0..{MAX_OVERLAP_PCT:g}, "
+                                          f"got {v}")
+    return camera.model_copy(update={"overlap_front_pct": front, "overlap_side_pct": side})
+
+
+def _camera_of_flags(args):
     """The camera of the flags: the thesis cone (--fov, 60 deg by default), a catalogue camera
     (--camera NAME) or one given in full (--sensor-mm W H --focal-mm F --image-px W H)."""
     from .models import Camera, camera_catalogue, catalogue_camera
@@ -448,10 +469,12 @@ def _check_capacity(args, missions) -> None:
 
 def _check_flown_coverage(plan, args) -> None:
     """Exit 3 (FlownCoverageNotCertified) when the simulated flight's photos do not see the
-    whole area. With obstacles or a DEM the line-of-sight certificate holds at the vantage
-    points only, not for every camera position within δ of them (issue 14 item 5), so there a
-    shortfall of a flight that photographed every vantage point is one warning line instead
-    (the report and summary still say the flown coverage is not certified)."""
+    whole area. The planned certificate is δ-robust (``certificate.delta_robust_m``): every
+    photo taken within δ of its vantage point sees what the point was credited with. Only a
+    line-of-sight certificate that holds at the vantage points alone (not δ-robust, e.g. a
+    hand-built plan) turns the shortfall of a flight that photographed every vantage point
+    into one warning line instead (the report and summary still say the flown coverage is
+    not certified)."""
     f = plan.flown
     if f.get("coverage_certified", True):
         return
@@ -460,7 +483,7 @@ def _check_flown_coverage(plan, args) -> None:
     all_taken = (f.get("coverage_basis") == "video"
                  or (expected > 0 and f.get("nadir_photos", 0) >= expected))
     los = bool(plan.terrain.obstacles) or not plan.terrain.is_flat
-    if los and all_taken:
+    if los and all_taken and getattr(plan.certificate, "delta_robust_m", None) is None:
         if not args.quiet:
             sys.stderr.write(
                 f"plan-survey: warning: flown coverage {100 * f['coverage_fraction']:.4f} % "

@@ -67,6 +67,10 @@ def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
     from .mission.coverage.flat import repair_and_prune
 
     certify = choose_certifier(terrain)
+    if _needs_line_of_sight(terrain):
+        # δ-robust: a cell counts for a point only if seen from its whole δ-ball
+        from functools import partial
+        certify = partial(certify, delta_m=limits.delta_m)
     certificate = certify(vantage, terrain, camera)
     unsafe = False
     if _needs_line_of_sight(terrain):
@@ -116,8 +120,9 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
 
     On flat open ground the certificate holds for every camera position within δ of each
     vantage point (:func:`delta_robust_altitude_shift_m`); ``footprint_radius_m`` is that
-    guaranteed radius. With obstacles or a DEM the line-of-sight certificate is for the
-    vantage points themselves.
+    guaranteed radius. With obstacles or a DEM the line-of-sight certificate is δ-robust by
+    its seen-sets (:mod:`.mission.coverage.los`). ``certificate.delta_robust_m`` is δ
+    in both cases.
     """
     say = progress or (lambda message: None)
     if _needs_line_of_sight(terrain) or method == "colouring":
@@ -136,7 +141,8 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     alt = np.where(whole <= limits.max_alt_m, whole, raised)
     if limits.altitude_m is not None:
         alt = np.full_like(raised, limits.altitude_m)
-    return replace(vantage, alt_m=alt, notes=notes), certificate
+    return replace(vantage, alt_m=alt, notes=notes), replace(certificate,
+                                                            delta_robust_m=limits.delta_m)
 
 
 def plan_tile(terrain: Terrain, camera: Camera, limits: Limits, method: str, seed: int
@@ -284,7 +290,9 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
         raise InputError("footprint", "rectangle footprints need a multirotor (the yaw is "
                                         "commanded at each waypoint)")
     say = progress or (lambda message: None)
-    shift = delta_robust_altitude_shift_m(camera, limits)
+    # a = the smaller half-size per metre of the (overlap-shrunk) rectangle
+    a = min(camera.stitch_footprint_size_m(1.0)) / 2.0
+    shift = limits.delta_m * (1.0 + 1.0 / a)
     low = _shift_limits(limits, shift)
     vantage = rect_lattice_vantage_set(terrain, camera, low, yaw_deg=yaw_deg, seed=seed)
     say("coverage certificate")
@@ -292,7 +300,8 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
     notes = {**vantage.notes, "delta_robust_shift_m": shift}
     alt = vantage.alt_m + shift if limits.altitude_m is None else \
         np.full_like(vantage.alt_m, limits.altitude_m)
-    return replace(vantage, alt_m=alt, notes=notes), certificate
+    return replace(vantage, alt_m=alt, notes=notes), replace(certificate,
+                                                            delta_robust_m=limits.delta_m)
 
 
 def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,
@@ -469,6 +478,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if footprint not in FOOTPRINTS:
         raise InputError("footprint", f"unknown footprint model '{footprint}'; choose from "
                                         f"{', '.join(FOOTPRINTS)}")
+    if camera.has_overlap and footprint != "rectangle" and vantage_set is None:
+        raise InputError("footprint", "overlaps are planned with rectangle footprints only")
     if alt_frame not in ALT_FRAMES:
         raise InputError("alt_frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")
