@@ -108,6 +108,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="min separation c1, m (5; with --delta: max(5, 2δ+1))")
     g.add_argument("--clearance", type=float,
                    help="min clearance c2, m (3; with --delta: max(3, δ+1))")
+    g.add_argument("--robust-los", action="store_true",
+                   help="with obstacles or a DEM: certify line of sight from every camera "
+                        "position within δ of each point (what a photo taken on the pass is "
+                        "sure to see), not at the points alone; slower (docs/terrain.md)")
     g.add_argument("--method", default="auto", choices=["auto", "lattice", "colouring"],
                    help="vantage points: lattice (flat, open ground), colouring (obstacles, "
                         "DEM), auto picks (auto)")
@@ -186,7 +190,8 @@ def _models(args):
         camera = _camera(args)
         max_alt_m = _gsd_ceiling(args, camera)
         limits = Limits(min_alt_m=args.min_alt, max_alt_m=max_alt_m, altitude_m=args.altitude,
-                        delta_m=delta_m, separation_m=separation_m, clearance_m=clearance_m)
+                        delta_m=delta_m, separation_m=separation_m, clearance_m=clearance_m,
+                        robust_los=args.robust_los)
         if args.vehicle == "fixed-wing":
             vehicle = FixedWing(**only_given(speed_m_s=args.speed, turn_radius_m=args.turn_radius,
                                              bank_deg=args.bank_deg, v_ver_m_s=args.v_ver))

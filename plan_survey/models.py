@@ -269,6 +269,10 @@ class Limits(_Model):
     delta_m: float = Field(2.0, gt=0.0, le=MAX_MARGIN_M)
     separation_m: float = Field(5.0, gt=0.0, le=MAX_MARGIN_M)
     clearance_m: float = Field(3.0, gt=0.0, le=MAX_MARGIN_M)
+    #: line of sight (obstacles, DEM) certified for every camera position within δ of each
+    #: vantage point (δ-robust seen-sets), not at the points alone: what a flown photo is
+    #: sure to see, at several times the planning cost (docs/terrain.md); opt-in
+    robust_los: bool = False
 
     @model_validator(mode="after")
     def _consistent(self) -> "Limits":

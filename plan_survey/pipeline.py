@@ -67,7 +67,7 @@ def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
     from .mission.coverage.flat import repair_and_prune
 
     certify = choose_certifier(terrain)
-    if _needs_line_of_sight(terrain):
+    if _needs_line_of_sight(terrain) and limits.robust_los:
         # δ-robust: a cell counts for a point only if seen from its whole δ-ball
         from functools import partial
         certify = partial(certify, delta_m=limits.delta_m)

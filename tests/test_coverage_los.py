@@ -51,10 +51,12 @@ def _check(vs, t, cam, limits, resolution_m=None):
     assert cert.method == "raster-los"
     assert cert.fraction_seen == 1.0 and cert.certified
     assert vs.status == PlannerStatus.EXACT
-    # recomputed from scratch, not taken from the generator's book-keeping, δ-robustly
-    assert cert.delta_robust_m == limits.delta_m
-    again = certify_los(vs, t, cam, resolution_m=cert.resolution_m, delta_m=limits.delta_m)
-    assert again.fraction_seen == 1.0 and again.delta_robust_m == limits.delta_m
+    # recomputed from scratch, not taken from the generator's book-keeping (δ-robustly when
+    # the limits ask for it: --robust-los)
+    delta = limits.delta_m if limits.robust_los else 0.0
+    assert cert.delta_robust_m == (limits.delta_m if limits.robust_los else None)
+    again = certify_los(vs, t, cam, resolution_m=cert.resolution_m, delta_m=delta)
+    assert again.fraction_seen == 1.0 and again.delta_robust_m == cert.delta_robust_m
     _independent_safety(vs, t, limits)
 
 
@@ -70,7 +72,7 @@ def test_thesis_example_file():
 def test_urban_block_example_file():
     t = load_terrain(str(EXAMPLES / "urban-block.geojson"))
     assert len(t.obstacles) >= 10
-    cam, lim = Camera(fov_deg=60), Limits()
+    cam, lim = Camera(fov_deg=60), Limits(robust_los=True)   # the δ-robust pipeline
     vs = colouring_vantage_set(t, cam, lim, resolution_m=1.5)
     _check(vs, t, cam, lim)
     for x, y in vs.xy_m:

@@ -110,7 +110,7 @@ def test_repair_gives_a_delta_robust_certificate_that_photos_within_delta_keep()
     limits = Limits(min_alt_m=30, max_alt_m=90, delta_m=DELTA)
     empty = VantageSet(xy_m=np.zeros((0, 2)), alt_m=np.zeros(0),
                        footprint_radius_m=np.zeros(0), method="test")
-    vs, cert = repair_los(empty, t, cam, limits, resolution_m=3.0)
+    vs, cert = repair_los(empty, t, cam, limits, resolution_m=3.0, robust=True)
     assert cert.certified and cert.delta_robust_m == DELTA
     # photos taken δ away from every point, in random directions (the oracle: the point
     # certificate at the photo positions)
@@ -121,3 +121,26 @@ def test_repair_gives_a_delta_robust_certificate_that_photos_within_delta_keep()
         moved = _vs(vs.xy_m + u[:, :2], vs.alt_m + u[:, 2])
         photos = certify_los(moved, t, cam, resolution_m=3.0)
         assert photos.certified and photos.delta_robust_m is None
+
+
+@pytest.mark.slow
+def test_cli_robust_los_flag_makes_the_certificate_delta_robust(tmp_path):
+    """Off by default (the certificate says it holds at the points only); --robust-los
+    certifies from the whole δ-ball and report.json says so."""
+    import json
+
+    from plan_survey.cli import main
+    from terrain_files import box_m, collection, feature, point, polygon, write
+    src = write(tmp_path, collection(
+        feature(polygon(box_m(0, 0, 60, 45)), role="area"),
+        feature(polygon(box_m(25, 15, 35, 30)), role="obstacle", height_m=12.0),
+        feature(point(-10, -10), role="home")))
+    got = {}
+    for flags in ((), ("--robust-los",)):
+        out = tmp_path / ("robust" if flags else "plain")
+        assert main([str(src), "--fov", "90", "--max-alt", "40", "--planner", "etsp",
+                     "--quiet", "--out", str(out), *flags]) == 0
+        got[flags] = json.loads((out / "report.json").read_text())
+    assert got[()]["certificate_delta_robust_m"] is None
+    assert got[("--robust-los",)]["certificate_delta_robust_m"] == 2.0
+    assert got[("--robust-los",)]["coverage_fraction"] == 1.0

@@ -135,7 +135,9 @@ def test_capture_coverage_on_more_examples(name):
 def test_capture_coverage_with_obstacles(name):
     """The δ-robust line-of-sight certificate (issue 14 item 5): photos taken where the
     aircraft reaches each vantage point's δ-sphere see the whole area."""
-    plan = _plan(name)
+    from plan_survey.models import Limits
+    plan = plan_survey(load_terrain(str(EXAMPLES / f"{name}.geojson")), planner="etsp",
+                       limits=Limits(robust_los=True))
     assert plan.certificate.delta_robust_m == plan.limits.delta_m
     _check_flight(plan, "px4")
 

@@ -226,7 +226,7 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
                resolution_m: Optional[float] = None, seed: int = 0,
                max_candidates_per_round: int = 400, max_rounds: int = 60,
                lattice_levels: int = 4, extra_candidates=(), descend: bool = True,
-               robust: bool = True) -> tuple[VantageSet, CoverageCertificate]:
+               robust: Optional[bool] = None) -> tuple[VantageSet, CoverageCertificate]:
     """Repair ``vantage`` until :func:`certify_los` reaches 1.0, then prune; return the new
     set and its (recomputed) certificate.
 
@@ -238,12 +238,15 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
     With ``descend`` (and no fixed altitude), every kept point is then lowered as far as
     its coverage duty allows (:func:`_descend`): the same count at the best resolution.
     Status EXACT when certified, INFEASIBLE otherwise (with the unseen count in notes).
-    ``robust``: seen-sets and the certificate for every camera position within
+    ``robust`` (default ``limits.robust_los``): seen-sets and the certificate for every
+    camera position within
     ``limits.delta_m`` of each point (δ-robust, see the module docstring).
     """
     rng = np.random.default_rng(seed)
     occ = build_occluders(terrain, resolution_m=resolution_m)
     grid = cell_grid(terrain, resolution_m, occ=occ)
+    if robust is None:
+        robust = bool(limits.robust_los)
     delta = float(limits.delta_m) if robust else 0.0
     cov = _Cover(terrain, camera, limits, occ, grid, delta)
     dropped = 0

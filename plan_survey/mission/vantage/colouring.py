@@ -273,16 +273,20 @@ def algorithm3_points(terrain: Terrain, camera: Camera, limits: Limits, *,
 def colouring_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                           seed: int = 0, resolution_m: Optional[float] = None,
                           even_ground_m: float = 0.0, repair: bool = True,
-                          lattice_candidates: bool = True, robust: bool = True) -> VantageSet:
+                          lattice_candidates: bool = True,
+                          robust: Optional[bool] = None) -> VantageSet:
     """Algorithm 3 vantage set, certified by line of sight and repaired until 1.0.
 
     Raises InputError for obstacles no plan can handle (:func:`check_obstacles`). The
     certificate is in ``notes['certificate']`` (a CoverageCertificate); status EXACT when it
     is 1.0, INFEASIBLE otherwise; ``repair=False`` returns the raw Steps I–II output with
-    status APPROXIMATE (unproven). ``robust``: the repair and certificate are δ-robust
+    status APPROXIMATE (unproven). ``robust`` (default ``limits.robust_los``): the repair
+    and certificate are δ-robust
     (seen from every camera position within ``limits.delta_m``, :mod:`..coverage.los`);
     False certifies at the points only (for comparisons).
     """
+    if robust is None:
+        robust = bool(limits.robust_los)
     check_obstacles(terrain, limits)
     xy, alt, notes = algorithm3_points(terrain, camera, limits, even_ground_m=even_ground_m)
     raw = VantageSet(xy_m=xy, alt_m=alt,
