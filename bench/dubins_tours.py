@@ -195,7 +195,7 @@ def run_scaling(args):
         for p in names:
             t0 = time.perf_counter()
             # each planner from a cold ETSP memo (auto shares one ETSP order internally)
-            T.dtsp._ETSP_MEMO.clear()
+            T.dtsp.clear_etsp_memo()
             fns[p](pts, home, veh, lim)
             row.append(time.perf_counter() - t0)
         ex = ""

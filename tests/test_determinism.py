@@ -36,7 +36,7 @@ CASES = {
 
 def _forget_memos():
     from plan_survey.mission.tours.fixedwing import dtsp
-    dtsp._ETSP_MEMO.clear()
+    dtsp.clear_etsp_memo()
 
 
 def _mission_files(out: Path) -> dict[str, bytes]:

@@ -17,6 +17,8 @@ Contents:
 """
 from __future__ import annotations
 
+import functools
+
 import math
 from dataclasses import dataclass, field
 
@@ -106,27 +108,28 @@ def tangent_headings(xy: np.ndarray, *, closed: bool = True) -> np.ndarray:
 
 # --------------------------------------------------------------------------- orders
 
-#: small memo of recent ETSP orders: ``auto`` runs several planners on the same node set
-#: (alternating and best both start from the ETSP order), which must not pay twice
-_ETSP_MEMO: dict = {}
-_ETSP_MEMO_SIZE = 8
-
-
 def etsp_cycle(xy: np.ndarray, *, start: int = 0) -> list[int]:
     """A short Euclidean TSP cycle through ``xy`` starting at ``start`` (indices)."""
     n = len(xy)
     if n <= 3:
         return [start] + [i for i in range(n) if i != start]
     a = np.ascontiguousarray(xy, float)
-    key = (a.shape, a.tobytes(), int(start))
-    hit = _ETSP_MEMO.get(key)
-    if hit is not None:
-        return list(hit)
-    order = solve_etsp(a, start=start)
-    if len(_ETSP_MEMO) >= _ETSP_MEMO_SIZE:
-        _ETSP_MEMO.pop(next(iter(_ETSP_MEMO)))
-    _ETSP_MEMO[key] = tuple(order)
-    return list(order)
+    return list(_etsp_cycle_of(a.shape, a.tobytes(), int(start)))
+
+
+def clear_etsp_memo() -> None:
+    """Forget the remembered ETSP orders (a benchmark or test timing fresh runs)."""
+    _etsp_cycle_of.cache_clear()
+
+
+@functools.lru_cache(maxsize=8)
+def _etsp_cycle_of(shape: tuple, data: bytes, start: int) -> tuple[int, ...]:
+    """:func:`solve_etsp` of the points in ``data``, remembered for the last few point sets:
+    ``auto`` runs several planners on the same nodes (alternating and best both start from
+    the ETSP order), which must not pay twice. The solver's budget is a count, so the
+    answer depends on the points alone and the memo never changes a result."""
+    a = np.frombuffer(data, float).reshape(shape).copy()
+    return tuple(solve_etsp(a, start=start))
 
 
 def hull_layers(xy: np.ndarray) -> list[np.ndarray]:
