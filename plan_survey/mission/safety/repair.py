@@ -445,15 +445,19 @@ def _dedupe(chain):
     return out
 
 
-def _climb_ramp(a: np.ndarray, b: np.ndarray, block: "LegBlock", H: float) -> list:
-    """The leg a → b ramped up to altitude ``H`` (m AMSL) where it first becomes unsafe and
-    down after it last is: it only ever goes higher than before, so what was safe stays
-    safe."""
+def _climb_shapes(a: np.ndarray, b: np.ndarray, block: "LegBlock", H: float) -> list:
+    """The two climbs over what blocks the leg a → b, to altitude ``H`` (m AMSL): ramped up
+    where the leg first becomes unsafe and down after it last is, and straight up at a,
+    across, straight down at b. Both only ever go higher than the leg, so what was safe
+    stays safe."""
     t0, t1 = block.t_range
     p0 = a + (b - a) * t0
     p1 = a + (b - a) * t1
-    return _dedupe([a, np.array([p0[0], p0[1], max(p0[2], H)]),
+    ramp = _dedupe([a, np.array([p0[0], p0[1], max(p0[2], H)]),
                     np.array([p1[0], p1[1], max(p1[2], H)]), b])
+    box_climb = _dedupe([a, np.array([a[0], a[1], max(a[2], H)]),
+                         np.array([b[0], b[1], max(b[2], H)]), b])
+    return [ramp, box_climb]
 
 
 def safe_chain(a: np.ndarray, b: np.ndarray, ko: KeepOut, vehicle: Vehicle,
@@ -466,11 +470,7 @@ def safe_chain(a: np.ndarray, b: np.ndarray, ko: KeepOut, vehicle: Vehicle,
     options = []
     H = block.needed_amsl_m + 0.05   # a little above what the check needs (rounding)
     if not block.no_fly and math.isfinite(H):
-        ramp = _climb_ramp(a, b, block, H)
-        options.append(("climb", ramp))
-        chain = _dedupe([a, np.array([a[0], a[1], max(a[2], H)]),
-                         np.array([b[0], b[1], max(b[2], H)]), b])
-        options.append(("climb", chain))
+        options += [("climb", c) for c in _climb_shapes(a, b, block, H)]
     around = _around_chain(a, b, ko)
     if around is not None:
         options.append(("around", around))
@@ -724,9 +724,7 @@ def _detour_shapes(a: np.ndarray, b: np.ndarray, ko: KeepOut, block: LegBlock) -
     out = []
     H = block.needed_amsl_m + 0.05   # a little above what the check needs (rounding)
     if not block.no_fly and math.isfinite(H):
-        out.append(("climb", _climb_ramp(a, b, block, H)))
-        out.append(("climb", _dedupe([a, np.array([a[0], a[1], max(a[2], H)]),
-                                      np.array([b[0], b[1], max(b[2], H)]), b])))
+        out += [("climb", c) for c in _climb_shapes(a, b, block, H)]
     base = ko.c2_m + ko.w_m + 2 * ko.margin_m
     for wrap in (0.0, *(r for r in WRAP_RADII_M if r > base)):
         around = _around_chain(a, b, ko, wrap_m=wrap)
