@@ -101,15 +101,23 @@ def import_share(args: list[str]) -> tuple[float, float, list[tuple[float, str]]
 def cli_import_s(repeat: int) -> tuple[float, float]:
     """Median wall and CPU seconds of ``python -c "import plan_survey.cli"`` (interpreter
     included)."""
+    return _median_child_s([sys.executable, "-c", "import plan_survey.cli"], repeat, 0,
+                           "import plan_survey.cli failed")
+
+
+def _median_child_s(cmd, repeat: int, exit_code: int, failure: str,
+                    **popen) -> tuple[float, float]:
+    """Median wall and CPU (user + sys) seconds of ``repeat`` runs of ``cmd`` in a child
+    process; SystemExit(``failure``) unless each exits ``exit_code``."""
     walls, cpus = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        proc = subprocess.Popen([sys.executable, "-c", "import plan_survey.cli"], cwd=REPO)
+        proc = subprocess.Popen(cmd, cwd=REPO, **popen)
         _, status, usage = os.wait4(proc.pid, 0)
         walls.append(time.perf_counter() - t0)
         cpus.append(usage.ru_utime + usage.ru_stime)
-        if os.waitstatus_to_exitcode(status) != 0:
-            raise SystemExit("import plan_survey.cli failed")
+        if os.waitstatus_to_exitcode(status) != exit_code:
+            raise SystemExit(failure)
     return sorted(walls)[len(walls) // 2], sorted(cpus)[len(cpus) // 2]
 
 
@@ -118,17 +126,8 @@ def bad_input_s(repeat: int, tmp: Path) -> tuple[float, float]:
     errors pay, the pipeline's import included)."""
     bad = tmp / "truncated.geojson"
     bad.write_text('{"type": "FeatureCollection", "features": [')
-    walls, cpus = [], []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        proc = subprocess.Popen(_cmd([str(bad)], tmp / "never-written"), cwd=REPO,
-                                stderr=subprocess.DEVNULL)
-        _, status, usage = os.wait4(proc.pid, 0)
-        walls.append(time.perf_counter() - t0)
-        cpus.append(usage.ru_utime + usage.ru_stime)
-        if os.waitstatus_to_exitcode(status) != 2:
-            raise SystemExit("the truncated GeoJSON did not exit 2")
-    return sorted(walls)[len(walls) // 2], sorted(cpus)[len(cpus) // 2]
+    return _median_child_s(_cmd([str(bad)], tmp / "never-written"), repeat, 2,
+                           "the truncated GeoJSON did not exit 2", stderr=subprocess.DEVNULL)
 
 
 def _load() -> str:

@@ -467,17 +467,7 @@ def safe_chain(a: np.ndarray, b: np.ndarray, ko: KeepOut, vehicle: Vehicle,
     block = block or check_leg(a, b, ko)
     if not block.blocked:
         return [a, b], "straight"
-    options = []
-    H = block.needed_amsl_m + 0.05   # a little above what the check needs (rounding)
-    if not block.no_fly and math.isfinite(H):
-        options += [("climb", c) for c in _climb_shapes(a, b, block, H)]
-    around = _around_chain(a, b, ko)
-    if around is not None:
-        options.append(("around", around))
-    if math.isfinite(H):
-        high = _around_chain(a, b, ko, z_amsl_m=max(H, a[2], b[2]))
-        if high is not None:
-            options.append(("climb+around", high))
+    options = _detour_shapes(a, b, ko, block, wider_berths=False)
     best, best_t, kind = None, math.inf, "none"
     for name, chain in options:
         if not (_under_ceiling(chain, ko) and _chain_safe(chain, ko)):
@@ -715,10 +705,11 @@ def _detour_piece(path: np.ndarray, i0: int, i1: int, mid_amsl: Sequence[np.ndar
     return a0, detour, b1
 
 
-def _detour_shapes(a: np.ndarray, b: np.ndarray, ko: KeepOut, block: LegBlock) -> list:
+def _detour_shapes(a: np.ndarray, b: np.ndarray, ko: KeepOut, block: LegBlock, *,
+                   wider_berths: bool = True) -> list:
     """Candidate replacements (kind, chain a → … → b) of the leg a→b: straight (if safe), the
-    climbs, the detours round what blocks (least berth and every :data:`WRAP_RADII_M`), and
-    the detour at the climb altitude."""
+    climbs, the detours round what blocks (least berth, and with ``wider_berths`` every
+    :data:`WRAP_RADII_M`), and the detour at the climb altitude."""
     if not block.blocked:
         return [("straight", [a, b])]
     out = []
@@ -726,7 +717,7 @@ def _detour_shapes(a: np.ndarray, b: np.ndarray, ko: KeepOut, block: LegBlock) -
     if not block.no_fly and math.isfinite(H):
         out += [("climb", c) for c in _climb_shapes(a, b, block, H)]
     base = ko.c2_m + ko.w_m + 2 * ko.margin_m
-    for wrap in (0.0, *(r for r in WRAP_RADII_M if r > base)):
+    for wrap in (0.0, *(r for r in WRAP_RADII_M if wider_berths and r > base)):
         around = _around_chain(a, b, ko, wrap_m=wrap)
         if around is not None:
             out.append(("around", around))
