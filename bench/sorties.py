@@ -1,7 +1,7 @@
 """Sorties benchmark (issue 15): number of sorties and schedule makespan against a lower bound
 and against the naive split, and the planning time.
 
-    python bench/sorties.py [--only katoomba|square]
+    python bench/sorties.py [--only katoomba|square] [--uavs 1,2,4]
 
 Cases: examples/katoomba-700x900.geojson (defaults: fov 60°, 20–120 m) at 5- and 10-minute
 endurance, one UAV; a 5 km × 5 km square (fov 90°, altitude 100 m) at 25 minutes with 1, 2
@@ -108,17 +108,17 @@ def case(name, terrain, camera, limits, endurance_min, uavs_list):
     k_lb = bound.sorties
     for uavs in uavs_list:
         lb_span = bound.makespan_s(uavs, SWAP_S)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits,
                                uavs=uavs, fleet="partition", swap_s=SWAP_S)
         except EnduranceExceeded as exc:
             rows.append(f"| {name} | {endurance_min:g} | {uavs} | exit 3: {exc} "
                         f"| {k_lb if bound.reachable else 'none (out of reach)'} | | "
-                        f"{k_tour} | | | | | | | | | |")
+                        f"{k_tour} | | | | | | | | | | |")
             print(rows[-1], flush=True)
             continue
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         ss = plan.fleet.sorties
         span = max(s.start_s + s.duration_s for s in ss)
         nk, nspan = naive(plan1, vehicle, uavs)
@@ -127,7 +127,7 @@ def case(name, terrain, camera, limits, endurance_min, uavs_list):
         rows.append(f"| {name} | {endurance_min:g} | {uavs} | {len(ss)} | {k_lb} | "
                     f"**{len(ss) / k_lb:.2f}** | {k_tour} | {split} | {nk} | {span:.0f} | "
                     f"{lb_span:.0f} | {span / lb_span:.2f} | {nspan:.0f} | "
-                    f"**{span / nspan:.2f}** | {worst:.0f} / {U:.0f} | {wall:.1f} |")
+                    f"**{span / nspan:.2f}** | {worst:.0f} / {U:.0f} | {wall:.1f} | {cpu:.1f} |")
         print(rows[-1], flush=True)
     return rows, T
 
@@ -135,13 +135,15 @@ def case(name, terrain, camera, limits, endurance_min, uavs_list):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", choices=["katoomba", "square"])
+    ap.add_argument("--uavs", default="1,2,4",
+                    help="comma-separated fleet sizes of the square case (default 1,2,4)")
     args = ap.parse_args(argv)
     print(f"machine: {platform.machine()} {platform.processor() or ''}, python "
           f"{platform.python_version()}, {__import__('os').cpu_count()} cores")
     print("| case | endurance min | UAVs | sorties | lower bound | ratio | tour bound | split "
           "| naive sorties | makespan s | bound s | ratio | naive makespan s | ratio | "
-          "longest sortie s / usable s | planning s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "longest sortie s / usable s | planning s | planning CPU s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     if args.only in (None, "katoomba"):
         t = load_terrain(ROOT / "examples" / "katoomba-700x900.geojson")
         for e in (5.0, 10.0):
@@ -150,7 +152,7 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory() as d:
             t = load_terrain(square(Path(d) / "square.geojson"))
         case("5 km square", t, Camera(fov_deg=90.0), Limits(altitude_m=100.0), 25.0,
-             [1, 2, 4])
+             [int(u) for u in args.uavs.split(",")])
     return 0
 
 

@@ -18,6 +18,11 @@ the flights shared between the aircraft (docs/endurance.md).
   route's whole flight, each route re-ordered as its own closed tour (a fixed wing's
   re-planned), timed from its items; overshooting routes give up points to routes that
   still fit. Of the two splits the one with fewer sorties, then less total time, is kept.
+* **Sweep** (:func:`sweep_routes`, multirotor): the petals' other shape — the points around
+  each launch point cut into wedges of consecutive bearings, each as large as its closed
+  tour fits, the order polished with the corners counted (:func:`_polish_route`); the
+  petal split keeps whichever of the savings shapes and the sweep the estimate says needs
+  fewest routes, then least time.
 * **Launch points** (``Terrain.launches_xy_m``): every run and route flies from the launch
   point that costs it least (``Tour.launch_xy_m``, ``Sortie.home``);
   :func:`assign_with_launches` keeps each aircraft at one launch point when there are
@@ -607,6 +612,7 @@ def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usab
     best = None
     budget = usable
     for _attempt in range(3):
+        swept = None
         # generalised savings: of a few shapes, the routes the estimate says are fewest,
         # then quickest
         tries = []
@@ -615,6 +621,13 @@ def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usab
             est = sum(_route_estimate_s(r, h, p_amsl, t_out, t_back, vehicle, per_leg_s)
                       for h, r in rs)
             tries.append((len(rs), est, shape, rs))
+        if len(launches) == len(t_out) and not isinstance(vehicle, FixedWing):
+            # sector routes: on open ground they survey on the way out and back
+            rs = sweep_routes(p_amsl, t_out, t_back, launches, vehicle, per_leg_s, budget)
+            est = sum(_route_estimate_s(r, h, p_amsl, t_out, t_back, vehicle, per_leg_s)
+                      for h, r in rs)
+            tries.append((len(rs), est, 0.0, rs))
+            swept = rs
         routes = min(tries, key=lambda x: x[:3])[3]
         if isinstance(vehicle, FixedWing):   # its tours need the planner's turns
             planned = [_launched(replan(idx[np.asarray(r, int)], poses[h]), launches, h)
@@ -623,10 +636,12 @@ def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usab
                 planned = list(repair(FleetPlan(tours=planned, mode="partition")).tours)
             times = [exact_s(t) for t in planned]
         else:
+            keep = routes is swept     # the sweep's orders are polished already
+
             def make(h, r):
                 t = _launched(_route_tour(r, idx, vantage, p_amsl, t_out[h], t_back[h],
-                                          poses[h], vehicle, per_leg_s, planner_name),
-                              launches, h)
+                                          poses[h], vehicle, per_leg_s, planner_name,
+                                          keep_order=keep), launches, h)
                 if repair is not None:
                     t = repair(FleetPlan(tours=[t], mode="partition")).tours[0]
                 return t, exact_s(t)
@@ -727,17 +742,18 @@ def _route_estimate_s(r, h, p_amsl, t_out, t_back, vehicle, per_leg_s) -> float:
 
 
 def _route_tour(route, idx, vantage, p_amsl, t_out, t_back, home_m, vehicle, per_leg_s,
-                planner_name) -> Tour:
+                planner_name, keep_order: bool = False) -> Tour:
     """A multirotor sortie through the route's points (positions in ``idx``): their order
     re-optimised as a closed tour from the launch point (:func:`~.tours.etsp.solve_tsp_matrix`
     on the legs' estimated times, the launch point's legs at the mean of out and back),
-    flown in the cheaper direction, straight legs between the vantage points."""
+    flown in the cheaper direction, straight legs between the vantage points. With
+    ``keep_order`` the route's own order is kept (only its direction chosen)."""
     from .tours.etsp import solve_tsp_matrix
     from .types import PlannerStatus, TourWaypoint
 
     r = np.asarray(route, int)
     m = len(r)
-    if m > 2:
+    if m > 2 and not keep_order:
         q = p_amsl[r]
         D = np.zeros((m + 1, m + 1))
         ii, jj = np.triu_indices(m, 1)
@@ -861,3 +877,147 @@ def _improve(sorties, launches, poses, vehicle, usable, exact_s, repair, replan)
         else:
             out.append(t)
     return out
+
+
+def _leg_matrix_s(q_amsl: np.ndarray, vehicle: Vehicle, per_leg_s: float) -> np.ndarray:
+    """(m, m) :func:`leg_estimate_s` + ``per_leg_s`` between the rows (s), vectorised."""
+    d = np.hypot(q_amsl[:, None, 0] - q_amsl[None, :, 0], q_amsl[:, None, 1] - q_amsl[None, :, 1])
+    t_h = d / float(vehicle.cruise_speed_m_s)
+    dz = np.abs(q_amsl[:, None, 2] - q_amsl[None, :, 2])
+    if isinstance(vehicle, FixedWing):
+        t_v = dz / float(vehicle.v_ver_m_s)
+    else:     # rest_to_rest_time_s, vectorised
+        v, a = float(vehicle.v_ver_m_s), float(vehicle.a_ver_m_s2)
+        t_v = np.where(dz <= v * v / a, 2.0 * np.sqrt(dz / a), dz / v + v / a)
+    D = np.maximum(t_h, t_v) + per_leg_s
+    np.fill_diagonal(D, 0.0)
+    return D
+
+
+def _closed_route(r, p_amsl, t_out_h, t_back_h, vehicle, per_leg_s, kicks=None):
+    """The points ``r`` (indices into ``p_amsl``) ordered as a closed tour from the launch
+    point (:func:`~.tours.etsp.solve_tsp_matrix` on the estimated leg times, the launch
+    point's legs at the mean of out and back), flown in the cheaper direction; returns
+    (order, the savings estimate of :func:`_route_estimate_s`)."""
+    from .tours.etsp import solve_tsp_matrix
+
+    r = np.asarray(r, int)
+    m = len(r)
+    if m > 2:
+        D = np.zeros((m + 1, m + 1))
+        D[1:, 1:] = _leg_matrix_s(p_amsl[r], vehicle, per_leg_s)
+        D[0, 1:] = D[1:, 0] = 0.5 * (t_out_h[r] + t_back_h[r])
+        order = solve_tsp_matrix(D, start=0, kicks=kicks)
+        r = r[np.asarray(order[1:], int) - 1]
+    if m > 1 and t_out_h[r[-1]] + t_back_h[r[0]] < t_out_h[r[0]] + t_back_h[r[-1]]:
+        r = r[::-1]
+    r = [int(x) for x in r]
+    est = _route_estimate_s(r, 0, p_amsl, t_out_h[None, :], t_back_h[None, :], vehicle,
+                            per_leg_s)
+    return r, est
+
+
+def sweep_routes(p_amsl: np.ndarray, t_out: np.ndarray, t_back: np.ndarray, launches_xy,
+                 vehicle: Vehicle, per_leg_s: float, budget_s: float, starts: int = 16,
+                 kicks: int = 200) -> list[tuple[int, list[int]]]:
+    """Sector ("sweep", Gillett–Miller) routes: each point belongs to its cheapest launch
+    point; around each launch point the points are taken in order of their bearing and cut
+    into wedges of consecutive bearings, each wedge as large as its closed tour's estimate
+    (:func:`_closed_route`) allows within ``budget_s`` (found by doubling and bisection on
+    the wedge's end). On open ground a wedge is flown out along one edge and back along
+    the other, surveying on the way out and back — the transits the savings' routes fly
+    empty. ``starts`` first bearings are tried per launch point; the fewest wedges, then
+    the least estimated time, is kept. Returns [(launch point, point order)]."""
+    n = len(p_amsl)
+    t_out = np.asarray(t_out, float).reshape(-1, n)
+    t_back = np.asarray(t_back, float).reshape(-1, n)
+    if n == 0:
+        return []
+    owner = np.argmin(t_out + t_back, axis=0)
+    out: list[tuple[int, list[int]]] = []
+    for h in range(t_out.shape[0]):
+        pts = np.flatnonzero(owner == h)
+        if len(pts) == 0:
+            continue
+        hx, hy = map(float, launches_xy[h])
+        ang = np.arctan2(p_amsl[pts, 1] - hy, p_amsl[pts, 0] - hx)
+        ring = pts[np.lexsort((np.hypot(p_amsl[pts, 0] - hx, p_amsl[pts, 1] - hy), ang))]
+        m = len(ring)
+        memo: dict = {}
+
+        def route(a, b):     # wedge ring[a:b] (indices mod m), b − a ≤ m
+            key = (a % m, b - a)
+            if key not in memo:
+                memo[key] = _closed_route(np.take(ring, np.arange(a, b), mode="wrap"),
+                                          p_amsl, t_out[h], t_back[h], vehicle, per_leg_s,
+                                          kicks)
+            return memo[key]
+
+        best = None
+        for s in sorted({int(round(k * m / starts)) % m for k in range(starts)}):
+            wedges, a, total = [], s, 0.0
+            while a < s + m:
+                hi_ok, step = a + 1, 1        # a single point always fits (checked elsewhere)
+                while hi_ok < s + m:
+                    b = min(s + m, hi_ok + step)
+                    if route(a, b)[1] <= budget_s:
+                        hi_ok, step = b, step * 2
+                    else:
+                        break
+                lo, hi = hi_ok, min(s + m, hi_ok + step)
+                while hi - lo > 1:            # largest fitting end in (lo, hi)
+                    mid = (lo + hi) // 2
+                    if route(a, mid)[1] <= budget_s:
+                        lo = mid
+                    else:
+                        hi = mid
+                r, est = route(a, lo)
+                wedges.append(r)
+                total += est
+                a = lo
+            key = (len(wedges), total)
+            if best is None or key < best[0]:
+                best = (key, s)
+        # the best first bearing swept again, each wedge's order improved with its corners
+        # counted (:func:`_polish_route`) and the wedge grown while the polished one fits
+        s = best[1]
+        a = s
+        while a < s + m:
+            b = a + 1
+            while b < s + m and route(a, b + 1)[1] <= budget_s:
+                b += 1
+            r, est = _polish_route(route(a, b)[0], p_amsl, t_out[h], t_back[h], vehicle,
+                                   per_leg_s)
+            while b < s + m:
+                r2, e2 = _polish_route(route(a, b + 1)[0], p_amsl, t_out[h], t_back[h],
+                                       vehicle, per_leg_s)
+                if e2 > budget_s:
+                    break
+                r, est, b = r2, e2, b + 1
+            out.append((h, r))
+            a = b
+    return out
+
+
+def _polish_route(r, p_amsl, t_out_h, t_back_h, vehicle, per_leg_s, passes: int = 20):
+    """Route r (indices into ``p_amsl``) improved by a local search whose cost is the
+    savings estimate with its corners (:func:`_route_estimate_s`; 2-opt and Or-opt moves,
+    mission/_route_kernels.py): the corner a zig-zag costs a multirotor is invisible to a
+    TSP on leg times. Returns (order, estimate)."""
+    from ._route_kernels import improve_route
+    from .flight_time import CORNER_ACCEPT_SHARE, CORNER_LATERAL_SHARE
+
+    r = np.asarray(r, int)
+    if isinstance(vehicle, FixedWing) or len(r) < 3:
+        return [int(x) for x in r], _route_estimate_s(list(r), 0, p_amsl, t_out_h[None, :],
+                                                      t_back_h[None, :], vehicle, per_leg_s)
+    q = np.ascontiguousarray(p_amsl[r])
+    D = _leg_matrix_s(q, vehicle, per_leg_s)
+    loc, _ = improve_route(np.arange(len(r)), np.ascontiguousarray(q[:, :2]), D,
+                           np.ascontiguousarray(t_out_h[r], float),
+                           np.ascontiguousarray(t_back_h[r], float),
+                           float(vehicle.v_hor_m_s), float(vehicle.a_hor_m_s2),
+                           CORNER_ACCEPT_SHARE, CORNER_LATERAL_SHARE, 2.0, passes)
+    out = [int(x) for x in r[loc]]
+    return out, _route_estimate_s(out, 0, p_amsl, t_out_h[None, :], t_back_h[None, :],
+                                  vehicle, per_leg_s)
