@@ -26,7 +26,9 @@ def _shortest_walk(points, home, subset):
 
 
 def _optimum(points, homes, vehicle, usable_s):
-    """(fewest sorties, least total o + L/v over every feasible plan), by brute force."""
+    """(fewest sorties, least total o + L/v over every feasible plan), by brute force; a
+    sortie is feasible when o + the rest-to-rest time of its walk at (v_hor, a_hor) fits
+    (the walk starts and ends at rest)."""
     v = vehicle.v_hor_m_s
     o = (rest_to_rest_time_s(LIMITS.min_alt_m, vehicle.v_ver_m_s, vehicle.a_ver_m_s2)
          + rest_to_rest_time_s(10.0, vehicle.v_ver_m_s, vehicle.a_ver_m_s2))
@@ -34,9 +36,9 @@ def _optimum(points, homes, vehicle, usable_s):
     time_of = {}
     for mask in range(1, 1 << n):
         subset = [i for i in range(n) if mask >> i & 1]
-        t = o + min(_shortest_walk(points, h, subset) for h in homes) / v
-        if t <= usable_s:
-            time_of[mask] = t
+        walk = min(_shortest_walk(points, h, subset) for h in homes)
+        if o + rest_to_rest_time_s(walk, v, vehicle.a_hor_m_s2) <= usable_s:
+            time_of[mask] = o + walk / v
     # fewest sorties / least total time covering every point once: DP over masks
     full = (1 << n) - 1
     fewest = [math.inf] * (1 << n)
@@ -120,3 +122,47 @@ def test_planned_sorties_respect_the_bound_and_its_overhead(tmp_path):
                            climb_m=low, descend_m=low)
     assert 1 < b.sorties <= len(plan.fleet.sorties)
     assert b.total_time_s <= sum(s.duration_s for s in plan.fleet.sorties)
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_ring_bound_is_at_most_the_brute_force_optimum(seed):
+    """The rings' bound alone (any grid of radii), on instances with points spread in
+    radius around home and budgets tight enough that several sorties are needed: never
+    more sorties than the optimum, never more walk than the least total walk."""
+    from plan_survey.mission.sortie_bound import overhead_s, ring_bound, walk_cap_m
+
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(3, 7))
+    ang = rng.uniform(0, 2 * np.pi, n)
+    rad = rng.uniform(20, 700, n)
+    points = [(float(r * np.cos(a)), float(r * np.sin(a))) for r, a in zip(rad, ang)]
+    homes = [(0.0, 0.0)] if seed % 3 else [(0.0, 0.0), tuple(rng.uniform(-400, 400, 2))]
+    vehicle = Multirotor()
+    far = max(min(math.dist(p, h) for h in homes) for p in points)
+    usable = 40.0 + (2 * far + rng.uniform(0.05, 1.0) * far) / vehicle.v_hor_m_s + 5.0
+    fewest, least = _optimum(points, homes, vehicle, usable)
+    assert math.isfinite(fewest)
+    o = overhead_s(vehicle, LIMITS)
+    cap = walk_cap_m(vehicle, usable - o)
+    radii = np.sort(rng.uniform(0, min(far, cap / 2), int(rng.integers(1, 9))))
+    k, length = ring_bound(np.array(points), np.array(homes), cap, radii)
+    assert 1 <= k <= fewest
+    # every feasible plan has at least fewest sorties, so its walk is at most
+    # (time − fewest·o)·v; the least-time plan's walk bounds V(0) from above
+    assert length <= (least - fewest * o) * vehicle.v_hor_m_s + 1e-6
+
+
+def test_walk_cap_is_the_rest_to_rest_length():
+    """walk_cap_m inverts rest_to_rest_time_s (closed form against bisection)."""
+    from plan_survey.mission.sortie_bound import walk_cap_m
+
+    vehicle = Multirotor()
+    for t in (0.5, 3.0, 9.9, 10.0, 10.1, 60.0, 1000.0):
+        lo, hi = 0.0, vehicle.v_hor_m_s * t
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if rest_to_rest_time_s(mid, vehicle.v_hor_m_s, vehicle.a_hor_m_s2) <= t:
+                lo = mid
+            else:
+                hi = mid
+        assert walk_cap_m(vehicle, t) == pytest.approx(lo, rel=1e-9, abs=1e-9)

@@ -21,7 +21,7 @@ the return flies home at the last waypoint's height, so it descends at least tha
 :func:`~.flight_time.mission_flight_time` is at least its part of this (legs slowed at
 corners, climbs, holds and accelerations only add), and the battery use is at least the
 flight time, so a sortie within the usable endurance U has a walk of at most
-``Lcap = v·(U − o)``. (The walk starts and ends at rest, which the bound ignores.)
+``Lcap = v·(U − o)`` (less, for a multirotor, the stops at both ends: below).
 
 **The bound.** Let h_i be vantage point i's ground distance to its nearest launch point and
 D_ρ = {points within ρ of some launch point} (the "inside"; F_ρ the points outside it).
@@ -50,7 +50,41 @@ max(W_in, 2ρ·k_F), so the total length is at least Λ(ρ) = W_out + max(W_in, 
 and the total flight time of the k sorties is at least k·o + Λ(ρ)/v. At ρ = 0 this is the
 "area" bound (all the survey's length over one battery's); at larger ρ it charges the
 unavoidable transits out to the far points and back. A point with 2·h_i > Lcap cannot be
-reached at all. :func:`sortie_lower_bound` evaluates it on a grid of ρ and keeps the best.
+reached at all.
+
+**Rings** (sixth session). The inside can be cut further, into rings R = {r_a ≤ g < r_b}
+of a grid 0 = r_0 < r_1 < … (g the distance to the nearest launch point, 1-Lipschitz).
+Two lower bounds hold for the walks' total length inside a ring:
+
+* its points' shares, S(a, b) = Σ_{i∈R} 2·m_i, with e_i the distance from i to the ring's
+  boundary (≥ min(h_i − r_a, r_b − h_i); r_b − h_i for the innermost ring) and m_i the
+  least of: ``min(d_ij, e_i + e_j) / 2`` for another point j of the ring (half of the
+  leg's part inside the ring: the whole leg, or at least the way out of the ring from i
+  and back in to j); e_i for a leg to a point outside the ring (its part inside the ring
+  next to i); and, innermost ring, min(h_i, e_i) for a leg to a launch point — the same
+  disjoint shares as above, one ring at a time;
+* the crossings: every sortie that reaches g ≥ r_b crosses the ring out and back, at
+  least 2·(r_b − r_a) inside it.
+
+With V(a) a bound on the total length flown at g ≥ r_a and K(a) on the number of sorties
+that reach g ≥ r_a, from the outermost grid radius inward:
+
+    V(a) = max( W_out(r_a),  max_{b > a} [ max(S(a, b), 2·(r_b − r_a)·K(b)) + V(b) ] ),
+    K(a) = max( K(a + 1), ⌈V(a) / (Lcap − 2·r_a)⌉ )      (0 with no point at g ≥ r_a),
+
+(the sorties that reach r_a fly at least 2·r_a inside it, so at most Lcap − 2·r_a
+outside; the rings are disjoint, so their lengths add), and k ≥ max(K(0), ⌈V(0) / Lcap⌉).
+The one-ρ bound above is the case of one inner ring [0, ρ) (with a weaker share for legs
+between two inside points: e_i + e_j ≤ (ρ − h_i) + (ρ − h_j)), so the bound kept is the
+larger of the two.
+
+**At rest at both ends.** A multirotor's walk starts at rest (after the vertical climb)
+and ends at rest (over home, before the descent), with tangential acceleration at most
+a_hor: it takes at least the rest-to-rest time of its length, L/v + v/a_hor when
+L ≥ v²/a_hor (:func:`~.tours.multirotor.velocity.rest_to_rest_time_s`). So a sortie's
+walk is at most the length whose rest-to-rest time is U − o: v·(U − o − v/a_hor) when
+U − o ≥ 2·v/a_hor (a fixed wing keeps v·(U − o): it does not stop).
+:func:`sortie_lower_bound` evaluates both on a grid of radii and keeps the best.
 tests/test_sortie_bound.py checks it against brute-forced optima of tiny instances.
 """
 from __future__ import annotations
@@ -105,6 +139,20 @@ def overhead_s(vehicle: Vehicle, limits: Limits, climb_m: Optional[float] = None
         return down / float(vehicle.v_ver_m_s)
     v, a = float(vehicle.v_ver_m_s), float(vehicle.a_ver_m_s2)
     return _rest_to_rest_s(up, v, a) + _rest_to_rest_s(down, v, a)
+
+
+def walk_cap_m(vehicle: Vehicle, horizontal_s: float) -> float:
+    """Lcap of the module docstring: the longest walk (m) a flight can fly in
+    ``horizontal_s`` seconds at the top speed — a multirotor from rest to rest at a_hor."""
+    v, t = top_speed_m_s(vehicle), float(horizontal_s)
+    if not math.isfinite(t) or isinstance(vehicle, FixedWing):
+        return v * t
+    if t <= 0.0:
+        return v * t
+    a = float(vehicle.a_hor_m_s2)
+    if t >= 2.0 * v / a:
+        return v * (t - v / a)
+    return a * (0.5 * t) ** 2       # never reaches v: accelerate half the time, brake half
 
 
 def top_speed_m_s(vehicle: Vehicle) -> float:
@@ -175,6 +223,57 @@ def walk_bound(points_xy_m: np.ndarray, homes_xy_m: np.ndarray, walk_cap_m: floa
     return k, total
 
 
+def _ring_shares(p: np.ndarray, h: np.ndarray, r_a: float, r_b: float) -> float:
+    """S(a, b) of the module docstring: the ring r_a ≤ h < r_b's points' shares (m)."""
+    sel = (h >= r_a) & (h < r_b)
+    if not sel.any():
+        return 0.0
+    hi = h[sel]
+    e = (r_b - hi) if r_a <= 0.0 else np.minimum(hi - r_a, r_b - hi)
+    f = np.minimum(hi, e) if r_a <= 0.0 else e
+    m = np.minimum(f, np.minimum(_nearest_other(p[sel]), e + _min_other(e)) / 2.0)
+    return float(2.0 * np.maximum(m, 0.0).sum())
+
+
+def _outer_shares(p: np.ndarray, h: np.ndarray, rho: float) -> float:
+    """W_out(ρ) of the module docstring (m)."""
+    out = h >= rho
+    if not out.any():
+        return 0.0
+    po, ho = p[out], h[out]
+    cand = np.minimum(_nearest_other(po), ho - 2 * rho + _min_other(ho)) / 2.0
+    return float(2.0 * np.minimum(ho - rho, cand).sum())
+
+
+def ring_bound(points_xy_m: np.ndarray, homes_xy_m: np.ndarray, walk_cap_m: float,
+               radii_m: Sequence[float]) -> tuple[int, float]:
+    """(k, V(0)) of the rings of the module docstring on the grid ``radii_m`` (sorted,
+    the first 0, all below walk_cap_m / 2): at least k walks of length ≤ walk_cap_m, of
+    total length at least V(0) (m)."""
+    p = np.asarray(points_xy_m, float).reshape(-1, 2)
+    homes = np.asarray(homes_xy_m, float).reshape(-1, 2)
+    if len(p) == 0:
+        return 0, 0.0
+    h = np.min(np.hypot(p[:, None, 0] - homes[None, :, 0],
+                        p[:, None, 1] - homes[None, :, 1]), axis=1)
+    r = np.unique(np.concatenate([[0.0], np.asarray(radii_m, float)]))
+    r = r[(r >= 0.0) & (r < walk_cap_m / 2.0)]
+    g = len(r)
+    V = np.zeros(g)
+    K = np.zeros(g + 1, int)
+    for a in range(g - 1, -1, -1):
+        v = _outer_shares(p, h, float(r[a]))
+        for b in range(a + 1, g):
+            cross = 2.0 * float(r[b] - r[a]) * int(K[b])
+            v = max(v, max(_ring_shares(p, h, float(r[a]), float(r[b])), cross) + float(V[b]))
+        V[a] = v
+        room = walk_cap_m - 2.0 * float(r[a])
+        need = int(math.ceil(v / room - 1e-9)) if (h >= r[a]).any() else 0
+        K[a] = max(int(K[a + 1]), need)
+    k = max(int(K[0]), int(math.ceil(float(V[0]) / walk_cap_m - 1e-9)), 1)
+    return k, float(V[0])
+
+
 def sortie_lower_bound(points_xy_m: np.ndarray, homes_xy_m: Sequence, vehicle: Vehicle,
                        limits: Limits, usable_s: Optional[float] = None,
                        grid: int = 48, climb_m: Optional[float] = None,
@@ -185,7 +284,7 @@ def sortie_lower_bound(points_xy_m: np.ndarray, homes_xy_m: Sequence, vehicle: V
     usable = float(vehicle.usable_endurance_s if usable_s is None else usable_s)
     o = overhead_s(vehicle, limits, climb_m, descend_m)
     v = top_speed_m_s(vehicle)
-    cap = v * (usable - o)
+    cap = walk_cap_m(vehicle, usable - o)
     p = np.asarray(points_xy_m, float).reshape(-1, 2)
     homes = np.asarray(homes_xy_m, float).reshape(-1, 2)
     if len(p) == 0:
@@ -205,6 +304,11 @@ def sortie_lower_bound(points_xy_m: np.ndarray, homes_xy_m: Sequence, vehicle: V
         if k > best_k:
             best_k, best_rho = k, float(rho)
         best_len = max(best_len, total)
+    k_r, len_r = ring_bound(p, homes, cap, np.linspace(0.0, min(float(h.max()), cap / 2),
+                                                       grid, endpoint=False))
+    if k_r > best_k:
+        best_k, best_rho = k_r, 0.0
+    best_len = max(best_len, len_r)
     k, rho = best_k, best_rho
     # every sortie's overhead, and the walks' least total length at the top speed
     total_s = k * o + best_len / v
