@@ -124,6 +124,9 @@ def case(name, terrain, camera, limits, endurance_min, uavs_list):
         nk, nspan = naive(plan1, vehicle, uavs)
         worst = max(s.duration_s for s in ss)
         split = plan.fleet.tours[0].notes.get("sortie_split", "one flight")
+        shapes = {t.notes.get("sortie_petal_shape") for t in plan.fleet.tours} - {None}
+        if split == "petals" and shapes:
+            split += f" ({', '.join(sorted(shapes))})"
         rows.append(f"| {name} | {endurance_min:g} | {uavs} | {len(ss)} | {k_lb} | "
                     f"**{len(ss) / k_lb:.2f}** | {k_tour} | {split} | {nk} | {span:.0f} | "
                     f"{lb_span:.0f} | {span / lb_span:.2f} | {nspan:.0f} | "

@@ -636,12 +636,16 @@ def _petal_sorties(idx, vantage, terrain, vehicle, limits, launches, poses, usab
                 planned = list(repair(FleetPlan(tours=planned, mode="partition")).tours)
             times = [exact_s(t) for t in planned]
         else:
-            keep = routes is swept     # the sweep's orders are polished already
+            keep = routes is swept     # the sweep's orders: polished, not re-solved
 
             def make(h, r):
+                if keep:      # a route changed by the fitting below is polished again
+                    r = _polish_route(r, p_amsl, t_out[h], t_back[h], vehicle, per_leg_s)[0]
                 t = _launched(_route_tour(r, idx, vantage, p_amsl, t_out[h], t_back[h],
                                           poses[h], vehicle, per_leg_s, planner_name,
                                           keep_order=keep), launches, h)
+                if keep:
+                    t = replace(t, notes={**t.notes, "sortie_petal_shape": "sweep"})
                 if repair is not None:
                     t = repair(FleetPlan(tours=[t], mode="partition")).tours[0]
                 return t, exact_s(t)
