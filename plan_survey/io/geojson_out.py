@@ -40,42 +40,31 @@ def douglas_peucker(points: np.ndarray, tolerance_m: float) -> np.ndarray:
     """Indices of the vertices of ``points`` (k, d) that Douglas–Peucker keeps: every
     dropped vertex lies within ``tolerance_m`` of the segment between the kept vertices
     around it (distance to the segment, not the line), so the two polylines are within
-    ``tolerance_m`` of each other both ways. Iterative (no recursion limit)."""
-    p = np.asarray(points, float)
+    ``tolerance_m`` of each other both ways. Iterative (no recursion limit), compiled."""
+    p = np.ascontiguousarray(points, float)
     n = len(p)
     if n <= 2:
         return np.arange(n)
-    keep = np.zeros(n, bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, n - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j <= i + 1:
-            continue
-        a, ab = p[i], p[j] - p[i]
-        q = p[i + 1:j] - a
-        den = float(ab @ ab)
-        t = np.clip(q @ ab / den, 0.0, 1.0) if den > 0 else np.zeros(len(q))
-        d = np.linalg.norm(q - t[:, None] * ab, axis=1)
-        k = int(np.argmax(d))
-        if d[k] > tolerance_m:
-            m = i + 1 + k
-            keep[m] = True
-            stack.append((i, m))
-            stack.append((m, j))
-    return np.nonzero(keep)[0]
+    from ._dp_kernel import split_tolerances
+    return np.nonzero(split_tolerances(p, float(tolerance_m)) > tolerance_m)[0]
 
 
 def decimate_path(path_m: np.ndarray, tolerance_m: float = TOUR_TOLERANCE_M,
                   max_vertices: int = TOUR_MAX_VERTICES) -> tuple[np.ndarray, float]:
     """(the kept vertices of ``path_m``, the tolerance used): Douglas–Peucker at
-    ``tolerance_m``, doubled until at most ``max_vertices`` remain."""
-    p = np.asarray(path_m, float)
+    ``tolerance_m``, doubled until at most ``max_vertices`` remain. One pass: the vertices
+    Douglas–Peucker keeps at a larger tolerance are those whose split distance, and every
+    enclosing split's, exceed it (:func:`._dp_kernel.split_tolerances`)."""
+    p = np.ascontiguousarray(path_m, float)
     tol = float(tolerance_m)
+    if len(p) <= 2:
+        return p, tol
+    from ._dp_kernel import split_tolerances
+    eff = split_tolerances(p, tol)
     while True:
-        idx = douglas_peucker(p, tol)
-        if len(idx) <= max(2, max_vertices):
-            return p[idx], tol
+        keep = eff > tol
+        if int(keep.sum()) <= max(2, max_vertices):
+            return p[keep], tol
         tol *= 2.0
 
 
