@@ -255,7 +255,10 @@ def leg_violations(leg: Leg, hz: Hazards) -> list[tuple[str, float]]:
     """(hazard name, clearance m) for every hazard the leg's corridor meets (exact test)."""
     a, b = leg.a_m, leg.b_m
     out: list[tuple[str, float]] = []
-    seg = shapely.LineString([a[:2], b[:2]]) if leg.length_2d_m > 1e-9 else shapely.Point(a[:2])
+    seg = None
+    if hz.no_fly_tree is not None or hz.obstacle_tree is not None:
+        seg = shapely.LineString([a[:2], b[:2]]) if leg.length_2d_m > 1e-9 \
+            else shapely.Point(a[:2])
     # no-fly zones, at any altitude
     if hz.no_fly_tree is not None:
         for k in hz.no_fly_tree.query(seg, predicate="dwithin", distance=hz.w_m):
@@ -324,6 +327,11 @@ def _terrain_clearance_m(leg: Leg, hz: Hazards) -> float:
     a, b = leg.a_m, leg.b_m
     if leg.terrain_frame:  # the autopilot holds the height above ground
         return float(min(a[2], b[2]))
+    if hz.dem is None and hz.terrain.elevation is None:
+        # flat ground: one piece, its ends a and a + (b − a) (the arithmetic of the samples
+        # below, without the arrays)
+        za = float(a[2])
+        return float(min(za, za + (float(b[2]) - za)) - hz.terrain.ground_amsl_m)
     t = _pieces(leg, hz)
     p = a[None, :] + (b - a)[None, :] * t[:, None]
     z_lo = np.minimum(p[:-1, 2], p[1:, 2])
@@ -389,14 +397,18 @@ def mission_legs(mission: Mission, terrain: Terrain, vehicle: Vehicle,
     pos_terrain = False
     fixed_wing = isinstance(vehicle, FixedWing)
     items = list(mission.items)
+    # every item's local x, y in one transform (per item, pyproj's call overhead dominates)
+    item_x, item_y = terrain.frame.to_local([it.lon_deg for it in items],
+                                            [it.lat_deg for it in items])
+    row = {id(it): k for k, it in enumerate(items)}
 
     def add(a, b, kind, seq, terrain_frame=False):
         legs.append(Leg(np.asarray(a, float), np.asarray(b, float), kind, len(legs), seq,
                         terrain_frame))
 
     def item_point(it) -> tuple[np.ndarray, bool]:
-        x, y = terrain.frame.to_local(it.lon_deg, it.lat_deg)
-        x, y = float(x), float(y)
+        k = row[id(it)]
+        x, y = float(item_x[k]), float(item_y[k])
         if it.frame in _FRAME_TERRAIN:
             return np.array([x, y, it.z_m]), True
         if it.frame in _FRAME_RELATIVE:

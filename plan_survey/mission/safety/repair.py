@@ -206,12 +206,22 @@ def check_leg(a: np.ndarray, b: np.ndarray, ko: KeepOut, *, terrain_check: bool 
     footprint and the lower one is below top + c2; for the ground, when the lower sample is
     less than c2 above the highest ground within w + step/2 of either sample.
     """
+    tol = 1e-6
+    if ko.obstacle_tree is None and ko.no_fly_tree is None and ko.dem is None \
+            and ko.terrain.elevation is None:
+        # open flat ground: nothing but the ground (g0 everywhere), and a straight leg's
+        # samples are no lower than its lower end (to rounding, ≪ tol): the check below
+        # would find every piece safe; its samples are only needed when one is low
+        floor = float(ko.terrain.ground_amsl_m) + ko.c2_m
+        if not terrain_check:
+            return LegBlock()
+        if min(float(a[2]), float(b[2])) >= floor - 0.5 * tol:
+            return LegBlock(needed_amsl_m=floor)
     p = _samples(a, b)
     seg = shapely.LineString([a[:2], b[:2]]) if np.hypot(*(b[:2] - a[:2])) > 1e-9 \
         else shapely.Point(a[:2])
     xy = shapely.points(p[:, :2])
     z_lo = np.minimum(p[:-1, 2], p[1:, 2])
-    tol = 1e-6
     obst, nofly = [], []
     need = -math.inf
     unsafe = np.zeros(len(p) - 1, bool)
@@ -575,8 +585,14 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
         return w.vantage_index is None and k not in fixed_orig
 
     path0 = np.asarray(tour.path_m, float)
-    bounds = [0, *_path_indices(path0, np.array([[w.x_m, w.y_m, w.alt_m] for _, w in kept])),
-              len(path0) - 1]
+    bounds = None   # path sample of each chain point: found when a leg needs them
+
+    def chain_bounds() -> list[int]:
+        nonlocal bounds
+        if bounds is None:
+            bounds = [0, *_path_indices(path0, np.array([[w.x_m, w.y_m, w.alt_m]
+                                                         for _, w in kept])), len(path0) - 1]
+        return bounds
     prof0 = None
     climbs = detours = 0
     replaced: dict[tuple[int, int], list] = {}    # (s, e) chain window -> new points between
@@ -591,8 +607,8 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
         if prof0 is None:
             from ..tours.multirotor.velocity import speed_profile
             prof0 = speed_profile(path0, vehicle)
-        best = _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko, vehicle,
-                            block)
+        best = _best_detour(chain, k, last_end, movable, chain_bounds(), path0, prof0, ko,
+                            vehicle, block)
         if best is None:
             _, why = safe_chain(a, b, ko, vehicle, block)
             unrepaired.append(_leg_name(k, n_chain) + ": " + why)
@@ -615,7 +631,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     if not replaced and not unrepaired and not moved and not dropped:
         return tour, RepairReport(legs_checked=len(wps) + 1)
     added = 0.0
-    path = _splice_windows(path0, bounds, replaced, ko)
+    path = _splice_windows(path0, chain_bounds(), replaced, ko)
     if replaced:
         # the detours' cost under the velocity model, on the same footing as the tour's
         # own time: the spliced path against the planner's path, both from rest to rest
