@@ -17,7 +17,7 @@ Cases (defaults everywhere: 60° cone, 20–120 m, δ 2 m):
 
 Printed per case: wall time, CPU time (user + system of the plan-survey process: on a
 machine shared with other work the wall time is inflated, the CPU time much less), peak RSS, vantage count n, Kershner's bound 0.3849·A/R² at the
-plan's altitude and n ÷ bound, the coverage fraction report.json gives; then the growth
+plan's altitude and n ÷ bound, the coverage fraction report.json gives, the mission time (s, all UAVs); then the growth
 exponents, of wall and of CPU time: least-squares slope of log(time) on log(area) over the
 squares, and of log(time) on log(V) over the boundaries, and the ratio time(v10k) / time(v10).
 
@@ -169,7 +169,8 @@ def _report_numbers(rep: dict, area_m2: float) -> dict:
     alt = (rep.get("altitude_m") or {}).get("min")
     fov = (rep.get("camera") or {}).get("fov_deg")
     out = dict(n=n, fraction=rep.get("coverage_fraction"), alt_m=alt,
-               bound_exact=[u.get("mission_time_lower_bound_s") for u in rep.get("uavs", [])])
+               bound_exact=[u.get("mission_time_lower_bound_s") for u in rep.get("uavs", [])],
+               mission_s=sum(float(u.get("mission_time_s") or 0.0) for u in rep.get("uavs", [])))
     if alt and fov:
         radius = alt * math.tan(math.radians(fov) / 2.0)   # R at the lowest vantage point
         bound = KERSHNER * area_m2 / (radius * radius)
@@ -229,7 +230,7 @@ def main(argv=None) -> int:
           f"{' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     rows = []
     hdr = (f"{'case':6} {'V':>6} {'area km2':>9} {'wall s':>8} {'CPU s':>7} {'RSS MiB':>8} {'n':>6} "
-           f"{'alt m':>6} {'n/Kershner':>10} {'coverage':>8}")
+           f"{'alt m':>6} {'n/Kershner':>10} {'coverage':>8} {'mission s':>10}")
     print(hdr)
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
@@ -244,8 +245,8 @@ def main(argv=None) -> int:
                   f"{row['wall_s']:>8.1f} {row['cpu_s']:>7.1f} {row['rss_mib']:>8.0f} {row['n']:>6} "
                   f"{row['alt_m'] if row['alt_m'] is not None else float('nan'):>6.0f} "
                   f"{ratio if ratio else float('nan'):>10.3f} "
-                  f"{row['fraction'] if row['fraction'] is not None else float('nan'):>8.4f}",
-                  flush=True)
+                  f"{row['fraction'] if row['fraction'] is not None else float('nan'):>8.4f} "
+                  f"{row['mission_s']:>10.1f}", flush=True)
         if args.baseline:
             base_names = (args.baseline_cases.split(",") if args.baseline_cases
                           else names)
@@ -258,8 +259,10 @@ def main(argv=None) -> int:
                     continue
                 ratio = f"{mine['cpu_s'] / b['cpu_s']:.2f}" if mine else "—"
                 print(f"{name:6} baseline wall {b['wall_s']:.1f} s, CPU {b['cpu_s']:.1f} s, "
-                      f"RSS {b['rss_mib']:.0f} MiB, n {b['n']}, coverage {b['fraction']}; "
-                      f"CPU this tree / baseline {ratio}", flush=True)
+                      f"RSS {b['rss_mib']:.0f} MiB, n {b['n']}, coverage {b['fraction']}, "
+                      f"mission {b['mission_s']:.1f} s; CPU this tree / baseline {ratio}"
+                      + (f", mission this tree / baseline {mine['mission_s'] / b['mission_s']:.4f}"
+                         if mine and b['mission_s'] else ""), flush=True)
     ok = {r["case"]: r for r in rows if "error" not in r}
     sq = [ok[c] for c in ("sq1", "sq3", "sq10") if c in ok]
     bd = [ok[c] for c in ("v10", "v1k", "v10k") if c in ok]

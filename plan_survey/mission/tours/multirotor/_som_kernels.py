@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from .._tsp_kernels import move_segment
-from .bezier import sample_curve_nb
+from .bezier import _sample_at
 from .velocity import profile_passes, segment_times, speed_caps
 
 _INF = 1e300
@@ -251,20 +251,36 @@ def sample_curves(W, H, LA, LB, curves, tgrid):
     K = tgrid.shape[0] - 1
     m = curves.shape[0]
     N = m * K + 1
+    n = W.shape[0]
     pos = np.empty((N, 3))
     tang = np.empty((N, 3))
     curv = np.empty((N, 3))
-    keep = np.empty(3)
     for q in range(m):
         off = q * K
+        k0 = 0.0
+        k1 = 0.0
+        k2 = 0.0
         if q > 0:
-            keep[:] = curv[off, :]
-        p0, p1, p2, p3 = _curve_ctrl(W, H, LA, LB, curves[q])
-        sample_curve_nb(p0, p1, p2, p3, tgrid, pos, tang, curv, off)
+            k0 = curv[off, 0]
+            k1 = curv[off, 1]
+            k2 = curv[off, 2]
+        # the control points of :func:`_curve_ctrl`, coordinate by coordinate
+        c = curves[q]
+        c1 = (c + 1) % n
+        la = LA[c]
+        lb = LB[c1]
+        for j in range(K + 1):
+            _sample_at(W[c, 0], W[c, 1], W[c, 2],
+                       W[c, 0] + la * H[c, 0], W[c, 1] + la * H[c, 1], W[c, 2] + la * H[c, 2],
+                       W[c1, 0] - lb * H[c1, 0], W[c1, 1] - lb * H[c1, 1],
+                       W[c1, 2] - lb * H[c1, 2],
+                       W[c1, 0], W[c1, 1], W[c1, 2], tgrid[j], pos, tang, curv, off + j)
         if q > 0:
-            if keep[0] ** 2 + keep[1] ** 2 + keep[2] ** 2 > \
+            if k0 ** 2 + k1 ** 2 + k2 ** 2 > \
                     curv[off, 0] ** 2 + curv[off, 1] ** 2 + curv[off, 2] ** 2:
-                curv[off, :] = keep
+                curv[off, 0] = k0
+                curv[off, 1] = k1
+                curv[off, 2] = k2
     return pos, tang, curv
 
 
@@ -304,13 +320,14 @@ def chain_time(W, H, LA, LB, tgrid, lim):
 
 
 @njit(cache=True)
-def _window_time(W, H, LA, LB, k, tgrid, vj, lim, full):
+def _window_time(W, H, LA, LB, k, tgrid, vj, lim, full, curves, zj):
+    """Time over the four curves around waypoint k between the joint speeds of the last
+    full timing (``curves`` (4,) and ``zj`` (5,) are the caller's scratch arrays)."""
     n = W.shape[0]
     if full:
         t, _ = chain_time(W, H, LA, LB, tgrid, lim)
         return t
-    curves = np.empty(4, np.int64)
-    zj = np.zeros(5, np.bool_)
+    zj[:] = False
     for q in range(4):
         curves[q] = (k - 2 + q) % n
     for q in range(1, 4):
@@ -320,6 +337,16 @@ def _window_time(W, H, LA, LB, k, tgrid, vj, lim, full):
     v1 = vj[(k + 2) % n]
     t, _ = curves_time(W, H, LA, LB, curves, tgrid, v0, v1, zj, lim)
     return t
+
+
+@njit(cache=True, inline="always")
+def _sq3(dx, dy, dz):
+    """dx² + dy² + dz², summed in the order of an array's .sum() (the same rounding)."""
+    s = 0.0
+    s += dx ** 2
+    s += dy ** 2
+    s += dz ** 2
+    return s
 
 
 @njit(cache=True)
@@ -409,15 +436,19 @@ def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, 
     lenf = len0
     posf = pos_frac0
     t_cur, vj = chain_time(W, H, LA, LB, tgrid, lim)
+    wcurves = np.empty(4, np.int64)
+    wzj = np.zeros(5, np.bool_)
     sweeps = 0
     for sw in range(max_sweeps):
         sweeps = sw + 1
         for k in range(n):
-            base = _window_time(W, H, LA, LB, k, tgrid, vj, lim, full)
+            base = _window_time(W, H, LA, LB, k, tgrid, vj, lim, full, wcurves, wzj)
             kp = (k - 1) % n
             kn = (k + 1) % n
-            chord_out = math.sqrt(((W[kn] - W[k]) ** 2).sum())
-            chord_in = math.sqrt(((W[k] - W[kp]) ** 2).sum())
+            chord_out = math.sqrt(_sq3(W[kn, 0] - W[k, 0], W[kn, 1] - W[k, 1],
+                                       W[kn, 2] - W[k, 2]))
+            chord_in = math.sqrt(_sq3(W[k, 0] - W[kp, 0], W[k, 1] - W[kp, 1],
+                                      W[k, 2] - W[kp, 2]))
             nvar = 7 if R[k] > 0.0 else 4
             for var in range(nvar):
                 for sgn in (1.0, -1.0):
@@ -448,13 +479,15 @@ def lio(W, P, R, TH, PS, LA, LB, tgrid, lim, max_sweeps, ang0, len0, pos_frac0, 
                         a = var - 4
                         old = W[k, a]
                         W[k, a] = old + sgn * posf * R[k]
-                        d = math.sqrt(((W[k] - P[k]) ** 2).sum())
+                        d = math.sqrt(_sq3(W[k, 0] - P[k, 0], W[k, 1] - P[k, 1],
+                                           W[k, 2] - P[k, 2]))
                         if d > R[k] or not in_cone(W, P, k, cone_tan):
                             W[k, a] = old
                             continue
                     feasible = (curve_z_ok(W, H, LA, LB, kp, zmin, zmax, monotone)
                                 and curve_z_ok(W, H, LA, LB, k, zmin, zmax, monotone))
-                    t = _window_time(W, H, LA, LB, k, tgrid, vj, lim, full) if feasible \
+                    t = _window_time(W, H, LA, LB, k, tgrid, vj, lim, full, wcurves,
+                                     wzj) if feasible \
                         else _INF
                     if t < base - 1e-12:
                         base = t

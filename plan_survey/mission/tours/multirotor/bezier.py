@@ -153,29 +153,54 @@ def sample_chain(ctrl: np.ndarray, samples_per_curve) -> dict:
 def sample_curve_nb(p0, p1, p2, p3, tgrid, pos, tang, curv, off):
     """Write samples of one curve at ``tgrid`` into rows off… of pos/tang/curv."""
     for j in range(tgrid.shape[0]):
-        t = tgrid[j]
-        u = 1.0 - t
-        b0 = u * u * u
-        b1 = 3.0 * u * u * t
-        b2 = 3.0 * u * t * t
-        b3 = t * t * t
-        sp2 = 0.0
-        d1 = np.empty(3)
-        d2 = np.empty(3)
-        for a in range(3):
-            pos[off + j, a] = b0 * p0[a] + b1 * p1[a] + b2 * p2[a] + b3 * p3[a]
-            d1[a] = 3.0 * u * u * (p1[a] - p0[a]) + 6.0 * u * t * (p2[a] - p1[a]) \
-                + 3.0 * t * t * (p3[a] - p2[a])
-            d2[a] = 6.0 * u * (p2[a] - 2.0 * p1[a] + p0[a]) + 6.0 * t * (p3[a] - 2.0 * p2[a]
-                                                                          + p1[a])
-            sp2 += d1[a] * d1[a]
-        sp = math.sqrt(sp2)
-        if sp < 1e-15:
-            sp = 1e-15
-            sp2 = 1e-30
-        dot = 0.0
-        for a in range(3):
-            tang[off + j, a] = d1[a] / sp
-            dot += d2[a] * tang[off + j, a]
-        for a in range(3):
-            curv[off + j, a] = (d2[a] - dot * tang[off + j, a]) / sp2
+        _sample_at(p0[0], p0[1], p0[2], p1[0], p1[1], p1[2], p2[0], p2[1], p2[2],
+                   p3[0], p3[1], p3[2], tgrid[j], pos, tang, curv, off + j)
+
+
+@njit(cache=True, inline="always")
+def _sample_one(p0, p1, p2, p3, t, u):
+    """Position, first and second derivative of one coordinate at t (u = 1 − t)."""
+    b0 = u * u * u
+    b1 = 3.0 * u * u * t
+    b2 = 3.0 * u * t * t
+    b3 = t * t * t
+    x = b0 * p0 + b1 * p1 + b2 * p2 + b3 * p3
+    d1 = 3.0 * u * u * (p1 - p0) + 6.0 * u * t * (p2 - p1) + 3.0 * t * t * (p3 - p2)
+    d2 = 6.0 * u * (p2 - 2.0 * p1 + p0) + 6.0 * t * (p3 - 2.0 * p2 + p1)
+    return x, d1, d2
+
+
+@njit(cache=True, inline="always")
+def _sample_at(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, t, pos, tang,
+               curv, row):
+    """Row ``row`` of pos/tang/curv: the curve's point, unit tangent and curvature vector
+    at t, on scalars (no per-sample arrays: the planner's inner loop calls this millions of
+    times)."""
+    u = 1.0 - t
+    x, d1x, d2x = _sample_one(p0x, p1x, p2x, p3x, t, u)
+    y, d1y, d2y = _sample_one(p0y, p1y, p2y, p3y, t, u)
+    z, d1z, d2z = _sample_one(p0z, p1z, p2z, p3z, t, u)
+    pos[row, 0] = x
+    pos[row, 1] = y
+    pos[row, 2] = z
+    sp2 = 0.0
+    sp2 += d1x * d1x
+    sp2 += d1y * d1y
+    sp2 += d1z * d1z
+    sp = math.sqrt(sp2)
+    if sp < 1e-15:
+        sp = 1e-15
+        sp2 = 1e-30
+    tx = d1x / sp
+    ty = d1y / sp
+    tz = d1z / sp
+    tang[row, 0] = tx
+    tang[row, 1] = ty
+    tang[row, 2] = tz
+    dot = 0.0
+    dot += d2x * tx
+    dot += d2y * ty
+    dot += d2z * tz
+    curv[row, 0] = (d2x - dot * tx) / sp2
+    curv[row, 1] = (d2y - dot * ty) / sp2
+    curv[row, 2] = (d2z - dot * tz) / sp2
