@@ -161,6 +161,13 @@ def top_speed_m_s(vehicle: Vehicle) -> float:
     return float(vehicle.cruise_speed_m_s)
 
 
+def _nearest_home_m(points_xy_m: np.ndarray, homes_xy_m: np.ndarray) -> np.ndarray:
+    """Each point's horizontal distance to its nearest launch point (m); both (k, 2) local
+    metres."""
+    return np.min(np.hypot(points_xy_m[:, None, 0] - homes_xy_m[None, :, 0],
+                           points_xy_m[:, None, 1] - homes_xy_m[None, :, 1]), axis=1)
+
+
 def _nearest_other(xy: np.ndarray) -> np.ndarray:
     """Distance from each point to its nearest other point (inf if alone)."""
     n = len(xy)
@@ -193,8 +200,7 @@ def walk_bound(points_xy_m: np.ndarray, homes_xy_m: np.ndarray, walk_cap_m: floa
     homes = np.asarray(homes_xy_m, float).reshape(-1, 2)
     if len(p) == 0:
         return 0, 0.0
-    h = np.min(np.hypot(p[:, None, 0] - homes[None, :, 0],
-                        p[:, None, 1] - homes[None, :, 1]), axis=1)
+    h = _nearest_home_m(p, homes)
     rho = float(rho_m)
     out = h >= rho
     w_out = 0.0
@@ -254,8 +260,7 @@ def ring_bound(points_xy_m: np.ndarray, homes_xy_m: np.ndarray, walk_cap_m: floa
     homes = np.asarray(homes_xy_m, float).reshape(-1, 2)
     if len(p) == 0:
         return 0, 0.0
-    h = np.min(np.hypot(p[:, None, 0] - homes[None, :, 0],
-                        p[:, None, 1] - homes[None, :, 1]), axis=1)
+    h = _nearest_home_m(p, homes)
     r = np.unique(np.concatenate([[0.0], np.asarray(radii_m, float)]))
     r = r[(r >= 0.0) & (r < walk_cap_m / 2.0)]
     g = len(r)
@@ -289,8 +294,7 @@ def sortie_lower_bound(points_xy_m: np.ndarray, homes_xy_m: Sequence, vehicle: V
     homes = np.asarray(homes_xy_m, float).reshape(-1, 2)
     if len(p) == 0:
         return SortieBound(0, 0.0, 0.0, o, cap)
-    h = np.min(np.hypot(p[:, None, 0] - homes[None, :, 0],
-                        p[:, None, 1] - homes[None, :, 1]), axis=1)
+    h = _nearest_home_m(p, homes)
     if not math.isfinite(cap):
         return SortieBound(1, o + float(2 * h.max()) / v, 0.0, o, cap)
     if cap <= 0 or 2.0 * float(h.max()) > cap:
