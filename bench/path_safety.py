@@ -8,10 +8,17 @@ alone; the path certificate still judges the written missions) and on. Prints th
 before and after (target after: 0), and the cost of safety as ratios measured in this run:
 mission time (sum over UAVs of the planned tour time) and planning time, repaired over
 unrepaired (targets: mission time <= 1.10x on the urban examples, planning time <= 1.5x).
+
+Planning time is measured twice per run: CPU time of this process (``time.process_time``,
+user + system of all its threads; the pipeline runs in-process, no child processes) and wall
+time. On a shared machine the CPU ratio is the one to read: the wall ratio moves with the
+load. With ``--repeats N`` each case is planned N times each way, the two modes alternating
+(unrepaired first on odd repeats, repaired first on even ones), and the medians are compared.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
@@ -25,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from plan_survey import load_terrain  # noqa: E402
 from plan_survey.errors import PlanSurveyError  # noqa: E402
+from plan_survey.mission.tours.fixedwing.dtsp import clear_etsp_memo  # noqa: E402
 from plan_survey.models import Camera, FixedWing, Limits, Multirotor  # noqa: E402
 from plan_survey.pipeline import plan_survey  # noqa: E402
 from plan_survey.terrain.frame import LocalFrame  # noqa: E402
@@ -85,44 +93,78 @@ def cases(quick: bool):
 
 
 def run(terrain, kw, repair: bool):
-    t0 = time.perf_counter()
+    """(plan or None, CPU s, wall s, error or None) of one in-process planning."""
+    clear_etsp_memo()   # neither mode may reuse the other's ETSP orders
+    c0, t0 = time.process_time(), time.perf_counter()
     try:
         plan = plan_survey(terrain, repair_paths=repair, require_safe_path=False, **kw)
     except PlanSurveyError as exc:
-        return None, time.perf_counter() - t0, str(exc)
-    return plan, time.perf_counter() - t0, None
+        return None, time.process_time() - c0, time.perf_counter() - t0, str(exc)
+    return plan, time.process_time() - c0, time.perf_counter() - t0, None
+
+
+def run_both(terrain, kw, repeats: int):
+    """Both modes ``repeats`` times, alternating which goes first: (raw plan, repaired plan,
+    median CPU s raw, repaired, median wall s raw, repaired, error)."""
+    cpu = {False: [], True: []}
+    wall = {False: [], True: []}
+    plans = {}
+    for r in range(repeats):
+        for repair in ((False, True) if r % 2 == 0 else (True, False)):
+            plan, c, w, err = run(terrain, kw, repair)
+            if plan is None:
+                return None, None, 0, 0, 0, 0, err
+            plans[repair] = plan
+            cpu[repair].append(c)
+            wall[repair].append(w)
+    return (plans[False], plans[True], float(np.median(cpu[False])),
+            float(np.median(cpu[True])), float(np.median(wall[False])),
+            float(np.median(wall[True])), None)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="urban example and 3 random blocks")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="plan each case this many times each way; medians compared")
+    ap.add_argument("--only", default=None, help="only the cases whose name contains this")
     args = ap.parse_args()
     print(f"machine: {platform.node()} {platform.machine()} python {platform.python_version()}")
+    print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
+          f"repeats {args.repeats}")
     print(f"{'case':44s} {'unsafe before':>13s} {'after':>6s} {'min clr m':>9s} "
-          f"{'mission x':>9s} {'planning x':>10s}")
+          f"{'mission x':>9s} {'planning x CPU':>14s} {'wall':>6s} {'CPU s raw/fix':>13s}")
     mt_ratios, pt_ratios, after_total, before_total = [], [], 0, 0
+    all_pt = []
+    run(*cases(True)[0][1:3], False)   # numba compilation and imports, timed by neither mode
     for name, terrain, kw, urban in cases(args.quick):
-        raw, t_raw, err_raw = run(terrain, kw, False)
-        fixed, t_fix, err_fix = run(terrain, kw, True)
+        if args.only and args.only not in name:
+            continue
+        raw, fixed, c_raw, c_fix, w_raw, w_fix, err = run_both(terrain, kw,
+                                                               max(1, args.repeats))
         if raw is None or fixed is None:
-            print(f"{name:44s} error: {err_raw or err_fix}")
+            print(f"{name:44s} error: {err}")
             continue
         before = len(raw.path_safety.violations)
         after = len(fixed.path_safety.violations)
         before_total += before
         after_total += after
         mt = sum(t.time_s for t in fixed.tours) / sum(t.time_s for t in raw.tours)
-        pt = t_fix / t_raw
+        pt = c_fix / c_raw
+        all_pt.append(pt)
         if urban:
             mt_ratios.append(mt)
             pt_ratios.append(pt)
         print(f"{name:44s} {before:13d} {after:6d} {fixed.path_safety.min_clearance_m:9.2f} "
-              f"{mt:9.3f} {pt:10.3f}")
+              f"{mt:9.3f} {pt:14.3f} {w_fix / w_raw:6.3f} {c_raw:6.1f}/{c_fix:<6.1f}",
+              flush=True)
     print(f"unsafe legs: {before_total} before, {after_total} after (target 0)")
     if mt_ratios:
         print(f"urban cases: mission time repaired/unrepaired median {np.median(mt_ratios):.3f}, "
               f"max {max(mt_ratios):.3f} (target <= 1.10); planning time median "
-              f"{np.median(pt_ratios):.3f}, max {max(pt_ratios):.3f} (target <= 1.5)")
+              f"{np.median(pt_ratios):.3f}, max {max(pt_ratios):.3f} (CPU; target <= 1.5)")
+    if all_pt:
+        print(f"all cases: planning time (CPU) max {max(all_pt):.3f}")
 
 
 if __name__ == "__main__":
