@@ -136,10 +136,14 @@ def main() -> None:
           f"{'mission x':>9s} {'planning x CPU':>14s} {'wall':>6s} {'CPU s raw/fix':>13s}")
     mt_ratios, pt_ratios, after_total, before_total = [], [], 0, 0
     all_pt = []
-    run(*cases(True)[0][1:3], False)   # numba compilation and imports, timed by neither mode
-    for name, terrain, kw, urban in cases(args.quick):
-        if args.only and args.only not in name:
-            continue
+    chosen = [c for c in cases(args.quick) if not args.only or args.only in c[0]]
+    warmed = set()
+    for name, terrain, kw, urban in chosen:   # numba compilation and imports, per vehicle
+        kind = type(kw.get("vehicle", Multirotor())).__name__
+        if kind not in warmed:
+            warmed.add(kind)
+            run(terrain, kw, False)
+    for name, terrain, kw, urban in chosen:
         raw, fixed, c_raw, c_fix, w_raw, w_fix, err = run_both(terrain, kw,
                                                                max(1, args.repeats))
         if raw is None or fixed is None:

@@ -260,7 +260,8 @@ def tiled_etsp_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle,
     if repair_paths:
         from .mission.safety.repair import KeepOut, repair_tour
         tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
-                              vehicle, vantage.points_m)
+                              vehicle, vantage.points_m,
+                              detour_sample_m=fleet_stage.loop_sample_step_m(tour))
     return fleet_stage.shared_loop(tour, uavs, vehicle, limits, transit="straight")
 
 

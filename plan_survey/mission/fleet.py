@@ -63,7 +63,7 @@ def _loop_samples(tour: Tour) -> np.ndarray:
     # a sparse polyline (a planner that gives only its vertices) is resampled so that the
     # velocity profile sees its corners as corners and positions interpolate finely
     seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    max_seg = max(float(seg.sum()) / 3000.0, 0.1)
+    max_seg = _max_loop_step_m(float(seg.sum()))
     if seg.max(initial=0.0) > max_seg:
         out = [p[:1]]
         for a, b, L in zip(p[:-1], p[1:], seg):
@@ -71,6 +71,21 @@ def _loop_samples(tour: Tour) -> np.ndarray:
             out.append(a + (b - a) * (np.arange(1, k + 1) / k)[:, None])
         p = np.vstack(out)
     return p
+
+
+def _max_loop_step_m(length_m: float) -> float:
+    """Longest step (m) :func:`_loop_samples` leaves a loop of ``length_m`` unsplit."""
+    return max(length_m / 3000.0, 0.1)
+
+
+def loop_sample_step_m(tour: Tour) -> float:
+    """Sample spacing (m) for detours spliced into ``tour`` before it is shared: within the
+    longest step :func:`_loop_samples` leaves unsplit, with room for the loop to grow by a
+    fifth (a detour step split in two would become a kink every step, which the velocity
+    profile's finite differences brake for), and no coarser than the repair's own 1 m."""
+    p = np.asarray(tour.path_m, float)
+    length = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+    return min(1.0, _max_loop_step_m(length) / 1.2)
 
 
 def periodic_times_s(loop_m: np.ndarray, vehicle) -> np.ndarray:
@@ -529,7 +544,7 @@ def plan(vantage, terrain, vehicle, limits: Limits, *, plan_one: Callable, uavs:
     if repair_paths:
         from .safety.repair import KeepOut, repair_tour
         tour, _ = repair_tour(tour, terrain.home_xy_m, KeepOut.build(terrain, vehicle, limits),
-                              vehicle, points)
+                              vehicle, points, detour_sample_m=loop_sample_step_m(tour))
     # straight transits to and from the loop: quicker (3 UAVs on a 260 m x 180 m box: 421 s
     # against 639 s along the loop). Transits along the loop once came within 0.3 m in the
     # simulator, while it still circled back for overshot waypoints and so drifted off the

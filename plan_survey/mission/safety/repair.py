@@ -302,11 +302,7 @@ def rounded_polyline(chain: Sequence[np.ndarray], corner_radius_m: float,
         t = np.linspace(0.0, 1.0, max(9, int(math.ceil(2.0 * r / step_m)) + 1))[:, None]
         out.extend((1 - t) ** 2 * p0 + 2 * (1 - t) * t * v + t ** 2 * p1)
     out.append(pts[-1])
-    dense = [out[0][None]]
-    for p, q in zip(out[:-1], out[1:]):
-        n = max(1, int(math.ceil(np.linalg.norm(q - p) / step_m)))
-        dense.append(p + (q - p) * (np.arange(1, n + 1) / n)[:, None])
-    path = np.vstack(dense)
+    path = _densified(np.vstack(out), step_m)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
     return path[keep]
 
@@ -512,7 +508,8 @@ def _path_indices(path: np.ndarray, pts: np.ndarray, chunk: int = 4096) -> list[
 
 
 def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
-                vantage_points_m: Optional[np.ndarray] = None) -> tuple[Tour, RepairReport]:
+                vantage_points_m: Optional[np.ndarray] = None, *,
+                detour_sample_m: float = DETOUR_SAMPLE_M) -> tuple[Tour, RepairReport]:
     """Make every leg of ``tour`` safe (take-off point → waypoints → straight home at the last
     altitude); see the module docstring. The tour is returned unchanged when all its legs are
     safe already.
@@ -521,6 +518,11 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     planner moved within δ of its vantage point (into a roof's clearance, say) goes back to
     the vantage point itself (``vantage_points_m`` (n, 3): x, y, alt AGL; safe by the vantage
     envelope), and a shaping point is dropped.
+
+    ``detour_sample_m``: sample spacing (m) of the detours spliced into the path, the same
+    when they are chosen and when they are spliced in. A loop to be shared passes the
+    spacing its own timing resamples at (:func:`..fleet.loop_sample_step_m`), so that the
+    detours chosen are timed as the loop will be and not redrawn coarser than they were timed.
     """
     wps = list(tour.waypoints)
     if not wps:
@@ -592,7 +594,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
             from ..tours.multirotor.velocity import speed_profile
             prof0 = speed_profile(path0, vehicle)
         best = _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko, vehicle,
-                            block)
+                            block, detour_sample_m)
         if best is None:
             _, why = safe_chain(a, b, ko, vehicle, block)
             unrepaired.append(_leg_name(k, n_chain) + ": " + why)
@@ -615,7 +617,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     if not replaced and not unrepaired and not moved and not dropped:
         return tour, RepairReport(legs_checked=len(wps) + 1)
     added = 0.0
-    path = _splice_windows(path0, bounds, replaced, ko)
+    path = _splice_windows(path0, bounds, replaced, ko, detour_sample_m)
     if replaced:
         # the detours' cost under the velocity model, on the same footing as the tour's
         # own time: the spliced path against the planner's path, both from rest to rest
@@ -670,7 +672,7 @@ def _back_by(path: np.ndarray, i: int, dist_m: float, lo: int = 0,
 
 
 def _splice_windows(path: np.ndarray, bounds: Sequence[int], replaced: dict,
-                    ko: KeepOut) -> np.ndarray:
+                    ko: KeepOut, step_m: float = DETOUR_SAMPLE_M) -> np.ndarray:
     """The planner's sampled path (x, y, alt AGL) with each detour window's stretch replaced
     by its detour (corners rounded within δ): the rest of the curve, and so its timing, is
     kept. Chain point j is path sample ``bounds[j]``; window (s, e) replaces the path from
@@ -682,7 +684,7 @@ def _splice_windows(path: np.ndarray, bounds: Sequence[int], replaced: dict,
             continue
         nxt = [bounds[s2] for (s2, _) in replaced if s2 >= e]
         a0, detour, b1 = _detour_piece(path, i0, i1, replaced[(s, e)], ko, last,
-                                       min(nxt) if nxt else None)
+                                       min(nxt) if nxt else None, step_m=step_m)
         pieces.append(path[last:a0])
         pieces.append(detour[:-1])
         last = b1
@@ -691,7 +693,8 @@ def _splice_windows(path: np.ndarray, bounds: Sequence[int], replaced: dict,
 
 
 def _detour_piece(path: np.ndarray, i0: int, i1: int, mid_amsl: Sequence[np.ndarray],
-                  ko: KeepOut, lo: int = 0, hi: Optional[int] = None):
+                  ko: KeepOut, lo: int = 0, hi: Optional[int] = None, *,
+                  step_m: float = DETOUR_SAMPLE_M):
     """(a0, the rounded detour from path[a0] to path[b1], b1): the detour's points joined to
     the path a little before sample i0 and after sample i1, so the junctions are rounded."""
     mid = [np.array([p[0], p[1], p[2] - float(ko.ground_amsl(p[0], p[1]))]) for p in mid_amsl]
@@ -701,7 +704,7 @@ def _detour_piece(path: np.ndarray, i0: int, i1: int, mid_amsl: Sequence[np.ndar
     corners = [path[a0], path[i0], *mid, path[i1], path[b1]]
     detour = rounded_polyline([c for k, c in enumerate(corners)
                                if k == 0 or np.linalg.norm(c - corners[k - 1]) > 1e-9], r,
-                              step_m=DETOUR_SAMPLE_M)
+                              step_m=step_m)
     return a0, detour, b1
 
 
@@ -752,7 +755,7 @@ def _windows(k: int, n_chain: int, last_end: int, movable, bounds, path) -> list
 
 
 def _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko: KeepOut,
-                 vehicle: Vehicle, block: LegBlock):
+                 vehicle: Vehicle, block: LegBlock, step_m: float = DETOUR_SAMPLE_M):
     """The quickest safe replacement of blocked leg k of ``chain``: over every window
     (:func:`_windows`) and shape (:func:`_detour_shapes`), each spliced into the planner's
     path and timed there by the velocity model over the window and :data:`_CONTEXT_M` either
@@ -773,7 +776,8 @@ def _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko: KeepOut,
         for kind, repl in _detour_shapes(a, b, ko, blk):
             if kind != "straight" and not (_under_ceiling(repl, ko) and _chain_safe(repl, ko)):
                 continue
-            a0, piece, b1 = _detour_piece(path0, bounds[s], bounds[e], repl[1:-1], ko)
+            a0, piece, b1 = _detour_piece(path0, bounds[s], bounds[e], repl[1:-1], ko,
+                                          step_m=step_m)
             local = np.vstack([p for p in (path0[lo:a0], piece[:-1], path0[b1:hi + 1])
                                if len(p)])
             t = speed_profile(local, vehicle, v_start_m_s=float(prof0.speed_m_s[lo]),
@@ -783,17 +787,28 @@ def _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko: KeepOut,
     return best
 
 
+def _densified(p: np.ndarray, step_m: float) -> np.ndarray:
+    """The polyline ``p`` (k, d) with every step cut into n = max(1, ⌈length / step_m⌉)
+    equal pieces: p[i] + (p[i+1] − p[i])·j/n for j = 1..n after each p[i] (vectorised; the
+    same points a loop over the steps gives)."""
+    p = np.asarray(p, float)
+    if len(p) < 2:
+        return p.copy()
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    n = np.maximum(1, np.ceil(seg / step_m).astype(np.int64))
+    idx = np.repeat(np.arange(len(seg)), n)
+    first = np.repeat(np.cumsum(n) - n, n)
+    j = np.arange(len(idx)) - first + 1
+    frac = j / np.repeat(n, n)
+    return np.vstack([p[:1], p[idx] + (p[idx + 1] - p[idx]) * frac[:, None]])
+
+
 def _resampled(path: np.ndarray, step_m: float = 1.0) -> np.ndarray:
     """``path`` with every step longer than ``step_m`` cut into equal pieces ≤ ``step_m``."""
     p = np.asarray(path, float)
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    if len(p) < 2 or seg.max() <= step_m:
+    if len(p) < 2 or np.linalg.norm(np.diff(p, axis=0), axis=1).max() <= step_m:
         return p
-    k = np.maximum(1, np.ceil(seg / step_m).astype(int))
-    out = [p[:1]]
-    for a, b, n in zip(p[:-1], p[1:], k):
-        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
-    return np.vstack(out)
+    return _densified(p, step_m)
 
 
 def _first_kept_at_or_after(index_map: dict, i: int, default: int) -> int:
