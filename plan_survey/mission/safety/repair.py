@@ -196,6 +196,18 @@ def _samples(a, b) -> np.ndarray:
     return a[None, :] + (b - a)[None, :] * t[:, None]
 
 
+def _samples_many(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_samples` of every leg A[i] → B[i], stacked, and how many each leg has (the
+    same points: t = j·(1/(n − 1)) with the last t exactly 1, as ``np.linspace`` makes)."""
+    L = np.maximum(np.hypot(B[:, 0] - A[:, 0], B[:, 1] - A[:, 1]), np.abs(B[:, 2] - A[:, 2]))
+    n = np.maximum(2, np.ceil(L / SAMPLE_STEP_M).astype(np.int64) + 1)
+    leg = np.repeat(np.arange(len(A)), n)
+    j = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    t = j * np.repeat(1.0 / (n - 1), n)
+    t[np.cumsum(n) - 1] = 1.0
+    return A[leg] + (B - A)[leg] * t[:, None], n
+
+
 def check_leg(a: np.ndarray, b: np.ndarray, ko: KeepOut, *, terrain_check: bool = True
               ) -> LegBlock:
     """The planner's own check of the straight leg a→b (x, y, z AMSL).
@@ -245,6 +257,55 @@ def check_leg(a: np.ndarray, b: np.ndarray, ko: KeepOut, *, terrain_check: bool 
         n = len(p) - 1
         t_range = (idx[0] / n, (idx[-1] + 1) / n)
     return LegBlock(tuple(obst), tuple(nofly), bad_ground, need, t_range)
+
+
+def legs_blocked(starts: np.ndarray, ends: np.ndarray, ko: KeepOut, *,
+                 terrain_check: bool = True) -> np.ndarray:
+    """``check_leg(a, b, ko).blocked`` for every leg starts[i] → ends[i] (x, y, z AMSL), in
+    one pass: the same samples, the same distances and the same ground bounds, computed
+    for all legs together (one tree query per keep-out kind, one ground query), so a tour
+    of thousands of legs is checked without a Python-level check per leg."""
+    A = np.asarray(starts, float).reshape(-1, 3)
+    B = np.asarray(ends, float).reshape(-1, 3)
+    m = len(A)
+    blocked = np.zeros(m, bool)
+    if m == 0:
+        return blocked
+    P, counts = _samples_many(A, B)
+    leg = np.repeat(np.arange(m), counts)
+    first = np.cumsum(counts) - counts
+    piece_leg = leg[:-1]
+    in_leg = leg[:-1] == leg[1:]              # piece i joins samples i, i+1 of one leg
+    z_lo = np.minimum(P[:-1, 2], P[1:, 2])
+    tol = 1e-6
+    flat = np.hypot(B[:, 0] - A[:, 0], B[:, 1] - A[:, 1]) <= 1e-9
+    geoms = np.where(flat, shapely.points(A[:, :2]),
+                     shapely.linestrings(np.stack([A[:, :2], B[:, :2]], axis=1)))
+    xy = shapely.points(P[:, :2])
+
+    def pairs(tree, distance):
+        qi, qk = tree.query(geoms, predicate="dwithin", distance=distance)
+        for k in np.unique(qk):
+            legs = qi[qk == k]
+            n = counts[legs]   # the samples of those legs
+            yield int(k), np.repeat(first[legs] - np.cumsum(n) + n, n) + np.arange(n.sum())
+
+    if ko.obstacle_tree is not None:
+        reach = ko.c2_m + ko.w_m + ko.margin_m
+        for k, idx in pairs(ko.obstacle_tree, reach):
+            near = np.zeros(len(P), bool)
+            near[idx] = shapely.distance(xy[idx], ko.footprints[k]) < reach
+            low = near[:-1] & near[1:] & in_leg & (z_lo < ko.tops_amsl_m[k] + ko.c2_m - tol)
+            blocked[piece_leg[low]] = True
+    if ko.no_fly_tree is not None:
+        reach = ko.w_m + ko.margin_m
+        for k, idx in pairs(ko.no_fly_tree, reach):
+            blocked[leg[idx[shapely.distance(xy[idx], ko.no_fly[k]) < reach]]] = True
+    if terrain_check:
+        g = ko.corridor_ground_max(P[:, 0], P[:, 1])
+        g = np.maximum(g[:-1], g[1:]) + ko.c2_m
+        blocked[piece_leg[in_leg & (z_lo < g - tol)]] = True
+    return blocked
 
 
 # --------------------------------------------------------------------------- detours
@@ -308,7 +369,8 @@ def rounded_polyline(chain: Sequence[np.ndarray], corner_radius_m: float,
 
 
 def _chain_safe(chain, ko: KeepOut) -> bool:
-    return all(not check_leg(p, q, ko).blocked for p, q in zip(chain[:-1], chain[1:]))
+    pts = np.asarray(chain, float)
+    return not bool(legs_blocked(pts[:-1], pts[1:], ko).any())
 
 
 def _under_ceiling(chain, ko: KeepOut) -> bool:
@@ -482,12 +544,21 @@ def _amsl(ko: KeepOut, w: TourWaypoint) -> np.ndarray:
     return np.array([w.x_m, w.y_m, w.alt_m + float(ko.ground_amsl(w.x_m, w.y_m))])
 
 
+def _amsl_many(ko: KeepOut, wps: Sequence[TourWaypoint]) -> np.ndarray:
+    """:func:`_amsl` of every waypoint (n, 3), the ground queried once for all."""
+    if not wps:
+        return np.zeros((0, 3))
+    xya = np.array([[w.x_m, w.y_m, w.alt_m] for w in wps], float)
+    g = np.asarray(ko.ground_amsl(xya[:, 0], xya[:, 1]), float)
+    return np.column_stack([xya[:, 0], xya[:, 1], xya[:, 2] + np.broadcast_to(g, len(xya))])
+
+
 def _shaping_waypoint(ko: KeepOut, p: np.ndarray) -> TourWaypoint:
     return TourWaypoint(x_m=float(p[0]), y_m=float(p[1]),
                         alt_m=float(p[2] - float(ko.ground_amsl(p[0], p[1]))))
 
 
-def _path_indices(path: np.ndarray, pts: np.ndarray, chunk: int = 4096) -> list[int]:
+def _path_indices(path: np.ndarray, pts: np.ndarray, chunk: int = 256) -> list[int]:
     """Index of each point on the path (the first nearest sample, searched forward).
 
     The planners' waypoints lie on their sampled paths, so the search usually ends in the
@@ -534,9 +605,10 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     unrepaired: list[str] = []
     kept: list[tuple[int, TourWaypoint]] = []     # (original index, waypoint)
     moved = dropped = 0
+    at = _amsl_many(ko, wps)
+    self_blocked = legs_blocked(at, at, ko)
     for k, w in enumerate(wps):
-        p = _amsl(ko, w)
-        if not check_leg(p, p, ko).blocked:
+        if not self_blocked[k]:
             kept.append((k, w))
             continue
         if w.vantage_index is not None and vantage_points_m is not None:
@@ -552,7 +624,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
             continue
         kept.append((k, w))
         unrepaired.append(f"waypoint {k} (vantage point {w.vantage_index}) is itself unsafe")
-    pts = [_amsl(ko, w) for _, w in kept]
+    pts = list(_amsl_many(ko, [w for _, w in kept]))
     hx, hy = home_xy_m
     take_off = np.array([hx, hy, pts[0][2] - float(ko.ground_amsl(*pts[0][:2]))
                          + float(ko.ground_amsl(hx, hy))])
@@ -584,8 +656,13 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     replaced: dict[tuple[int, int], list] = {}    # (s, e) chain window -> new points between
     last_end = 0
     k = 0
+    chain_m = np.array(chain)
+    maybe = legs_blocked(chain_m[:-1], chain_m[1:], ko)   # the same test, every leg at once
     while k < n_chain - 1:
         a, b = chain[k], chain[k + 1]
+        if not maybe[k]:
+            k += 1
+            continue
         block = check_leg(a, b, ko)
         if not block.blocked:
             k += 1
