@@ -82,3 +82,45 @@ def test_amsl_many_is_amsl_per_waypoint():
                for x, y, a in rng.uniform([0, 0, 5], [100, 100, 80], (50, 3))]
         assert np.array_equal(R._amsl_many(ko, wps), np.array([R._amsl(ko, w) for w in wps]))
         assert R._amsl_many(ko, []).shape == (0, 3)
+
+
+def back_by_walk(path, i, dist_m, lo=0, hi=None):
+    """The arc-length walk sample by sample (what ``_back_by`` computed before)."""
+    hi = len(path) - 1 if hi is None else hi
+    step = -1 if dist_m > 0 else 1
+    k, s = i, 0.0
+    while lo < k < hi and s < abs(dist_m):
+        s += float(np.linalg.norm(path[k + step] - path[k]))
+        k += step
+    return k
+
+
+@settings(max_examples=150, deadline=None)
+@given(n=st.integers(1, 700), seed=st.integers(0, 10_000), scale=st.sampled_from([0.01, 0.5, 3.0]),
+       dist=st.floats(-90, 90), exact=st.booleans(), bounded=st.booleans())
+def test_back_by_is_the_walk(n, seed, scale, dist, exact, bounded):
+    """Same sample as walking the arc step by step, either way, within [lo, hi], also when
+    the distance is exactly an arc length reached at a sample."""
+    rng = np.random.default_rng(seed)
+    path = np.cumsum(rng.uniform(-1, 1, (n, 3)) * scale, axis=0)
+    i = int(rng.integers(0, n))
+    lo = int(rng.integers(0, i + 1)) if bounded else 0
+    hi = int(rng.integers(i, n)) if bounded else None
+    if exact and i > 1:
+        dist = float(np.sum(np.linalg.norm(np.diff(path[max(0, i - 5):i + 1], axis=0), axis=1)))
+    assert R._back_by(path, i, dist, lo, hi) == back_by_walk(path, i, dist, lo, hi)
+
+
+def test_under_ceiling_is_the_sampled_rule():
+    """A chain over a DEM is under the ceiling exactly when no sample of any of its legs is
+    more than Z_max above the ground beneath (samples and ground computed per leg here)."""
+    dem = Dem.from_function(lambda x, y: 0.2 * x, (-10, -10, 110, 110), 5.0)
+    t = terrain(box(0, 0, 100, 100), [], dem=dem, home=(1.0, 1.0))
+    lim = Limits(max_alt_m=40)
+    ko = R.KeepOut.build(t, Multirotor(), lim)
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        chain = list(rng.uniform([0, 0, 0], [100, 100, 70], (int(rng.integers(2, 6)), 3)))
+        want = all(not np.any(s[:, 2] - dem.elevation(s[:, 0], s[:, 1]) > 40 + 1e-6)
+                   for s in (R._samples(p, q) for p, q in zip(chain[:-1], chain[1:])))
+        assert R._under_ceiling(chain, ko) == want

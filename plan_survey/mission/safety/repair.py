@@ -376,11 +376,9 @@ def _chain_safe(chain, ko: KeepOut) -> bool:
 def _under_ceiling(chain, ko: KeepOut) -> bool:
     """Every point of the chain at most Z_max above the ground beneath (sampled)."""
     zmax = ko.limits.max_alt_m + 1e-6
-    for p, q in zip(chain[:-1], chain[1:]):
-        s = _samples(p, q)
-        if np.any(s[:, 2] - ko.ground_amsl(s[:, 0], s[:, 1]) > zmax):
-            return False
-    return True
+    pts = np.asarray(chain, float)
+    s, _ = _samples_many(pts[:-1], pts[1:])
+    return not bool(np.any(s[:, 2] - ko.ground_amsl(s[:, 0], s[:, 1]) > zmax))
 
 
 def _around_2d(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
@@ -740,11 +738,21 @@ def _back_by(path: np.ndarray, i: int, dist_m: float, lo: int = 0,
     """Index of the sample ``dist_m`` of arc length before (negative: after) sample i,
     within [lo, hi]."""
     hi = len(path) - 1 if hi is None else hi
+    target = abs(dist_m)
+    if not (lo < i < hi and target > 0.0):
+        return i
     step = -1 if dist_m > 0 else 1
-    k, s = i, 0.0
-    while lo < k < hi and s < abs(dist_m):
-        s += float(np.linalg.norm(path[k + step] - path[k]))
-        k += step
+    room = i - lo if step < 0 else hi - i      # steps until k reaches the bound
+    k, s, chunk = i, 0.0, 64
+    while room > 0:   # the arc summed step by step as a walk would, a chunk at a time
+        n = min(chunk, room)
+        piece = path[k - n:k + 1][::-1] if step < 0 else path[k:k + n + 1]
+        arc = np.cumsum(np.concatenate([[s], np.linalg.norm(np.diff(piece, axis=0),
+                                                            axis=1)]))[1:]
+        hit = np.flatnonzero(arc >= target)
+        if len(hit):
+            return k + step * (int(hit[0]) + 1)
+        s, k, room, chunk = float(arc[-1]), k + step * n, room - n, 4 * chunk
     return k
 
 
