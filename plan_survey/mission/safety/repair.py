@@ -36,7 +36,7 @@ certificate to find what it missed, and the certificate (exact) confirms with ro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -117,6 +117,18 @@ class KeepOut:
     no_fly: tuple
     no_fly_tree: object
     dem: Optional[Dem]
+    #: buffered keep-out polygons by (kind, index, radius, corners): the candidates of every
+    #: blocked leg buffer the same few footprints again and again
+    buffered: dict = field(default_factory=dict, repr=False)
+
+    def buffer(self, kind: str, k: int, radius_m: float, quad_segs: int):
+        """Footprint (``kind`` "obstacle") or no-fly zone ``k`` buffered by ``radius_m``."""
+        key = (kind, int(k), float(radius_m), int(quad_segs))
+        got = self.buffered.get(key)
+        if got is None:
+            geom = self.footprints[k] if kind == "obstacle" else self.no_fly[k]
+            got = self.buffered[key] = geom.buffer(radius_m, quad_segs=quad_segs)
+        return got
 
     @classmethod
     def build(cls, terrain: Terrain, vehicle: Vehicle, limits: Limits,
@@ -470,11 +482,11 @@ def _keep_out_polygons(a, b, ko: KeepOut, floor_amsl_m: float, wrap_m: float = 0
         r = max(ko.c2_m + ko.w_m + 2 * ko.margin_m, wrap_m) * circ
         for k in ko.obstacle_tree.query(window):
             if ko.tops_amsl_m[k] + ko.c2_m + ko.margin_m > floor_amsl_m:
-                polys.append(ko.footprints[k].buffer(r, quad_segs=quad))
+                polys.append(ko.buffer("obstacle", k, r, quad))
     if ko.no_fly_tree is not None:
         r = max(ko.w_m + 2 * ko.margin_m, wrap_m) * circ
         for k in ko.no_fly_tree.query(window):
-            polys.append(ko.no_fly[k].buffer(r, quad_segs=quad))
+            polys.append(ko.buffer("no_fly", k, r, quad))
     return polys
 
 
