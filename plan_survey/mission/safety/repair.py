@@ -70,9 +70,10 @@ _WRAP_QUAD_SEGS = 4
 #: curve further away turns less sharply where it leaves and rejoins it
 DETOUR_WINDOW_WAYPOINTS = 8
 DETOUR_WINDOW_M = 80.0
-#: sample spacing (m) of a detour spliced into a planner's path: no coarser than the
-#: shared loop's own resampling (loop length / 3000), which would otherwise redraw the
-#: whole loop as a polyline whose corners the velocity profile brakes for
+#: sample spacing (m) of a detour spliced into a planner's path. A loop to be shared is
+#: resampled by its own timing at loop length / 3000, which would cut 1 m steps into kinks
+#: the velocity profile brakes for (3.6 s a lap on urban-block at 60 m): its repair passes
+#: a finer spacing (``repair_tour(detour_sample_m=fleet.loop_sample_step_m(tour))``)
 DETOUR_SAMPLE_M = 1.0
 #: path (m) either side of a detour window over which candidate detours are timed
 _CONTEXT_M = 60.0
