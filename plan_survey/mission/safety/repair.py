@@ -36,7 +36,7 @@ certificate to find what it missed, and the certificate (exact) confirms with ro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -70,9 +70,10 @@ _WRAP_QUAD_SEGS = 4
 #: curve further away turns less sharply where it leaves and rejoins it
 DETOUR_WINDOW_WAYPOINTS = 8
 DETOUR_WINDOW_M = 80.0
-#: sample spacing (m) of a detour spliced into a planner's path: no coarser than the
-#: shared loop's own resampling (loop length / 3000), which would otherwise redraw the
-#: whole loop as a polyline whose corners the velocity profile brakes for
+#: sample spacing (m) of a detour spliced into a planner's path. A loop to be shared is
+#: resampled by its own timing at loop length / 3000, which would cut 1 m steps into kinks
+#: the velocity profile brakes for (3.6 s a lap on urban-block at 60 m): its repair passes
+#: a finer spacing (``repair_tour(detour_sample_m=fleet.loop_sample_step_m(tour))``)
 DETOUR_SAMPLE_M = 1.0
 #: path (m) either side of a detour window over which candidate detours are timed
 _CONTEXT_M = 60.0
@@ -117,6 +118,18 @@ class KeepOut:
     no_fly: tuple
     no_fly_tree: object
     dem: Optional[Dem]
+    #: buffered keep-out polygons by (kind, index, radius, corners): the candidates of every
+    #: blocked leg buffer the same few footprints again and again
+    buffered: dict = field(default_factory=dict, repr=False)
+
+    def buffer(self, kind: str, k: int, radius_m: float, quad_segs: int):
+        """Footprint (``kind`` "obstacle") or no-fly zone ``k`` buffered by ``radius_m``."""
+        key = (kind, int(k), float(radius_m), int(quad_segs))
+        got = self.buffered.get(key)
+        if got is None:
+            geom = self.footprints[k] if kind == "obstacle" else self.no_fly[k]
+            got = self.buffered[key] = geom.buffer(radius_m, quad_segs=quad_segs)
+        return got
 
     @classmethod
     def build(cls, terrain: Terrain, vehicle: Vehicle, limits: Limits,
@@ -196,6 +209,18 @@ def _samples(a, b) -> np.ndarray:
     return a[None, :] + (b - a)[None, :] * t[:, None]
 
 
+def _samples_many(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_samples` of every leg A[i] → B[i], stacked, and how many each leg has (the
+    same points: t = j·(1/(n − 1)) with the last t exactly 1, as ``np.linspace`` makes)."""
+    L = np.maximum(np.hypot(B[:, 0] - A[:, 0], B[:, 1] - A[:, 1]), np.abs(B[:, 2] - A[:, 2]))
+    n = np.maximum(2, np.ceil(L / SAMPLE_STEP_M).astype(np.int64) + 1)
+    leg = np.repeat(np.arange(len(A)), n)
+    j = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    t = j * np.repeat(1.0 / (n - 1), n)
+    t[np.cumsum(n) - 1] = 1.0
+    return A[leg] + (B - A)[leg] * t[:, None], n
+
+
 def check_leg(a: np.ndarray, b: np.ndarray, ko: KeepOut, *, terrain_check: bool = True
               ) -> LegBlock:
     """The planner's own check of the straight leg a→b (x, y, z AMSL).
@@ -257,6 +282,55 @@ def check_leg(a: np.ndarray, b: np.ndarray, ko: KeepOut, *, terrain_check: bool 
     return LegBlock(tuple(obst), tuple(nofly), bad_ground, need, t_range)
 
 
+def legs_blocked(starts: np.ndarray, ends: np.ndarray, ko: KeepOut, *,
+                 terrain_check: bool = True) -> np.ndarray:
+    """``check_leg(a, b, ko).blocked`` for every leg starts[i] → ends[i] (x, y, z AMSL), in
+    one pass: the same samples, the same distances and the same ground bounds, computed
+    for all legs together (one tree query per keep-out kind, one ground query), so a tour
+    of thousands of legs is checked without a Python-level check per leg."""
+    A = np.asarray(starts, float).reshape(-1, 3)
+    B = np.asarray(ends, float).reshape(-1, 3)
+    m = len(A)
+    blocked = np.zeros(m, bool)
+    if m == 0:
+        return blocked
+    P, counts = _samples_many(A, B)
+    leg = np.repeat(np.arange(m), counts)
+    first = np.cumsum(counts) - counts
+    piece_leg = leg[:-1]
+    in_leg = leg[:-1] == leg[1:]              # piece i joins samples i, i+1 of one leg
+    z_lo = np.minimum(P[:-1, 2], P[1:, 2])
+    tol = 1e-6
+    flat = np.hypot(B[:, 0] - A[:, 0], B[:, 1] - A[:, 1]) <= 1e-9
+    geoms = np.where(flat, shapely.points(A[:, :2]),
+                     shapely.linestrings(np.stack([A[:, :2], B[:, :2]], axis=1)))
+    xy = shapely.points(P[:, :2])
+
+    def pairs(tree, distance):
+        qi, qk = tree.query(geoms, predicate="dwithin", distance=distance)
+        for k in np.unique(qk):
+            legs = qi[qk == k]
+            n = counts[legs]   # the samples of those legs
+            yield int(k), np.repeat(first[legs] - np.cumsum(n) + n, n) + np.arange(n.sum())
+
+    if ko.obstacle_tree is not None:
+        reach = ko.c2_m + ko.w_m + ko.margin_m
+        for k, idx in pairs(ko.obstacle_tree, reach):
+            near = np.zeros(len(P), bool)
+            near[idx] = shapely.distance(xy[idx], ko.footprints[k]) < reach
+            low = near[:-1] & near[1:] & in_leg & (z_lo < ko.tops_amsl_m[k] + ko.c2_m - tol)
+            blocked[piece_leg[low]] = True
+    if ko.no_fly_tree is not None:
+        reach = ko.w_m + ko.margin_m
+        for k, idx in pairs(ko.no_fly_tree, reach):
+            blocked[leg[idx[shapely.distance(xy[idx], ko.no_fly[k]) < reach]]] = True
+    if terrain_check:
+        g = ko.corridor_ground_max(P[:, 0], P[:, 1])
+        g = np.maximum(g[:-1], g[1:]) + ko.c2_m
+        blocked[piece_leg[in_leg & (z_lo < g - tol)]] = True
+    return blocked
+
+
 # --------------------------------------------------------------------------- detours
 
 def _leg_time_s(p, q, vehicle: Vehicle) -> float:
@@ -312,27 +386,22 @@ def rounded_polyline(chain: Sequence[np.ndarray], corner_radius_m: float,
         t = np.linspace(0.0, 1.0, max(9, int(math.ceil(2.0 * r / step_m)) + 1))[:, None]
         out.extend((1 - t) ** 2 * p0 + 2 * (1 - t) * t * v + t ** 2 * p1)
     out.append(pts[-1])
-    dense = [out[0][None]]
-    for p, q in zip(out[:-1], out[1:]):
-        n = max(1, int(math.ceil(np.linalg.norm(q - p) / step_m)))
-        dense.append(p + (q - p) * (np.arange(1, n + 1) / n)[:, None])
-    path = np.vstack(dense)
+    path = _densified(np.vstack(out), step_m)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
     return path[keep]
 
 
 def _chain_safe(chain, ko: KeepOut) -> bool:
-    return all(not check_leg(p, q, ko).blocked for p, q in zip(chain[:-1], chain[1:]))
+    pts = np.asarray(chain, float)
+    return not bool(legs_blocked(pts[:-1], pts[1:], ko).any())
 
 
 def _under_ceiling(chain, ko: KeepOut) -> bool:
     """Every point of the chain at most Z_max above the ground beneath (sampled)."""
     zmax = ko.limits.max_alt_m + 1e-6
-    for p, q in zip(chain[:-1], chain[1:]):
-        s = _samples(p, q)
-        if np.any(s[:, 2] - ko.ground_amsl(s[:, 0], s[:, 1]) > zmax):
-            return False
-    return True
+    pts = np.asarray(chain, float)
+    s, _ = _samples_many(pts[:-1], pts[1:])
+    return not bool(np.any(s[:, 2] - ko.ground_amsl(s[:, 0], s[:, 1]) > zmax))
 
 
 def _around_2d(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
@@ -396,7 +465,7 @@ def _around_2d_all(a_xy, b_xy, polygons) -> Optional[list[np.ndarray]]:
     n = len(P)
     ii, jj = np.triu_indices(n, 1)
     lines = shapely.linestrings(np.stack([P[ii], P[jj]], axis=1))
-    free = ~shapely.intersects(lines, inner)
+    free = ~shapely.intersects(inner, lines)   # the prepared geometry first: ~6x quicker
     ii, jj = ii[free], jj[free]
     w = np.hypot(*(P[ii] - P[jj]).T)
     graph = csr_matrix((np.concatenate([w, w]), (np.concatenate([ii, jj]),
@@ -424,11 +493,11 @@ def _keep_out_polygons(a, b, ko: KeepOut, floor_amsl_m: float, wrap_m: float = 0
         r = max(ko.c2_m + ko.w_m + 2 * ko.margin_m, wrap_m) * circ
         for k in ko.obstacle_tree.query(window):
             if ko.tops_amsl_m[k] + ko.c2_m + ko.margin_m > floor_amsl_m:
-                polys.append(ko.footprints[k].buffer(r, quad_segs=quad))
+                polys.append(ko.buffer("obstacle", k, r, quad))
     if ko.no_fly_tree is not None:
         r = max(ko.w_m + 2 * ko.margin_m, wrap_m) * circ
         for k in ko.no_fly_tree.query(window):
-            polys.append(ko.no_fly[k].buffer(r, quad_segs=quad))
+            polys.append(ko.buffer("no_fly", k, r, quad))
     return polys
 
 
@@ -496,12 +565,21 @@ def _amsl(ko: KeepOut, w: TourWaypoint) -> np.ndarray:
     return np.array([w.x_m, w.y_m, w.alt_m + float(ko.ground_amsl(w.x_m, w.y_m))])
 
 
+def _amsl_many(ko: KeepOut, wps: Sequence[TourWaypoint]) -> np.ndarray:
+    """:func:`_amsl` of every waypoint (n, 3), the ground queried once for all."""
+    if not wps:
+        return np.zeros((0, 3))
+    xya = np.array([[w.x_m, w.y_m, w.alt_m] for w in wps], float)
+    g = np.asarray(ko.ground_amsl(xya[:, 0], xya[:, 1]), float)
+    return np.column_stack([xya[:, 0], xya[:, 1], xya[:, 2] + np.broadcast_to(g, len(xya))])
+
+
 def _shaping_waypoint(ko: KeepOut, p: np.ndarray) -> TourWaypoint:
     return TourWaypoint(x_m=float(p[0]), y_m=float(p[1]),
                         alt_m=float(p[2] - float(ko.ground_amsl(p[0], p[1]))))
 
 
-def _path_indices(path: np.ndarray, pts: np.ndarray, chunk: int = 4096) -> list[int]:
+def _path_indices(path: np.ndarray, pts: np.ndarray, chunk: int = 256) -> list[int]:
     """Index of each point on the path (the first nearest sample, searched forward).
 
     The planners' waypoints lie on their sampled paths, so the search usually ends in the
@@ -522,7 +600,8 @@ def _path_indices(path: np.ndarray, pts: np.ndarray, chunk: int = 4096) -> list[
 
 
 def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
-                vantage_points_m: Optional[np.ndarray] = None) -> tuple[Tour, RepairReport]:
+                vantage_points_m: Optional[np.ndarray] = None, *,
+                detour_sample_m: float = DETOUR_SAMPLE_M) -> tuple[Tour, RepairReport]:
     """Make every leg of ``tour`` safe (take-off point → waypoints → straight home at the last
     altitude); see the module docstring. The tour is returned unchanged when all its legs are
     safe already.
@@ -531,6 +610,11 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     planner moved within δ of its vantage point (into a roof's clearance, say) goes back to
     the vantage point itself (``vantage_points_m`` (n, 3): x, y, alt AGL; safe by the vantage
     envelope), and a shaping point is dropped.
+
+    ``detour_sample_m``: sample spacing (m) of the detours spliced into the path, the same
+    when they are chosen and when they are spliced in. A loop to be shared passes the
+    spacing its own timing resamples at (:func:`..fleet.loop_sample_step_m`), so that the
+    detours chosen are timed as the loop will be and not redrawn coarser than they were timed.
     """
     wps = list(tour.waypoints)
     if not wps:
@@ -542,9 +626,10 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     unrepaired: list[str] = []
     kept: list[tuple[int, TourWaypoint]] = []     # (original index, waypoint)
     moved = dropped = 0
+    at = _amsl_many(ko, wps)
+    self_blocked = legs_blocked(at, at, ko)
     for k, w in enumerate(wps):
-        p = _amsl(ko, w)
-        if not check_leg(p, p, ko).blocked:
+        if not self_blocked[k]:
             kept.append((k, w))
             continue
         if w.vantage_index is not None and vantage_points_m is not None:
@@ -560,7 +645,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
             continue
         kept.append((k, w))
         unrepaired.append(f"waypoint {k} (vantage point {w.vantage_index}) is itself unsafe")
-    pts = [_amsl(ko, w) for _, w in kept]
+    pts = list(_amsl_many(ko, [w for _, w in kept]))
     hx, hy = home_xy_m
     take_off = np.array([hx, hy, pts[0][2] - float(ko.ground_amsl(*pts[0][:2]))
                          + float(ko.ground_amsl(hx, hy))])
@@ -598,8 +683,13 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     replaced: dict[tuple[int, int], list] = {}    # (s, e) chain window -> new points between
     last_end = 0
     k = 0
+    chain_m = np.array(chain)
+    maybe = legs_blocked(chain_m[:-1], chain_m[1:], ko)   # the same test, every leg at once
     while k < n_chain - 1:
         a, b = chain[k], chain[k + 1]
+        if not maybe[k]:
+            k += 1
+            continue
         block = check_leg(a, b, ko)
         if not block.blocked:
             k += 1
@@ -608,7 +698,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
             from ..tours.multirotor.velocity import speed_profile
             prof0 = speed_profile(path0, vehicle)
         best = _best_detour(chain, k, last_end, movable, chain_bounds(), path0, prof0, ko,
-                            vehicle, block)
+                            vehicle, block, detour_sample_m)
         if best is None:
             _, why = safe_chain(a, b, ko, vehicle, block)
             unrepaired.append(_leg_name(k, n_chain) + ": " + why)
@@ -631,7 +721,7 @@ def repair_tour(tour: Tour, home_xy_m, ko: KeepOut, vehicle: Vehicle,
     if not replaced and not unrepaired and not moved and not dropped:
         return tour, RepairReport(legs_checked=len(wps) + 1)
     added = 0.0
-    path = _splice_windows(path0, chain_bounds(), replaced, ko)
+    path = _splice_windows(path0, chain_bounds(), replaced, ko, detour_sample_m)
     if replaced:
         # the detours' cost under the velocity model, on the same footing as the tour's
         # own time: the spliced path against the planner's path, both from rest to rest
@@ -677,16 +767,26 @@ def _back_by(path: np.ndarray, i: int, dist_m: float, lo: int = 0,
     """Index of the sample ``dist_m`` of arc length before (negative: after) sample i,
     within [lo, hi]."""
     hi = len(path) - 1 if hi is None else hi
+    target = abs(dist_m)
+    if not (lo < i < hi and target > 0.0):
+        return i
     step = -1 if dist_m > 0 else 1
-    k, s = i, 0.0
-    while lo < k < hi and s < abs(dist_m):
-        s += float(np.linalg.norm(path[k + step] - path[k]))
-        k += step
+    room = i - lo if step < 0 else hi - i      # steps until k reaches the bound
+    k, s, chunk = i, 0.0, 64
+    while room > 0:   # the arc summed step by step as a walk would, a chunk at a time
+        n = min(chunk, room)
+        piece = path[k - n:k + 1][::-1] if step < 0 else path[k:k + n + 1]
+        arc = np.cumsum(np.concatenate([[s], np.linalg.norm(np.diff(piece, axis=0),
+                                                            axis=1)]))[1:]
+        hit = np.flatnonzero(arc >= target)
+        if len(hit):
+            return k + step * (int(hit[0]) + 1)
+        s, k, room, chunk = float(arc[-1]), k + step * n, room - n, 4 * chunk
     return k
 
 
 def _splice_windows(path: np.ndarray, bounds: Sequence[int], replaced: dict,
-                    ko: KeepOut) -> np.ndarray:
+                    ko: KeepOut, step_m: float = DETOUR_SAMPLE_M) -> np.ndarray:
     """The planner's sampled path (x, y, alt AGL) with each detour window's stretch replaced
     by its detour (corners rounded within δ): the rest of the curve, and so its timing, is
     kept. Chain point j is path sample ``bounds[j]``; window (s, e) replaces the path from
@@ -698,7 +798,7 @@ def _splice_windows(path: np.ndarray, bounds: Sequence[int], replaced: dict,
             continue
         nxt = [bounds[s2] for (s2, _) in replaced if s2 >= e]
         a0, detour, b1 = _detour_piece(path, i0, i1, replaced[(s, e)], ko, last,
-                                       min(nxt) if nxt else None)
+                                       min(nxt) if nxt else None, step_m=step_m)
         pieces.append(path[last:a0])
         pieces.append(detour[:-1])
         last = b1
@@ -707,7 +807,8 @@ def _splice_windows(path: np.ndarray, bounds: Sequence[int], replaced: dict,
 
 
 def _detour_piece(path: np.ndarray, i0: int, i1: int, mid_amsl: Sequence[np.ndarray],
-                  ko: KeepOut, lo: int = 0, hi: Optional[int] = None):
+                  ko: KeepOut, lo: int = 0, hi: Optional[int] = None, *,
+                  step_m: float = DETOUR_SAMPLE_M):
     """(a0, the rounded detour from path[a0] to path[b1], b1): the detour's points joined to
     the path a little before sample i0 and after sample i1, so the junctions are rounded."""
     mid = [np.array([p[0], p[1], p[2] - float(ko.ground_amsl(p[0], p[1]))]) for p in mid_amsl]
@@ -717,7 +818,7 @@ def _detour_piece(path: np.ndarray, i0: int, i1: int, mid_amsl: Sequence[np.ndar
     corners = [path[a0], path[i0], *mid, path[i1], path[b1]]
     detour = rounded_polyline([c for k, c in enumerate(corners)
                                if k == 0 or np.linalg.norm(c - corners[k - 1]) > 1e-9], r,
-                              step_m=DETOUR_SAMPLE_M)
+                              step_m=step_m)
     return a0, detour, b1
 
 
@@ -768,7 +869,7 @@ def _windows(k: int, n_chain: int, last_end: int, movable, bounds, path) -> list
 
 
 def _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko: KeepOut,
-                 vehicle: Vehicle, block: LegBlock):
+                 vehicle: Vehicle, block: LegBlock, step_m: float = DETOUR_SAMPLE_M):
     """The quickest safe replacement of blocked leg k of ``chain``: over every window
     (:func:`_windows`) and shape (:func:`_detour_shapes`), each spliced into the planner's
     path and timed there by the velocity model over the window and :data:`_CONTEXT_M` either
@@ -789,7 +890,8 @@ def _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko: KeepOut,
         for kind, repl in _detour_shapes(a, b, ko, blk):
             if kind != "straight" and not (_under_ceiling(repl, ko) and _chain_safe(repl, ko)):
                 continue
-            a0, piece, b1 = _detour_piece(path0, bounds[s], bounds[e], repl[1:-1], ko)
+            a0, piece, b1 = _detour_piece(path0, bounds[s], bounds[e], repl[1:-1], ko,
+                                          step_m=step_m)
             local = np.vstack([p for p in (path0[lo:a0], piece[:-1], path0[b1:hi + 1])
                                if len(p)])
             t = speed_profile(local, vehicle, v_start_m_s=float(prof0.speed_m_s[lo]),
@@ -799,17 +901,28 @@ def _best_detour(chain, k, last_end, movable, bounds, path0, prof0, ko: KeepOut,
     return best
 
 
+def _densified(p: np.ndarray, step_m: float) -> np.ndarray:
+    """The polyline ``p`` (k, d) with every step cut into n = max(1, ⌈length / step_m⌉)
+    equal pieces: p[i] + (p[i+1] − p[i])·j/n for j = 1..n after each p[i] (vectorised; the
+    same points a loop over the steps gives)."""
+    p = np.asarray(p, float)
+    if len(p) < 2:
+        return p.copy()
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    n = np.maximum(1, np.ceil(seg / step_m).astype(np.int64))
+    idx = np.repeat(np.arange(len(seg)), n)
+    first = np.repeat(np.cumsum(n) - n, n)
+    j = np.arange(len(idx)) - first + 1
+    frac = j / np.repeat(n, n)
+    return np.vstack([p[:1], p[idx] + (p[idx + 1] - p[idx]) * frac[:, None]])
+
+
 def _resampled(path: np.ndarray, step_m: float = 1.0) -> np.ndarray:
     """``path`` with every step longer than ``step_m`` cut into equal pieces ≤ ``step_m``."""
     p = np.asarray(path, float)
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    if len(p) < 2 or seg.max() <= step_m:
+    if len(p) < 2 or np.linalg.norm(np.diff(p, axis=0), axis=1).max() <= step_m:
         return p
-    k = np.maximum(1, np.ceil(seg / step_m).astype(int))
-    out = [p[:1]]
-    for a, b, n in zip(p[:-1], p[1:], k):
-        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
-    return np.vstack(out)
+    return _densified(p, step_m)
 
 
 def _first_kept_at_or_after(index_map: dict, i: int, default: int) -> int:
@@ -1304,7 +1417,7 @@ def _no_fly_penalty_s(points_m, home_m, ko: KeepOut, vehicle: Multirotor) -> np.
     N = len(P)
     ii, jj = np.triu_indices(N, 1)
     lines = shapely.linestrings(np.stack([P[ii], P[jj]], axis=1))
-    free = ~shapely.intersects(lines, inner)
+    free = ~shapely.intersects(inner, lines)   # the prepared geometry first: ~6x quicker
     straight = np.hypot(*(P[ii] - P[jj]).T)
     fi, fj, fw = ii[free], jj[free], straight[free]
     graph = csr_matrix((np.concatenate([fw, fw]), (np.concatenate([fi, fj]),
