@@ -265,31 +265,64 @@ def tiled_etsp_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle,
 
 
 FOOTPRINTS = ("cone", "rectangle")
+#: rectangle footprints with line of sight: repair seeds tried per yaw
+RECT_LOS_SEEDS = 2
 
 
 def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                                vehicle: Vehicle, yaw_deg: Optional[float] = None,
                                seed: int = 0, progress: Progress = None
                                ) -> tuple[VantageSet, CoverageCertificate]:
-    """Rectangle footprints (a rectangular camera, multirotor, flat open ground): the
-    rectangular lattice (:mod:`.mission.vantage.rect_lattice`) certified by the exact union
-    of its rectangles (:mod:`.mission.coverage.rect`), δ-robust as the disk plan is: planned
-    and certified at altitudes lowered by s = δ·(1 + 1/a) (a = the smaller half-size per
-    metre of height) and raised by s, so that a camera anywhere within δ of a vantage point
-    (and at its yaw) sees the certified rectangle."""
+    """Rectangle footprints (a rectangular camera, multirotor).
+
+    Flat open ground: the rectangular lattice (:mod:`.mission.vantage.rect_lattice`)
+    certified by the exact union of its rectangles (:mod:`.mission.coverage.rect`),
+    δ-robust as the disk plan is: planned and certified at altitudes lowered by
+    s = δ·(1 + 1/a) (a = the smaller half-size per metre of height) and raised by s, so that
+    a camera anywhere within δ of a vantage point (and at its yaw) sees the certified
+    rectangle.
+
+    Obstacles or a DEM: the same lattice (yaw searched on the area, or ``yaw_deg``) seeds
+    the line-of-sight repair and prune (:func:`.mission.coverage.los.repair_los` with the
+    yaw), whose seen-sets and raster certificate count a cell for a point only inside the
+    camera's pyramid at that yaw and in line of sight — at the points, or δ-robustly with
+    ``limits.robust_los``, as the cone's line-of-sight plans are."""
     from .mission.coverage.rect import certify_rectangles
     from .mission.vantage.rect_lattice import rect_lattice_vantage_set
 
     if not camera.is_rectangular:
         raise InputError("footprint", "rectangle needs a rectangular camera (--camera NAME, "
                                         "or --sensor-mm/--focal-mm/--image-px)")
-    if _needs_line_of_sight(terrain):
-        raise InputError("footprint", "rectangle footprints are certified on flat open "
-                                        "ground only (no obstacles, no DEM) so far")
     if not isinstance(vehicle, Multirotor):
         raise InputError("footprint", "rectangle footprints need a multirotor (the yaw is "
                                         "commanded at each waypoint)")
     say = progress or (lambda message: None)
+    if _needs_line_of_sight(terrain):
+        from .mission.coverage.los import repair_los
+        flat = rect_lattice_vantage_set(terrain, camera, limits, yaw_deg=yaw_deg, seed=seed)
+        best_flat = float(flat.notes.get("yaw_deg", 0.0))
+        # the greedy line-of-sight cover varies a lot with the yaw and the candidates'
+        # offsets (urban-block: 10 to 23 photos): without a given yaw, the flat lattice's
+        # yaw and the one across it, two candidate seeds each; the fewest certified wins
+        yaws = [best_flat] if yaw_deg is not None else [best_flat, (best_flat + 90.0) % 180.0]
+        best = None
+        tried = []
+        for yaw in yaws:
+            seed_set = flat if yaw == best_flat else rect_lattice_vantage_set(
+                terrain, camera, limits, yaw_deg=yaw, seed=seed)
+            for k in range(RECT_LOS_SEEDS):
+                say("coverage certificate")
+                got = repair_los(seed_set, terrain, camera, limits, seed=seed + k, yaw_deg=yaw)
+                tried.append({"yaw_deg": yaw, "seed": seed + k, "count": len(got[0]),
+                              "certified": bool(got[1].certified)})
+                if best is None or (got[1].certified, -len(got[0])) > (
+                        best[1].certified, -len(best[0])):
+                    best = got
+        vantage, certificate = best
+        notes = {**vantage.notes, "generator": "rectangular lattice seeds + line-of-sight "
+                 "repair and prune (pyramid seen-sets)", "yaw_deg": float(vantage.yaw_deg[0])
+                 if len(vantage) else best_flat, "los_tries": tried}
+        return replace(vantage, notes=notes), certificate
     # a = the smaller half-size per metre of the (overlap-shrunk) rectangle
     a = min(camera.stitch_footprint_size_m(1.0)) / 2.0
     shift = limits.delta_m * (1.0 + 1.0 / a)

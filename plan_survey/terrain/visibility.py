@@ -4,8 +4,10 @@ Model (docs/terrain.md):
 
 * The **ground** is the DEM's bilinear surface (or flat ground at ``ground_amsl_m``).
 * A ground cell g is **seen** from p when it is inside the downward cone,
-  ``hypot(g − p) ≤ (z_p − z_g)·tan(α/2)`` with ``z_p > z_g`` (eq. 5.6), and the segment p→g
-  is blocked neither by the terrain nor by an obstacle.
+  ``hypot(g − p) ≤ (z_p − z_g)·tan(α/2)`` with ``z_p > z_g`` (eq. 5.6) — or, for a
+  rectangular camera with rectangle footprints, inside its nadir pyramid at the vantage
+  point's yaw (:class:`Pyramid`) — and the segment p→g is blocked neither by the terrain
+  nor by an obstacle.
 * **Terrain occlusion** is raster line of sight: the segment is sampled every ``step``
   (half a DEM post spacing) from the observer up to half a spacing before the target, and
   it is blocked where the bilinear ground rises above it.
@@ -284,9 +286,58 @@ def in_cone(p: np.ndarray, gx, gy, gz, tan_half: float) -> np.ndarray:
     return (h > 0) & (r <= h * tan_half * (1 + 1e-12) + 1e-12)
 
 
+@dataclass(frozen=True)
+class Pyramid:
+    """The field of view of a nadir rectangular camera: the downward pyramid of half-angle
+    tangents ``tan_across`` (half the footprint width per metre of height, across the yaw)
+    and ``tan_along`` (half its height per metre, along the yaw), yawed by ``yaw_deg``
+    (compass degrees, clockwise from north: the direction the top of the image faces), as
+    the flat rectangles of :mod:`plan_survey.mission.coverage.rect` are."""
+
+    tan_across: float
+    tan_along: float
+    yaw_deg: float
+
+    @property
+    def reach_tan(self) -> float:
+        """Horizontal reach per metre of height: half the footprint's diagonal."""
+        return math.hypot(self.tan_across, self.tan_along)
+
+    def local_uv(self, dx, dy) -> tuple[np.ndarray, np.ndarray]:
+        """Offsets (dx east, dy north) in the camera's axes: u across (right), v along."""
+        psi = math.radians(self.yaw_deg)
+        c, s = math.cos(psi), math.sin(psi)
+        return dx * c - dy * s, dx * s + dy * c
+
+
+def in_pyramid(p: np.ndarray, gx, gy, gz, pyr: Pyramid) -> np.ndarray:
+    """Inside the downward pyramid of ``pyr`` from p: |u| ≤ h·tan_across and
+    |v| ≤ h·tan_along (u, v the horizontal offset in the camera's axes, h = z_p − z_g > 0)."""
+    h = float(p[2]) - gz
+    u, v = pyr.local_uv(gx - float(p[0]), gy - float(p[1]))
+    return ((h > 0) & (np.abs(u) <= h * pyr.tan_across * (1 + 1e-12) + 1e-12)
+            & (np.abs(v) <= h * pyr.tan_along * (1 + 1e-12) + 1e-12))
+
+
+def robust_in_pyramid(p: np.ndarray, gx, gy, gz, pyr: Pyramid, delta_m: float) -> np.ndarray:
+    """Inside the pyramid from *every* camera position q = p + b, |b| ≤ δ (same yaw).
+
+    Per axis, with t the half-angle tangent: |u − b_u| ≤ (h + b_z)·t for every such b iff
+    |u| + δ·√(1 + t²) ≤ h·t (the worst b is δ·(±1, −t)/√(1 + t²) in the (u, z) plane), so
+    the test is exact, not only sufficient."""
+    h = float(p[2]) - gz
+    u, v = pyr.local_uv(gx - float(p[0]), gy - float(p[1]))
+    ta, tv = pyr.tan_across, pyr.tan_along
+    return ((np.abs(u) + delta_m * math.sqrt(1.0 + ta * ta) <= h * ta)
+            & (np.abs(v) + delta_m * math.sqrt(1.0 + tv * tv) <= h * tv))
+
+
 def visible(p: np.ndarray, gx, gy, gz, occ: Occluders, tan_half: float, *,
-            step_m: Optional[float] = None, delta_m: float = 0.0) -> np.ndarray:
-    """Seen from p (x, y, z AMSL): inside the cone and not occluded. Vectorised over g.
+            step_m: Optional[float] = None, delta_m: float = 0.0,
+            pyramid: Optional[Pyramid] = None) -> np.ndarray:
+    """Seen from p (x, y, z AMSL): inside the cone (or, given ``pyramid``, inside the
+    rectangular camera's pyramid; ``tan_half`` is then unused) and not occluded. Vectorised
+    over g.
 
     With ``delta_m`` > 0, seen from *every* camera position within ``delta_m`` of p
     (the δ-robust tests below :func:`robust_in_cone`)."""
@@ -294,8 +345,12 @@ def visible(p: np.ndarray, gx, gy, gz, occ: Occluders, tan_half: float, *,
     gy = np.asarray(gy, float)
     gz = np.asarray(gz, float)
     robust = delta_m > 0.0
-    seen = (robust_in_cone(p, gx, gy, gz, tan_half, delta_m) if robust
-            else in_cone(p, gx, gy, gz, tan_half))
+    if pyramid is not None:
+        seen = (robust_in_pyramid(p, gx, gy, gz, pyramid, delta_m) if robust
+                else in_pyramid(p, gx, gy, gz, pyramid))
+    else:
+        seen = (robust_in_cone(p, gx, gy, gz, tan_half, delta_m) if robust
+                else in_cone(p, gx, gy, gz, tan_half))
     idx = np.nonzero(seen)[0]
     if len(idx) and occ.slabs:
         # blocked from p is blocked from its ball: the cheap point test goes first
@@ -677,13 +732,17 @@ def vantage_amsl_m(xy_m: np.ndarray, alt_agl_m: np.ndarray, occ: Occluders) -> n
 
 
 def cells_seen_from(p_amsl: np.ndarray, grid: CellGrid, occ: Occluders, tan_half: float,
-                    *, step_m: Optional[float] = None, delta_m: float = 0.0) -> np.ndarray:
-    """Cell numbers seen from p (x, y, z AMSL): windowed to the cone's largest footprint.
-    ``delta_m`` > 0: seen from every camera position within δ of p (:func:`visible`)."""
-    r = max(0.0, (float(p_amsl[2]) - grid.z_min_m) * tan_half)
+                    *, step_m: Optional[float] = None, delta_m: float = 0.0,
+                    pyramid: Optional[Pyramid] = None) -> np.ndarray:
+    """Cell numbers seen from p (x, y, z AMSL): windowed to the cone's (or the pyramid's)
+    largest footprint. ``delta_m`` > 0: seen from every camera position within δ of p
+    (:func:`visible`); ``pyramid``: a rectangular camera's field of view instead of the
+    cone."""
+    reach = pyramid.reach_tan if pyramid is not None else tan_half
+    r = max(0.0, (float(p_amsl[2]) - grid.z_min_m) * reach)
     idx = grid.window(float(p_amsl[0]), float(p_amsl[1]), r)
     if not len(idx):
         return idx
     ok = visible(p_amsl, grid.x_m[idx], grid.y_m[idx], grid.z_m[idx], occ, tan_half,
-                 step_m=step_m, delta_m=delta_m)
+                 step_m=step_m, delta_m=delta_m, pyramid=pyramid)
     return idx[ok]

@@ -130,8 +130,13 @@ def _line_of_sight_counts(terrain: Terrain, vantage: VantageSet, camera, resolut
     flat_of_cell = np.flatnonzero(inside.ravel())  # cell number -> flat grid index
     count = np.zeros(ny * nx, dtype=np.int32)
     seen = []
-    for p in eyes:
-        cells = flat_of_cell[vis.cells_seen_from(p, grid, occ, tan_half)]
+    from .los import camera_pyramid, uses_pyramid
+    yaws = (np.asarray(vantage.yaw_deg, float) if uses_pyramid(vantage, camera)
+            else [None] * len(eyes))
+    for p, yaw in zip(eyes, yaws):
+        # rectangle footprints: the camera's pyramid at the point's yaw, as the certificate
+        pyr = None if yaw is None else camera_pyramid(camera, yaw)
+        cells = flat_of_cell[vis.cells_seen_from(p, grid, occ, tan_half, pyramid=pyr)]
         count[cells] += 1
         seen.append(cells)
     return x, y, count.reshape(ny, nx), inside, tuple(seen)

@@ -48,12 +48,31 @@ from ...progress import current, track
 from ...terrain.checks import allowed_positions, min_safe_alt_agl_m
 from ...terrain.model import Terrain
 from ...terrain.visibility import (
-    CellGrid, Occluders, build_occluders, cell_grid, cells_seen_from, surveyed_region,
-    vantage_amsl_m)
+    CellGrid, Occluders, Pyramid, build_occluders, cell_grid, cells_seen_from,
+    surveyed_region, vantage_amsl_m)
 from ..types import CoverageCertificate, PlannerStatus, VantageSet
 
 #: the uncovered geometry lists at most this many cell squares (the count is always exact)
 _MAX_UNCOVERED_SQUARES = 20_000
+#: certificate method names: the cone, and a rectangular camera's pyramid at each point's yaw
+METHOD = "raster-los"
+METHOD_RECT = "raster-los-rectangle"
+
+
+def camera_pyramid(camera: Camera, yaw_deg: float) -> Pyramid:
+    """The pyramid a rectangular ``camera`` sees at yaw ``yaw_deg`` (compass degrees): its
+    footprint per metre of height, shrunk by the overlaps as the flat rectangles are
+    (:meth:`Camera.stitch_footprint_size_m`)."""
+    if not camera.is_rectangular:
+        raise ValueError("a pyramid needs a rectangular camera")
+    w1, h1 = camera.stitch_footprint_size_m(1.0)
+    return Pyramid(tan_across=w1 / 2.0, tan_along=h1 / 2.0, yaw_deg=float(yaw_deg))
+
+
+def uses_pyramid(vantage: VantageSet, camera: Camera) -> bool:
+    """Rectangle footprints: a rectangular camera and a yaw per vantage point (a cone plan's
+    vantage set has none, and a rectangular camera is then its inscribed cone)."""
+    return camera.is_rectangular and getattr(vantage, "yaw_deg", None) is not None
 
 
 def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
@@ -65,7 +84,9 @@ def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
     ground, to √(A/40000); ``occ``/``grid`` may be passed to reuse them. ``delta_m`` > 0:
     δ-robust (a cell is seen by a point only if seen from its whole δ-ball); the
     certificate's ``delta_robust_m`` says so. 0: at the vantage points themselves (e.g.
-    photos, whose positions are known).
+    photos, whose positions are known). Rectangle footprints (:func:`uses_pyramid`): a cell
+    counts for a point only inside the camera's pyramid at that point's ``yaw_deg`` (method
+    ``raster-los-rectangle``); else the cone.
     """
     occ = occ or build_occluders(terrain, resolution_m=resolution_m)
     grid = grid or cell_grid(terrain, resolution_m, occ=occ)
@@ -73,12 +94,17 @@ def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
     n = len(grid)
     seen = np.zeros(n, bool)
     tan_half = camera.half_angle_tan
+    rect = uses_pyramid(vantage, camera)
     if len(vantage) and n:
         pts = vantage_amsl_m(vantage.xy_m, vantage.alt_m, occ)
+        yaws = (np.asarray(vantage.yaw_deg, float).reshape(-1) if rect
+                else np.zeros(len(pts)))
         with track(current(), "line-of-sight certificate (vantage points)",
                    total=len(pts)) as step:
-            for p in pts:
-                seen[cells_seen_from(p, grid, occ, tan_half, delta_m=delta_m)] = True
+            for p, yaw in zip(pts, yaws):
+                pyr = camera_pyramid(camera, yaw) if rect else None
+                seen[cells_seen_from(p, grid, occ, tan_half, delta_m=delta_m,
+                                     pyramid=pyr)] = True
                 step.advance()
     unseen = np.nonzero(~seen)[0]
     cell_a = grid.res_m ** 2
@@ -93,16 +119,18 @@ def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
     return CoverageCertificate(
         fraction_seen=frac, uncovered_area_m2=float(len(unseen) * cell_a) if n else (
             0.0 if region_area == 0 else region_area),
-        area_m2=region_area, method="raster-los", uncovered=uncovered,
+        area_m2=region_area, method=METHOD_RECT if rect else METHOD, uncovered=uncovered,
         resolution_m=float(grid.res_m), delta_robust_m=float(delta_m) if delta_m > 0 else None)
 
 
 class _Cover:
     """Book-keeping of the greedy set cover: candidates' cell sets, chosen points, counts."""
 
-    def __init__(self, terrain, camera, limits, occ, grid, delta_m=0.0):
+    def __init__(self, terrain, camera, limits, occ, grid, delta_m=0.0, yaw_deg=None):
         self.terrain, self.camera, self.limits = terrain, camera, limits
         self.delta_m = float(delta_m)
+        # rectangle footprints: every point at the one yaw of the set
+        self.pyramid = None if yaw_deg is None else camera_pyramid(camera, yaw_deg)
         self.occ, self.grid = occ, grid
         self.tan = camera.half_angle_tan
         self.allowed = allowed_positions(terrain, limits).buffer(1e-7)
@@ -130,7 +158,8 @@ class _Cover:
         return bool(d.min() >= self.limits.separation_m)
 
     def cells(self, p) -> np.ndarray:
-        return cells_seen_from(p, self.grid, self.occ, self.tan, delta_m=self.delta_m)
+        return cells_seen_from(p, self.grid, self.occ, self.tan, delta_m=self.delta_m,
+                               pyramid=self.pyramid)
 
     def add(self, x, y, alt, p, cells) -> None:
         self.chosen.append((float(x), float(y), float(alt)))
@@ -215,6 +244,20 @@ def candidate_lattice(region, spacing: float, rng: np.random.Generator) -> np.nd
     return np.vstack(pts) if pts else np.zeros((0, 2))
 
 
+def _rect_candidates(region, camera: Camera, alt_m: float, yaw_deg: float,
+                     rng: np.random.Generator, min_spacing_m: float) -> np.ndarray:
+    """Rectangular lattice points at yaw ``yaw_deg`` with the footprint's spacings at
+    ``alt_m`` (flat ground), random offset, over ``region``'s bounds."""
+    from ..vantage.rect_lattice import lattice_points
+    w, h = camera.stitch_footprint_size_m(alt_m)
+    su, sv = max(w, min_spacing_m), max(h, min_spacing_m)
+    pts = lattice_points(region, su, sv, yaw_deg, rng.uniform(0, su), rng.uniform(0, sv))
+    xmin, ymin, xmax, ymax = region.bounds
+    keep = ((pts[:, 0] >= xmin - su) & (pts[:, 0] <= xmax + su)
+            & (pts[:, 1] >= ymin - sv) & (pts[:, 1] <= ymax + sv))
+    return pts[keep]
+
+
 def altitude_levels(limits: Limits, k: int = 4) -> np.ndarray:
     """Candidate altitudes (AGL): k levels from Z_min to Z_max, or the fixed altitude."""
     if limits.altitude_m is not None:
@@ -226,7 +269,8 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
                resolution_m: Optional[float] = None, seed: int = 0,
                max_candidates_per_round: int = 400, max_rounds: int = 60,
                lattice_levels: int = 4, extra_candidates=(), descend: bool = True,
-               robust: Optional[bool] = None) -> tuple[VantageSet, CoverageCertificate]:
+               robust: Optional[bool] = None, yaw_deg: Optional[float] = None
+               ) -> tuple[VantageSet, CoverageCertificate]:
     """Repair ``vantage`` until :func:`certify_los` reaches 1.0, then prune; return the new
     set and its (recomputed) certificate.
 
@@ -241,6 +285,11 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
     ``robust`` (default ``limits.robust_los``): seen-sets and the certificate for every
     camera position within
     ``limits.delta_m`` of each point (δ-robust, see the module docstring).
+    ``yaw_deg`` (a rectangular camera): rectangle footprints, every point at that yaw; the
+    seen-sets and the certificate use the camera's pyramid (:func:`camera_pyramid`), the
+    candidate lattices are rectangular (the footprint's spacings at each level) and the
+    set carries ``yaw_deg``. A point straight above a cell still sees it (the pyramid
+    contains the nadir ray).
     """
     rng = np.random.default_rng(seed)
     occ = build_occluders(terrain, resolution_m=resolution_m)
@@ -248,7 +297,9 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
     if robust is None:
         robust = bool(limits.robust_los)
     delta = float(limits.delta_m) if robust else 0.0
-    cov = _Cover(terrain, camera, limits, occ, grid, delta)
+    if yaw_deg is not None and not camera.is_rectangular:
+        raise ValueError("rectangle footprints need a rectangular camera")
+    cov = _Cover(terrain, camera, limits, occ, grid, delta, yaw_deg)
     dropped = 0
     for (x, y), a in zip(np.asarray(vantage.xy_m, float).reshape(-1, 2), vantage.alt_m):
         a2 = cov.safe_alt(x, y, float(a)) if cov.position_ok(x, y) else None
@@ -280,8 +331,12 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
         for x, y, alt in extra_candidates:
             consider(float(x), float(y), float(alt))
         for alt in altitude_levels(limits, lattice_levels):
-            spacing = max(math.sqrt(3) * camera.footprint_radius_m(alt), grid.res_m)
-            pts = candidate_lattice(region, spacing, rng)
+            if yaw_deg is None:
+                spacing = max(math.sqrt(3) * camera.footprint_radius_m(alt), grid.res_m)
+                pts = candidate_lattice(region, spacing, rng)
+            else:
+                pts = _rect_candidates(region, camera, float(alt), float(yaw_deg), rng,
+                                       grid.res_m)
             if len(pts) > max_candidates_per_round:
                 pts = pts[rng.choice(len(pts), max_candidates_per_round, replace=False)]
             for x, y in pts:
@@ -355,6 +410,7 @@ def repair_los(vantage: VantageSet, terrain: Terrain, camera: Camera, limits: Li
     alt = np.array([c[2] for c in kept], float)
     out = replace(vantage, xy_m=xy, alt_m=alt,
                   footprint_radius_m=np.array([camera.footprint_radius_m(a) for a in alt]),
+                  yaw_deg=None if yaw_deg is None else np.full(len(alt), float(yaw_deg)),
                   notes={**vantage.notes, "seed_points": len(vantage), "seeds_dropped": dropped,
                          "repair_added": len(cov.chosen) - n_seed,
                          "pruned": int((~keep).sum()), "repair_rounds": rounds,
