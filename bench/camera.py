@@ -1,15 +1,16 @@
 """Photo counts of three ways to survey an area with a rectangular camera, at one GSD.
 
-    python bench/camera.py [--gsd-cm 1.5] [--square-km 0]
+    python bench/camera.py [--gsd-cm 1.5] [--square-km S [S ...]] [--a-limit-s 1800]
 
-For each area (the Katoomba example; with ``--square-km S`` also an S km × S km square) and
+For each area (the Katoomba example; with ``--square-km S`` also S km × S km squares) and
 each camera (DJI Phantom 4 RTK, DJI Zenmuse P1 35 mm), all at the altitude that gives the
 GSD at nadir (``Camera.height_for_gsd_m``), fixed, no δ margin (the same for all three):
 
 (a) cone   the hexagonal lattice generator with the cone inscribed in the footprint (what
            plan-survey plans with ``--footprint cone``), certified by the exact disk union;
-(b) rect   the rectangular lattice (``--footprint rectangle``), certified by the exact
-           rectangle union;
+(b) rect   the rectangular lattice or strip cover (``--footprint rectangle``: the fewer of
+           the lattice search and per-row 1-D interval covers over yaws every 5°, both strip
+           directions, then moves, repair and prune), certified by the exact rectangle union;
 (c) qgc    a QGroundControl-style survey grid with zero overlap, reimplemented from QGC's
            published Survey description: transects across the area's rotated bounding box,
            spaced by the footprint width (the image's long side across the track, QGC's
@@ -17,7 +18,13 @@ GSD at nadir (``Camera.height_for_gsd_m``), fixed, no δ margin (the same for al
            area, turnarounds inside it; distance triggering every footprint height from the
            transect's entry, plus one at its exit if the last is more than half a footprint
            before it. Its coverage is certified by the same rectangle union (it is not 1.0
-           at oblique edges: QGC does not promise it). Angle: the best of (b)'s yaw and 0°.
+           at oblique edges: QGC does not promise it). Angle: the better of (b)'s yaw and 0°
+           (as in the first run). ``c*`` is the same grid at the angle with the fewest
+           triggers over 0°, 5°, …, 175° (with its own coverage: fewer photos, less seen).
+
+``bound`` is ⌈A / (w·h)⌉, w × h the footprint: no set of footprints covers the area with
+fewer. ``cpu s`` is the planning CPU time (user + sys) of (a) and (b); (a) runs under a CPU
+limit (``--a-limit-s``) and is reported as not finished if it hits it.
 
 Mission time (multirotor defaults): (a) and (b) stop at every photo, in the ETSP order
 plan-survey writes with ``--planner etsp``; (c) flies each transect from rest to rest (photos
@@ -29,6 +36,8 @@ from __future__ import annotations
 import argparse
 import math
 import platform
+import resource
+import signal
 import sys
 import time
 from pathlib import Path
@@ -89,27 +98,66 @@ def qgc_grid(region, camera, alt_m: float, angle_deg: float) -> tuple[np.ndarray
     return np.array(pts, float).reshape(-1, 2), lanes
 
 
-def run_case(name, terrain, camera, gsd_cm):
+def _cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+class _OutOfTime(Exception):
+    pass
+
+
+def _with_cpu_limit(limit_s: float, fn, *args):
+    """fn(*args), or None if it used more than ``limit_s`` of CPU (ITIMER_PROF)."""
+    def stop(signum, frame):
+        raise _OutOfTime
+    old = signal.signal(signal.SIGPROF, stop)
+    signal.setitimer(signal.ITIMER_PROF, limit_s)
+    try:
+        return fn(*args)
+    except _OutOfTime:
+        return None
+    finally:
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)
+
+
+def run_case(name, terrain, camera, gsd_cm, a_limit_s=1800.0):
     alt = camera.height_for_gsd_m(gsd_cm)
     lim = Limits(altitude_m=min(alt, 10_000.0), min_alt_m=1.0, max_alt_m=max(alt, 1.0))
     home = np.array([*terrain.home_xy_m, alt])
-    out = {"case": name, "camera": camera.name, "alt_m": alt}
+    w, h = camera.footprint_size_m(alt)
+    out = {"case": name, "camera": camera.name, "alt_m": alt,
+           "bound": math.ceil(terrain.region.area / (w * h) - 1e-9)}
 
-    t0 = time.perf_counter()
-    cone = lattice_vantage_set(terrain, camera, lim)
-    out["a_time_plan_s"] = time.perf_counter() - t0
-    out["a_n"] = len(cone)
-    out["a_cov"] = certify_flat(cone, terrain, camera).fraction_seen
-    out["a_mission_s"] = plan_etsp_waypoints(cone.points_m, home, VEHICLE, lim).time_s
+    t0 = _cpu_s()
+    cone = _with_cpu_limit(a_limit_s, lattice_vantage_set, terrain, camera, lim)
+    out["a_cpu_s"] = _cpu_s() - t0
+    if cone is None:
+        out.update(a_n=None, a_cov=math.nan, a_mission_s=math.nan)
+    else:
+        out["a_n"] = len(cone)
+        out["a_cov"] = certify_flat(cone, terrain, camera).fraction_seen
+        out["a_mission_s"] = plan_etsp_waypoints(cone.points_m, home, VEHICLE, lim).time_s
 
-    t0 = time.perf_counter()
+    t0 = _cpu_s()
     rect = rect_lattice_vantage_set(terrain, camera, lim)
-    out["b_time_plan_s"] = time.perf_counter() - t0
+    out["b_cpu_s"] = _cpu_s() - t0
     out["b_n"] = len(rect)
     out["b_cov"] = certify_rectangles(rect, terrain, camera).fraction_seen
     out["b_mission_s"] = plan_etsp_waypoints(rect.points_m, home, VEHICLE, lim).time_s
     out["b_yaw"] = float(rect.notes["yaw_deg"])
 
+    star = None
+    for angle in np.arange(0.0, 180.0, 5.0):
+        pts, _ = qgc_grid(terrain.region, camera, alt, float(angle))
+        if star is None or len(pts) < len(star[0]):
+            star = (pts, float(angle))
+    vs = VantageSet(xy_m=star[0], alt_m=np.full(len(star[0]), alt),
+                    footprint_radius_m=np.full(len(star[0]), camera.footprint_radius_m(alt)),
+                    method="qgc-grid", yaw_deg=np.full(len(star[0]), star[1]))
+    out["cs_n"], out["cs_angle"] = len(star[0]), star[1]
+    out["cs_cov"] = certify_rectangles(vs, terrain, camera).fraction_seen
     best = None
     for angle in sorted({out["b_yaw"], 0.0}):
         pts, lanes = qgc_grid(terrain.region, camera, alt, angle)
@@ -139,28 +187,37 @@ def square_terrain(km: float, like: Terrain) -> Terrain:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--gsd-cm", type=float, default=1.5)
-    ap.add_argument("--square-km", type=float, default=0.0,
-                    help="also an S km x S km square (0: skip; 5 takes long for (a))")
+    ap.add_argument("--square-km", type=float, nargs="*", default=[],
+                    help="also S km x S km squares (e.g. 2 5)")
+    ap.add_argument("--a-limit-s", type=float, default=1800.0,
+                    help="CPU limit of (a)'s generator per case (s)")
     args = ap.parse_args(argv)
     kat = load_terrain(str(Path(__file__).resolve().parents[1] / "examples"
                            / "katoomba-700x900.geojson"))
     cases = [("katoomba-700x900", kat)]
-    if args.square_km > 0:
-        cases.append((f"square-{args.square_km:g}km", square_terrain(args.square_km, kat)))
-    print(f"# bench/camera.py --gsd-cm {args.gsd_cm:g}  ({platform.machine()}, Python "
+    for km in args.square_km:
+        cases.append((f"square-{km:g}km", square_terrain(km, kat)))
+    print(f"# bench/camera.py --gsd-cm {args.gsd_cm:g} --square-km "
+          f"{' '.join(f'{k:g}' for k in args.square_km)}  ({platform.machine()}, Python "
           f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})")
-    print("| area | camera | alt m | (a) cone n | (b) rect n | (c) qgc n | b/a | b/c | "
-          "cov a / b / c | time a / b / c min | yaw b, angle c |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| area | camera | alt m | bound | (a) cone n | (b) rect n | (c) qgc n | b/a | b/c | "
+          "b/bound | cov a / b / c | time a / b / c min | yaw b, angle c | cpu s a / b | "
+          "c* n, cov, angle |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, terrain in cases:
         for cam_name in CAMERAS:
-            r = run_case(name, terrain, catalogue_camera(cam_name), args.gsd_cm)
-            print(f"| {r['case']} | {r['camera']} | {r['alt_m']:.1f} | {r['a_n']} | {r['b_n']} | "
-                  f"{r['c_n']} | {r['b_n'] / r['a_n']:.3f} | {r['b_n'] / r['c_n']:.3f} | "
+            r = run_case(name, terrain, catalogue_camera(cam_name), args.gsd_cm,
+                         args.a_limit_s)
+            a_n = r["a_n"] if r["a_n"] is not None else f"not done in {args.a_limit_s:g} s"
+            b_a = f"{r['b_n'] / r['a_n']:.3f}" if r["a_n"] else "—"
+            print(f"| {r['case']} | {r['camera']} | {r['alt_m']:.1f} | {r['bound']} | {a_n} | "
+                  f"{r['b_n']} | {r['c_n']} | {b_a} | {r['b_n'] / r['c_n']:.3f} | "
+                  f"{r['b_n'] / r['bound']:.3f} | "
                   f"{100 * r['a_cov']:.4f} / {100 * r['b_cov']:.4f} / {100 * r['c_cov']:.4f} % | "
                   f"{r['a_mission_s'] / 60:.1f} / {r['b_mission_s'] / 60:.1f} / "
-                  f"{r['c_mission_s'] / 60:.1f} | {r['b_yaw']:.1f}°, {r['c_angle']:.1f}° |",
-                  flush=True)
+                  f"{r['c_mission_s'] / 60:.1f} | {r['b_yaw']:.1f}°, {r['c_angle']:.1f}° | "
+                  f"{r['a_cpu_s']:.1f} / {r['b_cpu_s']:.1f} | {r['cs_n']}, "
+                  f"{100 * r['cs_cov']:.4f} %, {r['cs_angle']:.0f}° |", flush=True)
     return 0
 
 

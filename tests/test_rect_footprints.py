@@ -192,3 +192,56 @@ def test_rect_plan_is_delta_robust():
                         alt_m=vs.alt_m - lim.delta_m)
         assert certify_rectangles(moved, terrain, CAM).fraction_seen == 1.0
     assert catalogue_camera("phantom-4-rtk").footprint_model == "inscribed cone"
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 30), st.integers(0, 6)), min_size=1, max_size=5),
+       st.integers(1, 8))
+def test_interval_cover_is_optimal_against_brute_force(raw, length):
+    """The per-strip 1-D cover: as few segments as the smallest cover found by exhaustive
+    search over integer starts (integer ends: an optimal cover with integer starts exists),
+    and it covers every interval."""
+    import itertools
+
+    from plan_survey.mission.vantage.rect_lattice import _interval_cover
+    iv = np.array([(a, a + d) for a, d in raw], float)
+    starts = _interval_cover(iv, float(length))
+    for a, b in iv:     # covered: every integer and half-integer point of every interval
+        for x in np.arange(a, b + 0.25, 0.5):
+            assert any(s - 1e-9 <= x <= s + length + 1e-9 for s in starts)
+
+    def covers(ss):
+        return all(any(s <= x <= s + length for s in ss)
+                   for a, b in iv for x in np.arange(a, b + 0.25, 0.5))
+    lo, hi = int(iv[:, 0].min()), int(iv[:, 1].max())
+    best = next(k for k in range(1, len(starts) + 1)
+                if any(covers(c) for c in itertools.combinations(range(lo - length, hi + 1),
+                                                                 k)))
+    assert len(starts) == best
+
+
+@pytest.mark.parametrize("swap", [False, True])
+def test_strip_cover_certifies_and_the_oracle_agrees(swap):
+    """A strip cover (own offset per row) at an oblique yaw on a skewed area: the exact
+    certificate and the in-frame sample oracle both find it covers the area."""
+    from plan_survey.mission.vantage.rect_lattice import dp_strip_cover, strip_cover
+    poly = Polygon([(0, 0), (300, 40), (260, 230), (40, 180)])
+    terrain = _terrain(poly)
+    alt = 40.0
+    w, h = CAM.footprint_size_m(alt)
+    for pts in (strip_cover(poly, CAM, alt, 23.0, 5.0, swap),
+                dp_strip_cover(poly, CAM, alt, 23.0, swap)):
+        from plan_survey.mission.types import VantageSet
+        n = len(pts)
+        vs = VantageSet(xy_m=pts, alt_m=np.full(n, alt), footprint_radius_m=np.ones(n),
+                        method="test", yaw_deg=np.full(n, 23.0))
+        assert certify_rectangles(vs, terrain, CAM).fraction_seen == 1.0
+        psi = math.radians(23.0)
+        right = np.array([math.cos(psi), -math.sin(psi)])
+        fwd = np.array([math.sin(psi), math.cos(psi)])
+        xs, ys = np.meshgrid(np.linspace(0, 300, 121), np.linspace(0, 230, 93))
+        s = np.column_stack([xs.ravel(), ys.ravel()])
+        s = s[shapely.contains_xy(poly, s[:, 0], s[:, 1])]
+        d = s[:, None, :] - pts[None, :, :]
+        inside = (np.abs(d @ right) <= w / 2) & (np.abs(d @ fwd) <= h / 2)
+        assert inside.any(axis=1).all()

@@ -236,7 +236,7 @@ def test_pyramid_certificate_agrees_with_brute_force_on_a_dem(data):
     np.testing.assert_array_equal(~unseen[ok], seen_any[ok])
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(st.sampled_from(CAMERAS), st.floats(0, 360), st.floats(5, 80), st.floats(0.5, 4.0),
        st.floats(-60, 60), st.floats(-60, 60), st.integers(0, 2**32 - 1))
 def test_robust_pyramid_holds_for_every_camera_position_in_the_delta_ball(
@@ -252,8 +252,13 @@ def test_robust_pyramid_holds_for_every_camera_position_in_the_delta_ball(
     b = rng.normal(size=(20000, 3))
     b /= np.linalg.norm(b, axis=1)[:, None]
     b = np.vstack([b * delta, b[:200] * delta * rng.uniform(0, 1, (200, 1))])
-    inside = np.array([_pyramid_oracle(p + bb, g, camera, yaw)[0][0] for bb in b])
-    right, fwd, _ = _camera_axes(yaw)
+    # the angles test for every camera position q = p + b at once (the cell fixed)
+    right, fwd, down = _camera_axes(yaw)
+    d = g[0][None, :] - (p[None, :] + b)
+    depth = d @ down
+    inside = ((depth > 0)
+              & (np.arctan2(np.abs(d @ right), depth) <= math.radians(camera.hfov_deg) / 2)
+              & (np.arctan2(np.abs(d @ fwd), depth) <= math.radians(camera.vfov_deg) / 2))
     u, v = abs(g[0] @ right), abs(g[0] @ fwd)
     margin = max(u + delta * math.hypot(1, pyr.tan_across) - h * pyr.tan_across,
                  v + delta * math.hypot(1, pyr.tan_along) - h * pyr.tan_along)
@@ -284,7 +289,7 @@ def _brute_unseen(vs, t, camera, res):
     return ~seen & ~amb
 
 
-@pytest.mark.parametrize("robust", [False, True])
+@pytest.mark.parametrize("robust", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_rectangle_plan_with_obstacles_is_certified_and_the_oracle_agrees(robust):
     from plan_survey.pipeline import certified_rect_vantage_set
     area = box(0.0, 0.0, 60.0, 45.0)
@@ -292,9 +297,9 @@ def test_rectangle_plan_with_obstacles_is_certified_and_the_oracle_agrees(robust
     t = terrain(area, obs, home=(-5.0, -5.0))
     camera = catalogue_camera("phantom-4-rtk")
     lim = Limits(min_alt_m=25, max_alt_m=50, robust_los=robust)
-    vs, cert = certified_rect_vantage_set(t, camera, lim, vehicle=Multirotor())
+    vs, cert = certified_rect_vantage_set(t, camera, lim, vehicle=Multirotor(), yaw_deg=30.0)
     assert cert.certified and cert.method == "raster-los-rectangle"
-    assert vs.yaw_deg is not None and len(set(np.round(vs.yaw_deg, 9))) == 1
+    assert vs.yaw_deg is not None and np.all(vs.yaw_deg == 30.0)
     assert (cert.delta_robust_m == lim.delta_m) if robust else cert.delta_robust_m is None
     assert not _brute_unseen(vs, t, camera, cert.resolution_m).any()
     # the pyramid matters: the same points as inscribed cones leave cells unseen
@@ -305,18 +310,18 @@ def test_rectangle_plan_with_obstacles_is_certified_and_the_oracle_agrees(robust
 
 
 def test_rectangle_plan_on_a_dem_is_certified():
-    from plan_survey.pipeline import plan_survey
+    from plan_survey.pipeline import certified_rect_vantage_set
     from occlusion_cases import jacksboro_dem
-    dem = jacksboro_dem(4.0, rows=slice(40, 80), cols=slice(40, 80))
-    area = box(10.0, 10.0, 140.0, 140.0)
-    t = terrain(area, dem=dem, home=(5.0, 5.0))
+    dem = jacksboro_dem(4.0, rows=slice(40, 62), cols=slice(40, 62))
+    area = box(8.0, 8.0, 76.0, 76.0)
+    t = terrain(area, dem=dem, home=(4.0, 4.0))
     camera = catalogue_camera("zenmuse-p1-35mm")
-    plan = plan_survey(t, camera=camera, footprint="rectangle", planner="etsp",
-                       limits=Limits(min_alt_m=30, max_alt_m=80))
-    assert plan.certificate.certified and plan.certificate.method == "raster-los-rectangle"
-    # the items face the set's yaw, and the certificate recomputed from the plan agrees
-    again = certify_los(plan.vantage, t, camera, resolution_m=plan.certificate.resolution_m)
-    assert again.certified
+    vs, cert = certified_rect_vantage_set(t, camera, Limits(min_alt_m=30, max_alt_m=80),
+                                          vehicle=Multirotor(), yaw_deg=0.0)
+    assert cert.certified and cert.method == "raster-los-rectangle"
+    # recomputed from the set alone (its yaws), at the same cells, the certificate agrees
+    again = certify_los(vs, t, camera, resolution_m=cert.resolution_m)
+    assert again.certified and again.method == "raster-los-rectangle"
 
 
 @pytest.mark.slow

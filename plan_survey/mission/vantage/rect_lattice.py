@@ -8,7 +8,14 @@ area see all of it. The generator, as the hexagonal one (:mod:`.lattice`):
 1. **Lattice search**: for each candidate yaw (the one given, else 0°, 90° and the directions
    of the area's longest edges, either rectangle axis along the edge) random offsets plus
    offsets aligned with the area's extent in the rotated frame; fewest rectangles meeting the
-   area wins (ties: the first).
+   area wins (ties: the first). **Strip covers** compete with it: the area is cut into
+   strips one footprint high (or, the other way, one footprint wide), and each strip gets
+   its own optimal 1-D cover — the strip ∩ area projects onto the strip's axis as a union
+   of intervals, covered greedily from the left by footprint-long segments (the classic
+   optimal interval cover), so each row has its own offset; searched over the strip
+   offset, both strip directions and yaws every :data:`YAW_STEP_DEG` as well as the
+   candidate yaws above. A strip cover is never worse than the lattice at the same yaw
+   and row offset (the lattice's rectangles meeting a strip cover its projection too).
 2. **Constraint 5.2**: a point off the allowed positions (off the area, near a no-fly zone) is
    moved, if it can be, to the nearest allowed point from which its rectangle still contains
    its share of the area (the centres that do form a rectangle: the share's extent in the
@@ -42,6 +49,195 @@ from ..types import PlannerStatus, VantageSet
 
 PLAN_SHRINK = 1e-6
 METHOD = "rect-lattice"
+#: yaws of the strip-cover search without a given yaw: every this many degrees in [0, 180)
+YAW_STEP_DEG = 5.0
+#: strip offsets tried per yaw and direction (plus the two aligned with the area's extent)
+STRIP_OFFSETS = 12
+#: the strip boundaries' grid in the dynamic programme: this many steps per pitch
+DP_SUBSTEPS = 12
+#: (yaw, direction) pairs refined by the dynamic programme, best fixed-pitch counts first
+DP_CONFIGS = 6
+#: starting sets carried through moves, repair and prune (the fewest after them wins)
+FINISH_CANDIDATES = 6
+
+
+def _rotated(region, yaw_deg: float, swap: bool):
+    """The region in the footprint's frame (u across, v along the yaw), or (v, u) if swap."""
+    psi = math.radians(yaw_deg)
+    c, s_ = math.cos(psi), math.sin(psi)
+
+    def f(xy):
+        u = xy[:, 0] * c - xy[:, 1] * s_
+        v = xy[:, 0] * s_ + xy[:, 1] * c
+        return np.column_stack([v, u] if swap else [u, v])
+    return shapely.transform(region, f)
+
+
+def _interval_cover(intervals: np.ndarray, length: float) -> list[float]:
+    """Starts of the fewest segments of ``length`` covering the union of closed
+    ``intervals`` (k, 2): greedy from the left (optimal: each segment starts at the leftmost
+    point not yet covered)."""
+    if not len(intervals):
+        return []
+    iv = intervals[np.argsort(intervals[:, 0], kind="stable")]
+    starts = []
+    covered = -math.inf
+    for a, b in iv:
+        if b <= covered:
+            continue
+        s = max(a, covered)
+        while True:
+            starts.append(s)
+            covered = s + length
+            if covered >= b:
+                break
+            s = covered
+    return starts
+
+
+def strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, offset: float,
+                swap: bool) -> np.ndarray:
+    """Centres (world frame) of a strip cover at ``yaw_deg``: strips along the footprint's
+    u axis (across the yaw), one footprint height apart with the first centred at
+    ``offset`` (in the rotated frame), each covered by :func:`_interval_cover`; ``swap``:
+    strips along v, one footprint width apart. Pitches are 3e-6 below the footprint so the
+    planning rectangles (1e-6 below) overlap their neighbours."""
+    w, h = camera.stitch_footprint_size_m(alt_m)
+    pu, pv = w * (1.0 - 3 * PLAN_SHRINK), h * (1.0 - 3 * PLAN_SHRINK)
+    along, pitch = (pv, pu) if swap else (pu, pv)     # segment length, strip pitch
+    r = _rotated(region, yaw_deg, swap)
+    xmin, ymin, xmax, ymax = r.bounds
+    k0 = math.floor((ymin - offset) / pitch + 0.5)
+    k1 = math.ceil((ymax - offset) / pitch - 0.5)
+    ys = offset + pitch * np.arange(k0, k1 + 1)
+    strips = shapely.box(xmin - 1.0, ys - pitch / 2, xmax + 1.0, ys + pitch / 2)
+    parts, idx = shapely.get_parts(shapely.intersection(strips, r), return_index=True)
+    keep = shapely.area(parts) > 0.0
+    parts, idx = parts[keep], idx[keep]
+    b = shapely.bounds(parts)
+    cu, cv = [], []
+    for k in np.unique(idx):
+        sel = idx == k
+        for s in _interval_cover(b[sel][:, [0, 2]], along):
+            cu.append(s + along / 2)
+            cv.append(ys[k])
+    if not cu:
+        return np.empty((0, 2))
+    a, bb = np.asarray(cu), np.asarray(cv)
+    u, v = (bb, a) if swap else (a, bb)
+    psi = math.radians(yaw_deg)
+    right = np.array([math.cos(psi), -math.sin(psi)])
+    fwd = np.array([math.sin(psi), math.cos(psi)])
+    return np.outer(u, right) + np.outer(v, fwd)
+
+
+def _strip_counts(r, along: float, lo, hi) -> tuple[np.ndarray, list]:
+    """For strips [lo_k, hi_k] (rotated frame r, strips along x): the greedy cover count of
+    each and its segment starts."""
+    xmin, _, xmax, _ = r.bounds
+    strips = shapely.box(xmin - 1.0, lo, xmax + 1.0, hi)
+    parts, idx = shapely.get_parts(shapely.intersection(strips, r), return_index=True)
+    keep = shapely.area(parts) > 0.0
+    parts, idx = parts[keep], idx[keep]
+    b = shapely.bounds(parts)
+    counts = np.zeros(len(lo), np.intp)
+    starts: list = [[] for _ in range(len(lo))]
+    order = np.argsort(idx, kind="stable")
+    idx, b = idx[order], b[order]
+    cuts = np.flatnonzero(np.diff(idx)) + 1
+    for grp, bb in zip(np.split(idx, cuts), np.split(b, cuts)):
+        if len(grp):
+            st = _interval_cover(bb[:, [0, 2]], along)
+            counts[grp[0]] = len(st)
+            starts[grp[0]] = st
+    return counts, starts
+
+
+def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: bool, *,
+                   sub: int = DP_SUBSTEPS) -> np.ndarray:
+    """A strip cover with the strip boundaries chosen too: boundaries on a grid of
+    pitch/``sub`` from the area's lowest point, each strip at most one pitch high (its
+    rectangles, one footprint high, cover it), the partition minimising the sum of the
+    strips' greedy counts by dynamic programming (optimal over such partitions, so never
+    worse than a fixed-pitch strip cover whose offset is on the grid)."""
+    w, h = camera.stitch_footprint_size_m(alt_m)
+    pu, pv = w * (1.0 - 3 * PLAN_SHRINK), h * (1.0 - 3 * PLAN_SHRINK)
+    along, pitch = (pv, pu) if swap else (pu, pv)
+    r = _rotated(region, yaw_deg, swap)
+    _, ymin, _, ymax = r.bounds
+    dy = pitch / sub
+    n = max(1, int(math.ceil((ymax - ymin) / dy - 1e-9)))
+    ys = ymin + dy * np.arange(n + 1)
+    ii, kk = np.meshgrid(np.arange(n), np.arange(1, sub + 1), indexing="ij")
+    jj = np.minimum(ii + kk, n)
+    pair = np.unique(np.column_stack([ii.ravel(), jj.ravel()]), axis=0)
+    counts, starts = _strip_counts(r, along, ys[pair[:, 0]], ys[pair[:, 1]])
+    cost = {(int(a), int(b)): (int(c), k) for k, ((a, b), c) in enumerate(zip(pair, counts))}
+    best = np.full(n + 1, np.iinfo(np.int64).max, np.int64)
+    prev = np.full(n + 1, -1, np.intp)
+    best[0] = 0
+    for j in range(1, n + 1):
+        for i in range(max(0, j - sub), j):
+            c = best[i] + cost[(i, j)][0]
+            if c < best[j]:
+                best[j], prev[j] = c, i
+    cu, cv = [], []
+    j = n
+    while j > 0:
+        i = int(prev[j])
+        k = cost[(i, j)][1]
+        for st in starts[k]:
+            cu.append(st + along / 2)
+            cv.append(0.5 * (ys[i] + ys[j]))
+        j = i
+    if not cu:
+        return np.empty((0, 2))
+    a, bb = np.asarray(cu), np.asarray(cv)
+    u, v = (bb, a) if swap else (a, bb)
+    psi = math.radians(yaw_deg)
+    right = np.array([math.cos(psi), -math.sin(psi)])
+    fwd = np.array([math.sin(psi), math.cos(psi)])
+    return np.outer(u, right) + np.outer(v, fwd)
+
+
+def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int = 0,
+                  offsets: int = STRIP_OFFSETS) -> tuple[np.ndarray, float, list]:
+    """(points, yaw, [(yaw, count), ...]): the fewest-rectangle strip cover over the yaws,
+    both strip directions and the strip offsets (aligned with the area's extent, centred,
+    and ``offsets`` random)."""
+    rng = np.random.default_rng(seed)
+    w, h = camera.stitch_footprint_size_m(alt_m)
+    best, best_yaw, tried = None, None, []
+    found = []          # (count, yaw, swap, points)
+    for yaw in yaws_deg:
+        for swap in (False, True):
+            pitch = (w if swap else h) * (1.0 - 3 * PLAN_SHRINK)
+            _, ymin, _, ymax = _rotated(region, yaw, swap).bounds
+            span = ymax - ymin
+            cand = [ymin + pitch / 2,
+                    ymin + pitch / 2 - (math.ceil(span / pitch) * pitch - span) / 2]
+            cand += list(ymin + rng.uniform(0.0, pitch, offsets))
+            for off in cand:
+                pts = strip_cover(region, camera, alt_m, yaw, off, swap)
+                tried.append((float(yaw), len(pts)))
+                found.append((len(pts), float(yaw), swap, pts))
+                if len(found) > 256:      # keep the memory bounded on large areas
+                    found.sort(key=lambda f: f[0])
+                    del found[64:]
+    found.sort(key=lambda f: f[0])
+    configs = []
+    for _, yaw, swap, _ in found:
+        if (yaw, swap) not in configs:
+            configs.append((yaw, swap))
+        if len(configs) >= DP_CONFIGS:
+            break
+    for yaw, swap in configs:
+        pts = dp_strip_cover(region, camera, alt_m, yaw, swap)
+        tried.append((yaw, len(pts)))
+        found.append((len(pts), yaw, swap, pts))
+    found.sort(key=lambda f: f[0])
+    best, best_yaw = found[0][3], found[0][1]
+    return best, best_yaw, tried, [(f[3], f[1]) for f in found]
 
 
 def lattice_points(region, spacing_across_m: float, spacing_along_m: float, yaw_deg: float,
@@ -183,27 +379,9 @@ def _prune(region, pts, alt, yaw, camera) -> np.ndarray:
     return pts[alive]
 
 
-def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
-                             yaw_deg: float | None = None, seed: int = 0,
-                             max_repairs: int = 200) -> VantageSet:
-    """Rectangle-footprint vantage set at ``limits.altitude_m`` (else ``max_alt_m``) on flat
-    open ground, see the module docstring. ``yaw_deg`` fixes the yaw; else it is searched."""
-    if not camera.is_rectangular:
-        raise ValueError("rectangle footprints need a rectangular camera")
-    t0 = time.perf_counter()
-    region_w = terrain.region
-    allowed_w = allowed_positions(terrain, limits)
-    alt = float(limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m)
-    if region_w.is_empty or allowed_w.is_empty:
-        return VantageSet(np.empty((0, 2)), np.empty(0), np.empty(0), METHOD,
-                          PlannerStatus.INFEASIBLE, {"reason": "no allowed waypoint position"},
-                          yaw_deg=np.empty(0))
-    origin = np.array(region_w.bounds[:2])
-    region = shapely.transform(region_w, lambda c: c - origin)
-    allowed = shapely.transform(allowed_w, lambda c: c - origin)
-    yaws = [float(yaw_deg)] if yaw_deg is not None else candidate_yaws_deg(region)
-    pts, yaw, tried = search_lattice(region, camera, alt, yaws, seed=seed)
-    lattice_count = len(pts)
+def _finish(region, allowed, pts, alt, yaw, camera, max_repairs):
+    """Constraint 5.2 moves, repair and prune of one starting set: (covered, points, moved,
+    moved keeping their share, repair points added)."""
     moved = kept_share = 0
     for k in range(len(pts)):
         if allowed.covers(shapely.Point(*pts[k])):
@@ -226,6 +404,42 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
         rest = _uncovered(region, pts, alt, yaw, camera)
     pts = _prune(region, pts, alt, yaw, camera)
     covered = _uncovered(region, pts, alt, yaw, camera).area <= 0.0
+    return covered, pts, moved, kept_share, added
+
+
+def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
+                             yaw_deg: float | None = None, seed: int = 0,
+                             max_repairs: int = 200) -> VantageSet:
+    """Rectangle-footprint vantage set at ``limits.altitude_m`` (else ``max_alt_m``) on flat
+    open ground, see the module docstring. ``yaw_deg`` fixes the yaw; else it is searched."""
+    if not camera.is_rectangular:
+        raise ValueError("rectangle footprints need a rectangular camera")
+    t0 = time.perf_counter()
+    region_w = terrain.region
+    allowed_w = allowed_positions(terrain, limits)
+    alt = float(limits.altitude_m if limits.altitude_m is not None else limits.max_alt_m)
+    if region_w.is_empty or allowed_w.is_empty:
+        return VantageSet(np.empty((0, 2)), np.empty(0), np.empty(0), METHOD,
+                          PlannerStatus.INFEASIBLE, {"reason": "no allowed waypoint position"},
+                          yaw_deg=np.empty(0))
+    origin = np.array(region_w.bounds[:2])
+    region = shapely.transform(region_w, lambda c: c - origin)
+    allowed = shapely.transform(allowed_w, lambda c: c - origin)
+    yaws = [float(yaw_deg)] if yaw_deg is not None else candidate_yaws_deg(region)
+    pts, yaw, tried = search_lattice(region, camera, alt, yaws, seed=seed)
+    lattice_count = len(pts)
+    sweep = yaws if yaw_deg is not None else sorted(
+        set(yaws) | {float(a) for a in np.arange(0.0, 180.0, YAW_STEP_DEG)})
+    s_pts, s_yaw, s_tried, ranked = search_strips(region, camera, alt, sweep, seed=seed)
+    strip_count = len(s_pts)
+    starts = [(pts, yaw, "lattice")] + [(p_, y_, "strips") for p_, y_ in ranked]
+    starts.sort(key=lambda c: len(c[0]))
+    best = None
+    for pts_k, yaw_k, kind in starts[:FINISH_CANDIDATES]:
+        got = _finish(region, allowed, pts_k.copy(), alt, yaw_k, camera, max_repairs)
+        if best is None or (got[0], -len(got[1])) > (best[0], -len(best[1])):
+            best = (*got, yaw_k, kind)
+    covered, pts, moved, kept_share, added, yaw, start = best
     sep_ok = True
     if len(pts) > 1:
         from scipy.spatial import cKDTree
@@ -234,9 +448,10 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
               PlannerStatus.APPROXIMATE if covered else PlannerStatus.INFEASIBLE)
     n = len(pts)
     w, h = camera.stitch_footprint_size_m(alt)
-    notes = dict(generator="rectangular lattice + move inside + repair + prune",
+    notes = dict(generator="rectangular lattice or strip cover + move inside + repair + prune",
                  yaw_deg=yaw, yaws_tried=sorted({y for y, _ in tried}),
-                 lattice_count=lattice_count, moved_inside=moved,
+                 lattice_count=lattice_count, strip_count=strip_count, start=start,
+                 moved_inside=moved,
                  moved_keeping_share=kept_share, repair_added=added,
                  count=n, altitude_m=alt, footprint_m=list(camera.footprint_size_m(alt)),
                  planned_footprint_m=[w, h], separation_ok=bool(sep_ok),
