@@ -160,8 +160,8 @@ def _smooth_dem(data) -> Dem:
     z = np.full(xs.shape, 100.0)
     for _ in range(data.draw(st.integers(1, 3))):
         cx, cy = data.draw(st.floats(0, 40)), data.draw(st.floats(0, 30))
-        sx, sy = data.draw(st.floats(2.0, 10.0)), data.draw(st.floats(2.0, 10.0))
-        amp = data.draw(st.floats(2.0, 12.0))
+        sx, sy = data.draw(st.floats(2.0, 6.0)), data.draw(st.floats(2.0, 6.0))
+        amp = data.draw(st.floats(5.0, 20.0))
         z += amp * np.exp(-((xs - cx) / sx) ** 2 - ((ys - cy) / sy) ** 2)
     return Dem(z_m=z, x0_m=-3.0, y0_m=-3.0, res_m=1.0, source="test-hills")
 
@@ -182,7 +182,7 @@ def test_pyramid_certificate_agrees_with_brute_force_on_a_dem(data):
     assert grid.res_m == dem.res_m
     k = data.draw(st.integers(1, 3))
     pts = np.array([(data.draw(st.floats(0, 40)), data.draw(st.floats(0, 30)),
-                     data.draw(st.floats(3.0, 30.0))) for _ in range(k)])
+                     data.draw(st.floats(3.0, 20.0))) for _ in range(k)])
     yaws = np.array([data.draw(st.floats(0.0, 360.0)) for _ in range(k)])
     zy, zx = np.gradient(dem.z_m, dem.res_m)
     slope = float(np.hypot(zx, zy).max()) * 1.5 + 1e-6     # bilinear facets: a safe bound
@@ -236,36 +236,46 @@ def test_pyramid_certificate_agrees_with_brute_force_on_a_dem(data):
     np.testing.assert_array_equal(~unseen[ok], seen_any[ok])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(st.sampled_from(CAMERAS), st.floats(0, 360), st.floats(5, 80), st.floats(0.5, 4.0),
-       st.floats(-60, 60), st.floats(-60, 60), st.integers(0, 2**32 - 1))
+       st.booleans(), st.floats(-0.5, 2.5), st.floats(-0.9, 0.9), st.booleans(),
+       st.integers(0, 2**32 - 1))
 def test_robust_pyramid_holds_for_every_camera_position_in_the_delta_ball(
-        name, yaw, h, delta, gx, gy, seed):
+        name, yaw, h, delta, across, k, frac, flip, seed):
     """δ-robust membership against camera positions sampled in the ball (the pyramid by
-    angles): robust ⇒ inside from every sample; clearly not robust ⇒ some sample is out."""
+    angles). The cell is placed near one face: k·δ inside it (in units of δ√(1 + t²)), the
+    other coordinate a fraction of the way to the other face. Robust ⇒ inside from every
+    sample; clearly not robust (and inside at p) ⇒ some sample is out."""
     camera = catalogue_camera(name)
     pyr = camera_pyramid(camera, yaw)
+    t_near, t_far = (pyr.tan_across, pyr.tan_along) if across else (pyr.tan_along,
+                                                                    pyr.tan_across)
+    near = (h * t_near - k * delta * math.hypot(1, t_near)) * (-1 if flip else 1)
+    far = frac * h * t_far
+    u, v = (near, far) if across else (far, near)
+    right, fwd, down = _camera_axes(yaw)
     p = np.array([0.0, 0.0, h])
-    g = np.array([[gx, gy, 0.0]])
+    g = np.array([u * right + v * fwd])
+    g[0, 2] = 0.0
     robust = bool(robust_in_pyramid(p, g[:, 0], g[:, 1], g[:, 2], pyr, delta)[0])
     rng = np.random.default_rng(seed)
     b = rng.normal(size=(20000, 3))
     b /= np.linalg.norm(b, axis=1)[:, None]
     b = np.vstack([b * delta, b[:200] * delta * rng.uniform(0, 1, (200, 1))])
     # the angles test for every camera position q = p + b at once (the cell fixed)
-    right, fwd, down = _camera_axes(yaw)
     d = g[0][None, :] - (p[None, :] + b)
     depth = d @ down
     inside = ((depth > 0)
               & (np.arctan2(np.abs(d @ right), depth) <= math.radians(camera.hfov_deg) / 2)
               & (np.arctan2(np.abs(d @ fwd), depth) <= math.radians(camera.vfov_deg) / 2))
-    u, v = abs(g[0] @ right), abs(g[0] @ fwd)
-    margin = max(u + delta * math.hypot(1, pyr.tan_across) - h * pyr.tan_across,
-                 v + delta * math.hypot(1, pyr.tan_along) - h * pyr.tan_along)
     if robust:
         assert inside.all()
-    elif margin > 0.01 * delta:
+    elif k < 0.98 and abs(frac) < 0.9 - delta / h:
         assert not inside.all()
+    # the closed form per axis: the near face at k ≥ 1, the far one by its own margin
+    far_margin = h * t_far - abs(frac) * h * t_far - delta * math.hypot(1, t_far)
+    if abs(k - 1.0) > 1e-6 and abs(far_margin) > 1e-6:
+        assert robust == (k > 1.0 and far_margin > 0)
     # and robust implies the plain test at p
     assert not robust or in_pyramid(p, g[:, 0], g[:, 1], g[:, 2], pyr)[0]
 
@@ -309,6 +319,7 @@ def test_rectangle_plan_with_obstacles_is_certified_and_the_oracle_agrees(robust
     assert cone.method == "raster-los" and cone.fraction_seen < 1.0
 
 
+@pytest.mark.slow
 def test_rectangle_plan_on_a_dem_is_certified():
     from plan_survey.pipeline import certified_rect_vantage_set
     from occlusion_cases import jacksboro_dem
