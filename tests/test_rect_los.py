@@ -337,6 +337,9 @@ def test_rectangle_plan_on_a_dem_is_certified():
 
 @pytest.mark.slow
 def test_cli_rectangles_on_urban_block_fly_to_full_photo_coverage(tmp_path, capsys):
+    """δ-robust (``--robust-los``): photos are taken where the aircraft passes within δ of
+    each point; with the certificate at the points only, the flown photos of this plan saw
+    0.99696 of the cells (measured), as the cone's did before issue 14 item 5."""
     import json
 
     from pymavlink.dialects.v20 import common
@@ -344,7 +347,7 @@ def test_cli_rectangles_on_urban_block_fly_to_full_photo_coverage(tmp_path, caps
     from plan_survey.cli import main
     out = tmp_path / "out"
     assert main([str(EXAMPLES / "urban-block.geojson"), "--camera", "phantom-4-rtk",
-                 "--footprint", "rectangle", "--planner", "etsp", "--simulate",
+                 "--footprint", "rectangle", "--robust-los", "--planner", "etsp", "--simulate",
                  "--speedup", "200", "--quiet", "--out", str(out)]) == 0
     report = json.loads((out / "report.json").read_text())
     assert report["certificate_method"] == "raster-los-rectangle"
