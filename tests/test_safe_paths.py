@@ -295,3 +295,42 @@ def test_link_timeout_reaches_the_simulator(tmp_path, capsys):
     assert code == 4, err
     assert "uav-1" in err and "deadline" in err and "Traceback" not in err
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_partition_parts_are_repaired_before_the_split_is_chosen(monkeypatch):
+    """The partition repairs each candidate's parts before comparing the splits, so its
+    tours need nothing from the pipeline's own repair: with that repair switched off the
+    independent path certificate still holds."""
+    import plan_survey.pipeline as pipeline
+    monkeypatch.setattr(pipeline, "repair_fleet", lambda fleet_plan, *a, **k: fleet_plan)
+    plan = plan_survey(block_with_strip(), uavs=2, fleet="partition", **FAST)
+    assert plan.path_safety.certified
+    assert any(t.path_repair and (t.path_repair["detours"] or t.path_repair["climbs"])
+               for t in plan.tours)
+
+
+def test_partition_returns_the_finished_parts():
+    """``finish_part`` is applied to every part of every candidate, and what it returns is
+    what the partition compares and returns: a constant added to every part's time moves
+    the chosen makespan by exactly that constant."""
+    from dataclasses import replace
+
+    from plan_survey.mission.fleet import partition
+    from plan_survey.mission.tours.registry import resolve_planner
+    vehicle = Multirotor()
+    lim = Limits()
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(0, 300, 14), rng.uniform(0, 200, 14),
+                           np.full(14, 50.0)])
+    home = np.array([0.0, 0.0, 0.0])
+    _, plan_one = resolve_planner(vehicle, "etsp")
+    seen = []
+
+    def finish(tour, part_points_m):
+        seen.append(len(part_points_m))
+        return replace(tour, time_s=tour.time_s + 7.0)
+    plain = partition(pts, home, 2, plan_one, vehicle, lim)
+    finished = partition(pts, home, 2, plan_one, vehicle, lim, finish_part=finish)
+    assert finished.revisit_period_s == pytest.approx(plain.revisit_period_s + 7.0)
+    assert len(seen) >= 2 and sum(seen) % 14 == 0     # whole candidates, every part
+    assert sorted(i for t in finished.tours for i in t.order) == list(range(14))

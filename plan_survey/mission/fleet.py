@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Callable, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -452,7 +452,8 @@ def _remap(tour: Tour, idx: np.ndarray) -> Tour:
 
 def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Callable,
               vehicle, limits: Limits, seed: int = 0, *,
-              solution_limit: int = 100_000, ortools_max_points: int = 80) -> FleetPlan:
+              solution_limit: int = 100_000, ortools_max_points: int = 80,
+              finish_part: Optional[Callable] = None) -> FleetPlan:
     """Split the vantage points into ``uavs`` tours balanced by mission time.
 
     ``plan_one(points, home, vehicle, limits, *, seed) -> Tour`` plans one part (any
@@ -464,7 +465,8 @@ def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Cal
     (longest tour time) is returned. OR-Tools (greedy descent, deterministic) is tried up
     to ``ortools_max_points`` points: beyond, its local search with a span cost gets slow
     and the tour split alone is used. ``notes['one_uav_time_s']`` on every tour keeps the
-    single-tour time for comparison.
+    single-tour time for comparison. ``finish_part(tour, part_points_m) -> Tour``, when given,
+    is applied to each part's tour before the candidates are compared (the path repair).
     """
     pts = np.asarray(points_m, float).reshape(-1, 3)
     home = np.asarray(home_m, float).reshape(3)
@@ -482,6 +484,8 @@ def partition(points_m: np.ndarray, home_m: np.ndarray, uavs: int, plan_one: Cal
                 continue
             idx = np.asarray(sorted(part), int)
             sub = plan_one(pts[idx], home, vehicle, limits, seed=seed)
+            if finish_part is not None:
+                sub = finish_part(sub, pts[idx])
             tours.append(_remap(sub, idx))
         return tours
 
@@ -539,7 +543,9 @@ def plan(vantage, terrain, vehicle, limits: Limits, *, plan_one: Callable, uavs:
     if uavs == 1:
         return single(plan_one(points, home, vehicle, limits, seed=seed))
     if fleet == "partition":
-        return partition(points, home, uavs, plan_one, vehicle, limits, seed=seed)
+        return partition(points, home, uavs, plan_one, vehicle, limits, seed=seed,
+                         finish_part=_repairer(terrain, vehicle, limits) if repair_paths
+                         else None)
     tour = plan_one(points, home, vehicle, limits, seed=seed)
     if repair_paths:
         from .safety.repair import KeepOut, repair_tour
@@ -550,6 +556,19 @@ def plan(vantage, terrain, vehicle, limits: Limits, *, plan_one: Callable, uavs:
     # simulator, while it still circled back for overshot waypoints and so drifted off the
     # planned timing; since it tracks legs and turns on arcs they keep 44 m there too
     return shared_loop(tour, uavs, vehicle, limits, transit="straight")
+
+
+def _repairer(terrain, vehicle, limits: Limits) -> Callable:
+    """``finish_part`` for :func:`partition`: a part's tour with its blocked legs repaired,
+    so that the candidate splits are compared by the time they will fly, detours included
+    (the pipeline's repair then finds nothing left to do; the path certificate still judges
+    the written missions)."""
+    from .safety.repair import KeepOut, repair_tour
+    keep_out = KeepOut.build(terrain, vehicle, limits)
+
+    def finish(tour: Tour, points_m: np.ndarray) -> Tour:
+        return repair_tour(tour, terrain.home_xy_m, keep_out, vehicle, points_m)[0]
+    return finish
 
 
 # --------------------------------------------------------------------------- fixed wing
