@@ -30,13 +30,13 @@ FLEET_MODES = ("shared-loop", "partition")
 VANTAGE_METHODS = ("auto", "lattice", "colouring")
 
 
-def _needs_line_of_sight(terrain: Terrain) -> bool:
+def needs_line_of_sight(terrain: Terrain) -> bool:
     return bool(terrain.obstacles) or not terrain.is_flat
 
 
 def choose_certifier(terrain: Terrain) -> "CoverageCertifier":
     """Exact disk-union geometry on flat open ground; raster line of sight otherwise."""
-    if _needs_line_of_sight(terrain):
+    if needs_line_of_sight(terrain):
         from .mission.coverage.los import certify_los
         return certify_los
     from .mission.coverage.flat import certify_flat
@@ -51,7 +51,7 @@ def generate_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
         raise InputError("method", f"unknown method '{method}'; choose from "
                                      f"{', '.join(VANTAGE_METHODS)}")
     if method == "auto":
-        method = "colouring" if _needs_line_of_sight(terrain) else "lattice"
+        method = "colouring" if needs_line_of_sight(terrain) else "lattice"
     if method == "colouring":
         from .mission.vantage.colouring import colouring_vantage_set
         return colouring_vantage_set(terrain, camera, limits, seed=seed)
@@ -67,20 +67,20 @@ def certify_and_repair(vantage: VantageSet, terrain: Terrain, camera: Camera,
     from .mission.coverage.flat import repair_and_prune
 
     certify = choose_certifier(terrain)
-    if _needs_line_of_sight(terrain) and limits.robust_los:
+    if needs_line_of_sight(terrain) and limits.robust_los:
         # δ-robust: a cell counts for a point only if seen from its whole δ-ball
         from functools import partial
         certify = partial(certify, delta_m=limits.delta_m)
     certificate = certify(vantage, terrain, camera)
     unsafe = False
-    if _needs_line_of_sight(terrain):
+    if needs_line_of_sight(terrain):
         # e.g. a fixed-altitude lattice point inside a building taller than --altitude
         from .terrain.checks import vantage_violations
         from .terrain.visibility import build_occluders
         unsafe = bool(vantage_violations(vantage.xy_m, vantage.alt_m, terrain,
                                          build_occluders(terrain), limits))
     if not certificate.certified or unsafe:
-        if _needs_line_of_sight(terrain):
+        if needs_line_of_sight(terrain):
             # cell-set greedy cover over positions *and* altitudes, with the c2/Z_max envelope
             from .mission.coverage.los import repair_los
             vantage, _ = repair_los(vantage, terrain, camera, limits)
@@ -125,7 +125,7 @@ def certified_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
     in both cases.
     """
     say = progress or (lambda message: None)
-    if _needs_line_of_sight(terrain) or method == "colouring":
+    if needs_line_of_sight(terrain) or method == "colouring":
         vantage = generate_vantage_set(terrain, camera, limits, method=method, seed=seed)
         say("coverage certificate")
         return certify_and_repair(vantage, terrain, camera, limits)
@@ -178,7 +178,7 @@ def tiled_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                                    f"got {tile_m!r}")
     say = progress or (lambda message: None)
     margin = tiling.tile_margin_m(camera, limits)
-    los = _needs_line_of_sight(terrain)
+    los = needs_line_of_sight(terrain)
     shared = not los and method in ("auto", "lattice")
     shift = 0.0 if los or method == "colouring" else delta_robust_altitude_shift_m(camera,
                                                                                  limits)
@@ -298,7 +298,7 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
         raise InputError("footprint", "rectangle footprints need a multirotor (the yaw is "
                                         "commanded at each waypoint)")
     say = progress or (lambda message: None)
-    if _needs_line_of_sight(terrain):
+    if needs_line_of_sight(terrain):
         from .mission.coverage.los import repair_los
         flat = rect_lattice_vantage_set(terrain, camera, limits, yaw_deg=yaw_deg, seed=seed)
         best_flat = float(flat.notes.get("yaw_deg", 0.0))
@@ -399,7 +399,7 @@ def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
     _, plan_one = resolve_planner(vehicle, planner)
 
     # open flat ground has nothing to repair (the path certificate still checks every leg)
-    needs_repair = repair_paths and (_needs_line_of_sight(terrain) or bool(terrain.no_fly))
+    needs_repair = repair_paths and (needs_line_of_sight(terrain) or bool(terrain.no_fly))
 
     def repair(fp: FleetPlan) -> FleetPlan:
         if not needs_repair:

@@ -198,26 +198,25 @@ def test_rect_plan_is_delta_robust():
 @given(st.lists(st.tuples(st.integers(0, 30), st.integers(0, 6)), min_size=1, max_size=5),
        st.integers(1, 8))
 def test_interval_cover_is_optimal_against_brute_force(raw, length):
-    """The per-strip 1-D cover: as few segments as the smallest cover found by exhaustive
-    search over integer starts (integer ends: an optimal cover with integer starts exists),
-    and it covers every interval."""
-    import itertools
+    """The per-strip 1-D cover: as few segments as the exact optimum over integer starts
+    (integer ends: an optimal cover with integer starts exists), found by an integer
+    programme (scipy's MILP: one 0/1 variable per start, every integer and half-integer
+    point of every interval covered at least once), and it covers every interval."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
 
     from plan_survey.mission.vantage.rect_lattice import _interval_cover
     iv = np.array([(a, a + d) for a, d in raw], float)
     starts = _interval_cover(iv, float(length))
-    for a, b in iv:     # covered: every integer and half-integer point of every interval
-        for x in np.arange(a, b + 0.25, 0.5):
-            assert any(s - 1e-9 <= x <= s + length + 1e-9 for s in starts)
-
-    def covers(ss):
-        return all(any(s <= x <= s + length for s in ss)
-                   for a, b in iv for x in np.arange(a, b + 0.25, 0.5))
+    xs = np.unique(np.concatenate([np.arange(a, b + 0.25, 0.5) for a, b in iv]))
+    for x in xs:        # covered: every integer and half-integer point of every interval
+        assert any(s - 1e-9 <= x <= s + length + 1e-9 for s in starts)
     lo, hi = int(iv[:, 0].min()), int(iv[:, 1].max())
-    best = next(k for k in range(1, len(starts) + 1)
-                if any(covers(c) for c in itertools.combinations(range(lo - length, hi + 1),
-                                                                 k)))
-    assert len(starts) == best
+    cand = np.arange(lo - length, hi + 1, dtype=float)
+    a_cover = ((cand[None, :] <= xs[:, None]) & (xs[:, None] <= cand[None, :] + length))
+    best = milp(np.ones(len(cand)), integrality=np.ones(len(cand)), bounds=Bounds(0, 1),
+                constraints=LinearConstraint(a_cover.astype(float), lb=1.0))
+    assert best.success
+    assert len(starts) == round(best.fun)
 
 
 @pytest.mark.parametrize("swap", [False, True])

@@ -637,12 +637,12 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
         # (with obstacles or a DEM: the camera's pyramid at that heading, in line of sight)
         from ..mission.coverage.rect import certify_rectangles
         from ..mission.types import VantageSet
-        from ..pipeline import _needs_line_of_sight
+        from ..pipeline import needs_line_of_sight
         ph = capture_positions_m(result, plan.terrain, with_heading=True)
         vs = VantageSet(xy_m=ph[:, :2].copy(), alt_m=ph[:, 2].copy(),
                         footprint_radius_m=plan.camera.footprint_radius_m(1.0) * ph[:, 2],
                         method="flown-captures", yaw_deg=ph[:, 3].copy())
-        cert = (certify(vs, plan.terrain, plan.camera) if _needs_line_of_sight(plan.terrain)
+        cert = (certify(vs, plan.terrain, plan.camera) if needs_line_of_sight(plan.terrain)
                 else certify_rectangles(vs, plan.terrain, plan.camera))
         basis = "photos"
     else:

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from .._tsp_kernels import move_segment
-from .bezier import _sample_at
+from .bezier import sample_at
 from .velocity import profile_passes, segment_times, speed_caps
 
 _INF = 1e300
@@ -270,7 +270,7 @@ def sample_curves(W, H, LA, LB, curves, tgrid):
         la = LA[c]
         lb = LB[c1]
         for j in range(K + 1):
-            _sample_at(W[c, 0], W[c, 1], W[c, 2],
+            sample_at(W[c, 0], W[c, 1], W[c, 2],
                        W[c, 0] + la * H[c, 0], W[c, 1] + la * H[c, 1], W[c, 2] + la * H[c, 2],
                        W[c1, 0] - lb * H[c1, 0], W[c1, 1] - lb * H[c1, 1],
                        W[c1, 2] - lb * H[c1, 2],

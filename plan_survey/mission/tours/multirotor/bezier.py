@@ -153,7 +153,7 @@ def sample_chain(ctrl: np.ndarray, samples_per_curve) -> dict:
 def sample_curve_nb(p0, p1, p2, p3, tgrid, pos, tang, curv, off):
     """Write samples of one curve at ``tgrid`` into rows off… of pos/tang/curv."""
     for j in range(tgrid.shape[0]):
-        _sample_at(p0[0], p0[1], p0[2], p1[0], p1[1], p1[2], p2[0], p2[1], p2[2],
+        sample_at(p0[0], p0[1], p0[2], p1[0], p1[1], p1[2], p2[0], p2[1], p2[2],
                    p3[0], p3[1], p3[2], tgrid[j], pos, tang, curv, off + j)
 
 
@@ -171,7 +171,7 @@ def _sample_one(p0, p1, p2, p3, t, u):
 
 
 @njit(cache=True, inline="always")
-def _sample_at(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, t, pos, tang,
+def sample_at(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, t, pos, tang,
                curv, row):
     """Row ``row`` of pos/tang/curv: the curve's point, unit tangent and curvature vector
     at t, on scalars (no per-sample arrays: the planner's inner loop calls this millions of
