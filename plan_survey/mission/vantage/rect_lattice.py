@@ -121,9 +121,16 @@ def strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, offset: fl
         for s in _interval_cover(b[sel][:, [0, 2]], along):
             cu.append(s + along / 2)
             cv.append(ys[k])
-    if not cu:
+    return _strip_frame_to_local(cu, cv, swap, yaw_deg)
+
+
+def _strip_frame_to_local(along_m, across_m, swap: bool, yaw_deg: float) -> np.ndarray:
+    """Footprint centres given in the strips' frame (``along_m`` along the strips,
+    ``across_m`` across them; swapped when the strips run along the yawed y axis) as (k, 2)
+    local x, y metres; yaw clockwise from north, degrees."""
+    if len(along_m) == 0:
         return np.empty((0, 2))
-    a, bb = np.asarray(cu), np.asarray(cv)
+    a, bb = np.asarray(along_m, float), np.asarray(across_m, float)
     u, v = (bb, a) if swap else (a, bb)
     psi = math.radians(yaw_deg)
     right = np.array([math.cos(psi), -math.sin(psi)])
@@ -190,14 +197,7 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
             cu.append(st + along / 2)
             cv.append(0.5 * (ys[i] + ys[j]))
         j = i
-    if not cu:
-        return np.empty((0, 2))
-    a, bb = np.asarray(cu), np.asarray(cv)
-    u, v = (bb, a) if swap else (a, bb)
-    psi = math.radians(yaw_deg)
-    right = np.array([math.cos(psi), -math.sin(psi)])
-    fwd = np.array([math.sin(psi), math.cos(psi)])
-    return np.outer(u, right) + np.outer(v, fwd)
+    return _strip_frame_to_local(cu, cv, swap, yaw_deg)
 
 
 def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int = 0,
