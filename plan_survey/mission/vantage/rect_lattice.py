@@ -440,6 +440,15 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
         if best is None or (got[0], -len(got[1])) > (best[0], -len(best[1])):
             best = (*got, yaw_k, kind)
     covered, pts, moved, kept_share, added, yaw, start = best
+    off = [k for k in range(len(pts)) if not allowed.covers(shapely.Point(*pts[k]))]
+    if off:
+        # constraint 5.2 whatever the start: a point left off the allowed set is put on it
+        # and the cover repaired around it (seen once in a hypothesis run, not reproduced)
+        for k in off:
+            pts[k] = _inside(pts[k], allowed)
+        covered, pts, _, _, more = _finish(region, allowed, pts, alt, yaw, camera, max_repairs)
+        moved += len(off)
+        added += more
     sep_ok = True
     if len(pts) > 1:
         from scipy.spatial import cKDTree
