@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import box
 
@@ -240,6 +240,8 @@ def test_pyramid_certificate_agrees_with_brute_force_on_a_dem(data):
 @given(st.sampled_from(CAMERAS), st.floats(0, 360), st.floats(5, 80), st.floats(0.5, 4.0),
        st.booleans(), st.floats(-0.5, 2.5), st.floats(-0.9, 0.9), st.booleans(),
        st.integers(0, 2**32 - 1))
+@example(name="phantom-4-rtk", yaw=0.0, h=5.0, delta=2.0, across=False, k=2.0, frac=0.0,
+         flip=False, seed=0)  # CI: the cell crossed the axis (k·δ√(1 + t²) > h·t)
 def test_robust_pyramid_holds_for_every_camera_position_in_the_delta_ball(
         name, yaw, h, delta, across, k, frac, flip, seed):
     """δ-robust membership against camera positions sampled in the ball (the pyramid by
@@ -272,10 +274,12 @@ def test_robust_pyramid_holds_for_every_camera_position_in_the_delta_ball(
         assert inside.all()
     elif k < 0.98 and abs(frac) < 0.9 - delta / h:
         assert not inside.all()
-    # the closed form per axis: the near face at k ≥ 1, the far one by its own margin
-    far_margin = h * t_far - abs(frac) * h * t_far - delta * math.hypot(1, t_far)
-    if abs(k - 1.0) > 1e-6 and abs(far_margin) > 1e-6:
-        assert robust == (k > 1.0 and far_margin > 0)
+    # the closed form per axis: each coordinate's margin to its nearer face less δ√(1 + t²)
+    # (when k·δ√(1 + t²) > h·t the cell has crossed the axis and the opposite face is nearer)
+    near_margin = h * t_near - abs(near) - delta * math.hypot(1, t_near)
+    far_margin = h * t_far - abs(far) - delta * math.hypot(1, t_far)
+    if abs(near_margin) > 1e-6 and abs(far_margin) > 1e-6:
+        assert robust == (near_margin > 0 and far_margin > 0)
     # and robust implies the plain test at p
     assert not robust or in_pyramid(p, g[:, 0], g[:, 1], g[:, 2], pyr)[0]
 

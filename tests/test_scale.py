@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import shapely
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 
@@ -46,6 +46,7 @@ def wiggly(vertices: int, radius_m: float, depth_m: float, waves: int, seed: int
 @given(seed=st.integers(0, 10_000), vertices=st.integers(450, 3_000),
        depth=st.floats(0.05, 8.0), waves=st.integers(3, 60),
        min_alt=st.sampled_from([10.0, 20.0, 60.0]))
+@example(seed=3, vertices=450, depth=2.0, waves=3, min_alt=60.0)  # CI: GEOS overshot 0.9·tol
 def test_generator_simplification_is_a_superset_with_fewer_vertices(seed, vertices, depth,
                                                                     waves, min_alt):
     """generator_terrain: every simplified area covers its exact area (so covering it covers

@@ -5,7 +5,8 @@ takes ~20x longer than a square of the same size). The generator may cover a sli
 larger region than the area: a vantage set that covers a superset covers the area. So,
 above ``SIMPLIFY_ABOVE_VERTICES`` boundary vertices, each area is grown by ``tol`` and then
 simplified (Douglas–Peucker, Hausdorff distance ≤ 0.9·tol), which keeps it a superset of
-the exact area (checked; the exact area is used when the check fails). ``tol`` is far below
+the exact area within 2·tol of it (both checked; the exact area is used when the checks
+fail). ``tol`` is far below
 the footprint radius R: min(0.5 m, R_min/100). The coverage certificate always uses the
 exact areas, and no-fly zones are never simplified. Areas that keep more than
 ``MAX_GENERATOR_VERTICES`` vertices after this are refused (:func:`check_vertex_limit`).
@@ -42,18 +43,31 @@ def generator_terrain(terrain: Terrain, camera: Camera, limits: Limits) -> Terra
     if boundary_vertex_count(terrain) <= SIMPLIFY_ABOVE_VERTICES:
         return terrain
     tol = simplify_tolerance_m(camera, limits)
-    areas = []
-    for area in terrain.areas:
-        grown = area.buffer(tol, quad_segs=2).simplify(0.9 * tol, preserve_topology=True)
-        if (not isinstance(grown, Polygon) or not grown.is_valid or not grown.covers(area)
-                or shapely.get_num_coordinates(grown) >= shapely.get_num_coordinates(area)):
-            grown = area
-        areas.append(orient(grown, sign=1.0))
+    areas = [orient(_simplified_superset(area, tol), sign=1.0) for area in terrain.areas]
     merged = shapely.union_all(areas)
     if not (merged.geom_type == "Polygon" and len(areas) == 1
             or merged.geom_type == "MultiPolygon" and len(merged.geoms) == len(areas)):
         return terrain  # grown areas touch each other: keep the exact ones
     return replace(terrain, areas=tuple(areas))
+
+
+def _simplified_superset(area: Polygon, tol: float) -> Polygon:
+    """``area`` grown by ``tol`` and simplified, checked to cover ``area``, to lie within
+    2·tol of it and to have fewer vertices; ``area`` itself when no candidate passes.
+
+    The 2·tol bound is checked rather than trusted: GEOS's topology-preserving simplifier
+    was seen to leave a segment 0.40 m from the grown ring at a 0.31 m tolerance (hypothesis,
+    CI); a halved tolerance is tried before giving up."""
+    grown = area.buffer(tol, quad_segs=2)
+    bound = area.buffer(2.0 * tol, quad_segs=4)
+    n_exact = shapely.get_num_coordinates(area)
+    for factor in (0.9, 0.45):
+        cand = grown.simplify(factor * tol, preserve_topology=True)
+        if (isinstance(cand, Polygon) and cand.is_valid and cand.covers(area)
+                and shapely.get_num_coordinates(cand) < n_exact
+                and cand.difference(bound).area <= 1e-12 * area.area):
+            return cand
+    return area
 
 
 def check_vertex_limit(terrain: Terrain, camera: Camera, limits: Limits) -> None:
