@@ -7,7 +7,14 @@ median of 5) and shows the import share: the imports of one such run under ``-X 
 (top-level modules, cumulative, including the ones imported inside main() and the ones numba
 loads on its first kernel call) against that run's wall time, the wall and CPU time until
 main() is called (interpreter and ``import plan_survey.cli``), and the time of
-``import plan_survey.cli`` alone (what ``--help`` and argument errors pay).
+``import plan_survey.cli`` alone (what ``--help`` and argument errors pay), and the
+dependency floor: a fresh interpreter that only imports the libraries a default multirotor
+run uses (numpy, shapely, pyproj, pydantic, scipy.spatial, scipy.optimize, numba) and calls
+one cached kernel (numba's registries) — what any such run pays before planning starts.
+It also says whether the children write and use bytecode caches: with
+``PYTHONDONTWRITEBYTECODE`` set and an editable install, plan_survey's own modules are
+compiled from source on every run (an installed wheel has its ``.pyc``); ``--pyc`` runs the
+children without that variable (one warm-up run writes the caches, gitignored).
 Every run also reports its CPU time (user + sys of the child, from ``wait4``), which a
 loaded machine inflates much less than the wall time; the load average is printed before
 and after.
@@ -45,6 +52,10 @@ def square_geojson(path: Path, side_m: float = 5000.0) -> None:
     path.write_text(json.dumps(doc))
 
 
+#: the children's environment (``--pyc`` drops PYTHONDONTWRITEBYTECODE from it)
+CHILD_ENV = dict(os.environ)
+
+
 def run_once(args: list[str]) -> tuple[float, float, dict, float, tuple[float, float]]:
     """Wall seconds, child max RSS (MiB), report, child CPU seconds (user + sys) of one CLI
     run in a fresh process, and (wall, CPU) seconds from the start until main() is called."""
@@ -53,7 +64,7 @@ def run_once(args: list[str]) -> tuple[float, float, dict, float, tuple[float, f
     cmd = _cmd(args, out)
     t0_epoch = time.time()
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=REPO, env={**os.environ, "BENCH_AT_MAIN": str(at_main)})
+    proc = subprocess.Popen(cmd, cwd=REPO, env={**CHILD_ENV, "BENCH_AT_MAIN": str(at_main)})
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
     if os.waitstatus_to_exitcode(status) != 0:
@@ -82,7 +93,7 @@ def import_share(args: list[str]) -> tuple[float, float, list[tuple[float, str]]
     cmd = _cmd(args, out)
     cmd.insert(1, "-Ximporttime")
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, env=CHILD_ENV)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"run failed: {' '.join(cmd)}")
@@ -112,13 +123,35 @@ def _median_child_s(cmd, repeat: int, exit_code: int, failure: str,
     walls, cpus = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, cwd=REPO, **popen)
+        proc = subprocess.Popen(cmd, cwd=REPO, env=CHILD_ENV, **popen)
         _, status, usage = os.wait4(proc.pid, 0)
         walls.append(time.perf_counter() - t0)
         cpus.append(usage.ru_utime + usage.ru_stime)
         if os.waitstatus_to_exitcode(status) != exit_code:
             raise SystemExit(failure)
     return sorted(walls)[len(walls) // 2], sorted(cpus)[len(cpus) // 2]
+
+
+#: what a default multirotor run imports and initialises before its own work: the libraries
+#: and numba's typing/lowering registries (installed by the first call of any cached kernel)
+_FLOOR = ("import numpy, shapely, pyproj, pydantic, scipy.spatial, scipy.optimize, numba; "
+          "from plan_survey.io._dp_kernel import split_tolerances; "
+          "split_tolerances(numpy.zeros((3, 2)), 0.1)")
+
+
+def dependency_floor_s(repeat: int) -> tuple[float, float]:
+    """Median wall and CPU seconds of a fresh interpreter running ``_FLOOR``."""
+    return _median_child_s([sys.executable, "-c", _FLOOR], repeat, 0, "the floor probe failed")
+
+
+def bytecode_state() -> str:
+    """Whether the children write bytecode caches and whether plan_survey's exist."""
+    off = bool(CHILD_ENV.get("PYTHONDONTWRITEBYTECODE"))
+    have = any((REPO / "plan_survey" / "__pycache__").glob("cli.*.pyc"))
+    return (f"bytecode: PYTHONDONTWRITEBYTECODE {'set' if off else 'unset'} for the children, "
+            f"plan_survey .pyc {'present' if have else 'absent'}"
+            + (" (its modules are compiled from source on every run)" if off and not have
+               else ""))
 
 
 def bad_input_s(repeat: int, tmp: Path) -> tuple[float, float]:
@@ -140,7 +173,11 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only-a", action="store_true",
                     help="case (a), default planner, with the import share")
+    ap.add_argument("--pyc", action="store_true",
+                    help="children without PYTHONDONTWRITEBYTECODE (as an installed package)")
     ns = ap.parse_args()
+    if ns.pyc:
+        CHILD_ENV.pop("PYTHONDONTWRITEBYTECODE", None)
     tmp = Path(tempfile.mkdtemp(prefix="bench-cli-in-"))
     square = tmp / "square-5km.geojson"
     square_geojson(square)
@@ -155,6 +192,9 @@ def main() -> None:
           f"{_load()}")
     if ns.only_a:
         cases = dict(list(cases.items())[:1])
+    if ns.pyc:   # warm-up: writes the bytecode caches the measured runs then read
+        run_once(list(cases.values())[0][0])
+    print(f"  {bytecode_state()}", flush=True)
     for name, (args, target_s, target_mib) in cases.items():
         planners = (("default (som)", []),) if ns.only_a else (
             ("default (som)", []), ("baseline etsp", ["--planner", "etsp"]))
@@ -189,6 +229,10 @@ def main() -> None:
                 w_bad, c_bad = bad_input_s(ns.repeat, tmp)
                 print(f"  a truncated GeoJSON (exit 2, what input errors pay): "
                       f"wall {w_bad:.2f} s, CPU {c_bad:.2f} s median", flush=True)
+                w_fl, c_fl = dependency_floor_s(ns.repeat)
+                print(f"  dependency floor (the run's libraries + numba registries, no "
+                      f"planning): wall {w_fl:.2f} s, CPU {c_fl:.2f} s median "
+                      f"({100 * c_fl / cpu:.0f} % of the run's CPU)", flush=True)
     print(f"after: {_load()}")
 
 

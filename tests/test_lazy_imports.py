@@ -73,15 +73,25 @@ def test_help_and_bad_input_import_no_heavy_library(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+#: libraries the default flat multirotor plan (Katoomba, case (a) of bench/cli_end_to_end.py)
+#: never calls: plotting, the MAVLink dialects, the fixed-wing/fleet solver, the exact small
+#: TSP (the SOM orders its own points), raster and vector readers beyond GeoJSON, Dask, the
+#: progress bar (--quiet); each costs start-up if a stage imports it unconditionally
+NOT_IN_A_FLAT_MULTIROTOR_RUN = {"matplotlib", "pymavlink", "ortools", "fast_tsp", "rasterio",
+                                "pyogrio", "dask", "distributed", "rich"}
+
+
 def test_a_planning_run_imports_what_it_uses(tmp_path):
     """The lazy imports still happen when a stage runs: a multirotor plan loads numba (the
-    SOM kernels) and scipy (the lattice's k-d tree), and nothing written differs in kind."""
+    SOM kernels) and scipy (the lattice's k-d tree), and nothing written differs in kind;
+    it loads none of the libraries it does not call."""
     rc, heavy, err = _heavy_after(
         "import sys\nfrom plan_survey.cli import main\nsys.exit(main(sys.argv[1:]))",
         str(REPO / "examples" / "katoomba-700x900.geojson"), "--fov", "90", "--altitude", "109",
-        "--quiet", "--out", str(tmp_path / "out"))
+        "--quiet", "--out", str(tmp_path / "out"), heavy=HEAVY | NOT_IN_A_FLAT_MULTIROTOR_RUN)
     assert rc == 0, err
-    assert {"numba", "scipy"} <= set(heavy) and not {"matplotlib", "pymavlink"} & set(heavy)
+    assert {"numba", "scipy"} <= set(heavy), heavy
+    assert not NOT_IN_A_FLAT_MULTIROTOR_RUN & set(heavy), heavy
     assert sorted(p.suffix for p in (tmp_path / "out").glob("uav-1.*")) == [".plan", ".waypoints"]
 
 
