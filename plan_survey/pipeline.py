@@ -324,9 +324,7 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
                  "repair and prune (pyramid seen-sets)", "yaw_deg": float(vantage.yaw_deg[0])
                  if len(vantage) else best_flat, "los_tries": tried}
         return replace(vantage, notes=notes), certificate
-    # a = the smaller half-size per metre of the (overlap-shrunk) rectangle
-    a = min(camera.stitch_footprint_size_m(1.0)) / 2.0
-    shift = limits.delta_m * (1.0 + 1.0 / a)
+    shift = rect_delta_shift_m(camera, limits)
     low = _shift_limits(limits, shift)
     vantage = rect_lattice_vantage_set(terrain, camera, low, yaw_deg=yaw_deg, seed=seed)
     say("coverage certificate")
@@ -336,6 +334,25 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
         np.full_like(vantage.alt_m, limits.altitude_m)
     return replace(vantage, alt_m=alt, notes=notes), replace(certificate,
                                                             delta_robust_m=limits.delta_m)
+
+
+def rect_delta_shift_m(camera: Camera, limits: Limits) -> float:
+    """s = δ·(1 + 1/a), metres: how far below the flown altitudes a flat rectangle plan is
+    planned and certified so that it holds for every camera position within δ (a = the
+    smaller half-size per metre of height of the overlap-shrunk rectangle)."""
+    a = min(camera.stitch_footprint_size_m(1.0)) / 2.0
+    return limits.delta_m * (1.0 + 1.0 / a)
+
+
+def certify_flown_rectangles(vantage: VantageSet, terrain: Terrain, camera: Camera,
+                             limits: Limits) -> CoverageCertificate:
+    """The δ-robust rectangle certificate of a *written* flat rectangle plan (its flown
+    altitudes): the rectangles at the altitudes lowered by :func:`rect_delta_shift_m`, as
+    :func:`certified_rect_vantage_set` certified them."""
+    from .mission.coverage.rect import certify_rectangles
+    shift = rect_delta_shift_m(camera, limits)
+    low = replace(vantage, alt_m=np.asarray(vantage.alt_m, float) - shift)
+    return replace(certify_rectangles(low, terrain, camera), delta_robust_m=limits.delta_m)
 
 
 def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: Limits, *,

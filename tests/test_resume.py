@@ -113,3 +113,63 @@ def test_resume_bad_input_is_exit_2(cut, capsys):
     assert main(["resume", str(d / "nope"), "--done-until", "3"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "--done-until" in err[0] and "report.json" in err[1]
+
+
+def test_resume_of_a_rectangle_plan_keeps_its_yaw_capture_and_flavour(tmp_path):
+    """A flat rectangle plan (yaw 30°, ArduPilot) cut after its second vantage waypoint: the
+    union is certified with the rectangles (not as cones), and the rest is written for the
+    same autopilot with one capture per planned point, each waypoint facing 30°. Oracle: the
+    rectangles of every point (plan.geojson, at the flown altitudes) cover the area, drawn
+    here with shapely from the camera's fields of view."""
+    import math
+
+    from shapely import affinity
+    from shapely.geometry import box
+    from shapely.ops import unary_union
+
+    from plan_survey.models import catalogue_camera
+
+    path = write(tmp_path, collection(feature(polygon(box_m(0, 0, 160, 110)), role="area")))
+    out, out2 = tmp_path / "plan", tmp_path / "rest"
+    assert main([str(path), "--out", str(out), "--camera", "phantom-4-rtk", "--gsd-cm", "1.5",
+                 "--footprint", "rectangle", "--yaw", "30", "--flavour", "ardupilot",
+                 "--planner", "etsp", "--quiet"]) == 0
+    first = json.loads((out / "report.json").read_text())
+    assert first["autopilot_flavour"] == "ardupilot"
+    items = json.loads((out / "uav-1.plan").read_text())["mission"]["items"]
+    shots = [k for k, it in enumerate(items) if it["command"] == M.MAV_CMD_IMAGE_START_CAPTURE]
+    assert len(shots) == first["vantage_point_count"] >= 3
+    assert main(["resume", str(out), "--done-until", str(shots[1]), "--out", str(out2),
+                 "--quiet"]) == 0
+    report = json.loads((out2 / "report.json").read_text())
+    res = report["resume"]
+    assert len(res["done_vantage_indices"]) == 2 and res["union_certified"]
+    assert report["certificate_method"] == first["certificate_method"] == \
+        "exact-rectangle-union"
+    assert report["certificate_delta_robust_m"] == first["certificate_delta_robust_m"]
+    assert report["camera"]["footprint_model"] == "rectangle"
+    assert report["autopilot_flavour"] == "ardupilot"
+    doc = json.loads((out2 / "uav-1.plan").read_text())
+    assert doc["mission"]["firmwareType"] == 3          # MAV_AUTOPILOT_ARDUPILOTMEGA
+    rest = doc["mission"]["items"]
+    shots2 = [k for k, it in enumerate(rest) if it["command"] == M.MAV_CMD_IMAGE_START_CAPTURE]
+    assert len(shots2) == len(res["planned_vantage_indices"])
+    for k in shots2:
+        assert rest[k - 1]["command"] == M.MAV_CMD_NAV_WAYPOINT
+        assert rest[k - 1]["params"][3] == pytest.approx(30.0)
+    # the oracle: every point's rectangle at its flown altitude, yawed 30° clockwise
+    terrain = load_terrain(path)
+    cam = catalogue_camera("phantom-4-rtk")
+    geo = json.loads((out / "plan.geojson").read_text())
+    rects = []
+    for f in geo["features"]:
+        if f["properties"].get("role") != "vantage":
+            continue
+        assert f["properties"]["yaw_deg"] == pytest.approx(30.0)
+        x, y = terrain.frame.to_local(*f["geometry"]["coordinates"][:2])
+        h = f["properties"]["alt_m"]
+        w = 2 * h * math.tan(math.radians(cam.hfov_deg) / 2)
+        ln = 2 * h * math.tan(math.radians(cam.vfov_deg) / 2)
+        rects.append(affinity.rotate(box(x - w / 2, y - ln / 2, x + w / 2, y + ln / 2),
+                                     -30.0, origin=(x, y)))
+    assert terrain.region.difference(unary_union(rects)).area < 1e-6

@@ -114,6 +114,7 @@ def build_report(plan: "SurveyPlan", files: Optional[dict[int, list[str]]] = Non
                        "max": float(np.max(v.alt_m)) if len(v) else None,
                        "reference": "AGL"},
         "mission_altitude_frame": plan.missions[0].alt_frame if plan.missions else None,
+        "autopilot_flavour": plan.missions[0].flavour if plan.missions else None,
         "planning_time_s": round(float(plan.planning_time_s), 4),
         "seed": plan.seed,
         "vehicle": plan.vehicle.model_dump(),

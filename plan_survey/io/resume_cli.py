@@ -71,7 +71,12 @@ def _vantage_from_geojson(doc: dict, terrain):
     xy = np.column_stack([np.asarray(x, float), np.asarray(y, float)]).reshape(-1, 2)
     alt = np.array([f["properties"]["alt_m"] for f in feats], float)
     rad = np.array([f["properties"]["footprint_radius_m"] for f in feats], float)
-    return VantageSet(xy_m=xy, alt_m=alt, footprint_radius_m=rad, method="resume")
+    # a rectangle plan's footprints face their yaw: kept, so that they are certified and
+    # commanded as planned (a cone plan's features have none)
+    yaws = [f["properties"].get("yaw_deg") for f in feats]
+    yaw = (np.array(yaws, float) if feats and all(y is not None for y in yaws) else None)
+    return VantageSet(xy_m=xy, alt_m=alt, footprint_radius_m=rad, method="resume",
+                      yaw_deg=yaw)
 
 
 def _vehicle(doc: dict):
@@ -177,7 +182,8 @@ def seen_in_track(track_amsl: np.ndarray, vantage_amsl: np.ndarray, delta_m: flo
 
 def run_resume(argv: Sequence[str]) -> int:
     from ..models import Camera, Limits
-    from ..pipeline import choose_certifier, plan_survey
+    from ..pipeline import (certify_flown_rectangles, choose_certifier, needs_line_of_sight,
+                            plan_survey)
     from .geojson_in import load_terrain
     from .report import write_plan
     from .summary import plan_summary
@@ -209,11 +215,16 @@ def run_resume(argv: Sequence[str]) -> int:
         source = {"from_log": str(args.from_log)}
     # the union: what was done, the flights not yet flown (their points) and the rest — the
     # original vantage set, certified again here
-    certify = choose_certifier(terrain)
-    if terrain.obstacles or not terrain.is_flat:    # line of sight: δ-robust, as planned
-        from functools import partial
-        certify = partial(certify, delta_m=limits.delta_m)
-    certificate = certify(vantage, terrain, camera)
+    rect = (report["camera"].get("footprint_model") == "rectangle"
+            and vantage.yaw_deg is not None)
+    if rect and not needs_line_of_sight(terrain):
+        certificate = certify_flown_rectangles(vantage, terrain, camera, limits)
+    else:   # line of sight (a rectangle plan's pyramids at their yaws) or the cones
+        certify = choose_certifier(terrain)
+        if needs_line_of_sight(terrain):    # δ-robust, as planned
+            from functools import partial
+            certify = partial(certify, delta_m=limits.delta_m)
+        certificate = certify(vantage, terrain, camera)
     out = Path(args.out) if args.out else plan_dir.with_name(plan_dir.name + "-resume")
     if not rest:
         if not args.quiet:
@@ -223,11 +234,16 @@ def run_resume(argv: Sequence[str]) -> int:
     from dataclasses import replace
     idx = np.asarray(rest, int)
     sub = replace(vantage, xy_m=vantage.xy_m[idx], alt_m=vantage.alt_m[idx],
-                  footprint_radius_m=vantage.footprint_radius_m[idx])
+                  footprint_radius_m=vantage.footprint_radius_m[idx],
+                  yaw_deg=None if vantage.yaw_deg is None else vantage.yaw_deg[idx])
+    # the rest is flown as the plan was: same autopilot flavour and camera commands
+    capture = (report.get("capture") or {}).get("mode", "photo")
     plan = plan_survey(terrain, camera=camera, vehicle=vehicle, limits=limits,
                        seed=int(report.get("seed", 0)), vantage_set=(sub, certificate),
                        alt_frame=report.get("mission_altitude_frame") or "relative",
-                       swap_s=0.0)
+                       swap_s=0.0, capture=capture,
+                       flavour=report.get("autopilot_flavour") or "px4",
+                       footprint="rectangle" if rect else "cone")
     plan.notes["resume"] = {**source, "plan_dir": str(plan_dir),
                             "done_vantage_indices": [int(k) for k in done],
                             "planned_vantage_indices": [int(k) for k in rest],
