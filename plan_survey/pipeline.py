@@ -349,6 +349,8 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
     name, plan_one = resolve_planner(vehicle, planner)
     if repair_paths and terrain.no_fly and name == "som":
         plan_one = _crossing_aware(plan_one, terrain, limits)
+    if repair_paths and terrain.no_fly and isinstance(vehicle, FixedWing):
+        plan_one = _no_fly_aware_fixed_wing(plan_one, terrain, vehicle, limits)
     return fleet_stage.plan(vantage, terrain, vehicle, limits, plan_one=plan_one, uavs=uavs,
                             fleet=fleet, seed=seed, repair_paths=repair_paths)
 
@@ -361,6 +363,20 @@ def _crossing_aware(plan_one, terrain: Terrain, limits: Limits):
     def plan(points_m, home_m, vehicle, limits_=limits, **kw):
         pen = crossing_penalty_s(points_m, home_m, terrain, vehicle, limits_)
         return plan_one(points_m, home_m, vehicle, limits_, leg_penalty_s=pen, **kw)
+    return plan
+
+
+def _no_fly_aware_fixed_wing(plan_one, terrain: Terrain, vehicle: FixedWing, limits: Limits):
+    """A fixed-wing planner given the no-fly zones as the path repair keeps out of them
+    (:func:`.mission.safety.repair.fixed_wing_leg_keep_out`): its DTSPN search chooses the
+    order and pass headings with as few Dubins legs near a zone as it finds, so the repair
+    has little or nothing to re-route (a fixed wing's re-routed leg costs many turn radii)."""
+    from .mission.safety.repair import fixed_wing_leg_keep_out
+
+    keep_out = fixed_wing_leg_keep_out(terrain, vehicle, limits)
+
+    def plan(points_m, home_m, vehicle_, limits_, **kw):
+        return plan_one(points_m, home_m, vehicle_, limits_, keep_out=keep_out, **kw)
     return plan
 
 

@@ -247,10 +247,18 @@ class DTSPNSolver:
     ``anchor_pose`` (x, y, heading) adds node n, a fixed pose where the tour starts and ends
     (home). Positions inside a disc are kept at most ``shrink``·r from its centre so the
     δ-check by sampling passes with a margin.
+
+    ``keep_out`` (a :class:`.keep_out.LegKeepOut`, e.g. no-fly zones widened by the path
+    repair's clearance): a leg whose Dubins path meets it costs its length plus
+    ``keep_out.penalty_m``, in the leg table, in every DP and in the refinement, so the
+    sequence and the pass headings are chosen with as few such legs as the search finds
+    (legs between nodes outside each other's K nearest neighbours, computed outside the
+    table on large sets, are not penalised). The result's ``length_m`` is the tour's Dubins
+    length without penalties; ``notes['keep_out_legs']`` counts the legs that still meet it.
     """
 
     def __init__(self, centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
-                 shrink: float = 0.999):
+                 shrink: float = 0.999, keep_out=None):
         self.c = np.asarray(centres_m, float).reshape(-1, 2)
         self.r = np.broadcast_to(np.asarray(radii_m, float), (len(self.c),)).copy() * shrink
         self.rho = float(rho_m)
@@ -258,6 +266,7 @@ class DTSPNSolver:
         self.anchor = None if anchor_pose is None else np.asarray(anchor_pose, float)
         self.rng = np.random.default_rng(seed)
         self.evals = 0
+        self.keep_out = keep_out
         if self.anchor is not None:
             self.c = np.vstack([self.c, self.anchor[:2]])
             self.r = np.append(self.r, 0.0)
@@ -310,7 +319,10 @@ class DTSPNSolver:
     # ---- dynamic programming over states ------------------------------------------------
     def _edge(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         self.evals += len(A) * len(B)
-        return lengths_matrix(np.ascontiguousarray(A), np.ascontiguousarray(B), self.rho)
+        L = lengths_matrix(np.ascontiguousarray(A), np.ascontiguousarray(B), self.rho)
+        if self.keep_out is not None:
+            L = L + self.keep_out.penalty_m * self.keep_out.meets(A, B, self.rho)
+        return L
 
     def dp(self, seq, states, *, anchor_state: int | None = None, return_index: bool = False):
         """Best poses for the cyclic sequence ``seq`` given per-node candidate ``states``.
@@ -433,6 +445,8 @@ class DTSPNSolver:
             nb = _symmetric_neighbours(cand)
             table = K.build_table(states, nb, self.rho)
         self.evals += table.size
+        penalised = 0 if self.keep_out is None else \
+            self.keep_out.penalise(table, states, nb, self.rho)
         # cache of leg matrices between pairs outside the table (bounded memory)
         slots = 0 if nb.shape[1] == 0 else int(max_table_bytes / 2 / (S * S * 8))
         cache, pool, cnt = K.new_cache(slots, S)
@@ -493,12 +507,15 @@ class DTSPNSolver:
                 length, poses = L, P
             step_p *= 0.5
             step_h *= 0.5
-        self.evals += 0
-        return DTSPNResult(seq, poses, float(length),
-                           notes={"grid_states": int(states.shape[1]), "neighbours": Kn,
-                                  "ils_rounds": rounds_done, "grid_length_m": float(best_len),
-                                  "best_start": best_start,
-                                  "dense_table": bool(nb.shape[1] == 0)})
+        notes = {"grid_states": int(states.shape[1]), "neighbours": Kn,
+                 "ils_rounds": rounds_done, "grid_length_m": float(best_len),
+                 "best_start": best_start, "dense_table": bool(nb.shape[1] == 0)}
+        if self.keep_out is not None:
+            length = poses_length(poses, self.rho)   # the tour's length, penalties off
+            notes["grid_length_m"] = None
+            notes["keep_out_legs"] = self.keep_out.legs_meeting(poses, self.rho)
+            notes["keep_out_table_legs"] = penalised
+        return DTSPNResult(seq, poses, float(length), notes=notes)
 
 
 def _symmetric_neighbours(nb: np.ndarray) -> np.ndarray:

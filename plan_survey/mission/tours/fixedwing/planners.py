@@ -175,9 +175,10 @@ SPIRAL_START_MAX_POINTS = 200
 
 
 def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
-               **solver_kw) -> dtsp.DTSPNResult:
+               keep_out=None, **solver_kw) -> dtsp.DTSPNResult:
     """DTSPN solver started from the ETSP order and (up to 200 points) from the spiral
-    order; the shorter."""
+    order; the shorter. ``keep_out`` (:class:`.keep_out.LegKeepOut`): legs whose Dubins
+    paths meet it are penalised in the search (:class:`dtsp.DTSPNSolver`)."""
     c = np.asarray(centres_m, float).reshape(-1, 2)
     n = len(c)
     nodes = c if anchor_pose is None else np.vstack([c, np.asarray(anchor_pose, float)[:2]])
@@ -186,7 +187,8 @@ def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int 
         entry = c.mean(axis=0) if anchor_pose is None else np.asarray(anchor_pose, float)[:2]
         sp = dtsp.spiral_order(c, entry)
         starts["spiral"] = ([n] + sp) if anchor_pose is not None else sp
-    solver = dtsp.DTSPNSolver(c, radii_m, rho_m, anchor_pose=anchor_pose, seed=seed)
+    solver = dtsp.DTSPNSolver(c, radii_m, rho_m, anchor_pose=anchor_pose, seed=seed,
+                              keep_out=keep_out)
     res = solver.solve(list(starts.values()), **solver_kw)
     res.notes["start"] = list(starts)[res.notes.get("best_start", 0)]
     return res
@@ -290,22 +292,38 @@ def _check_fw(vehicle, name: str) -> None:
         raise InputError("vehicle", f"planner '{name}' is for a fixed-wing vehicle")
 
 
+def _solve_cycle(plan_fn: Callable, points_xy, radii, rho: float, anchor, seed: int,
+                 keep_out) -> dtsp.DTSPNResult:
+    """The planner's cycle; with ``keep_out`` (:class:`.keep_out.LegKeepOut`) a planner that
+    can steer clear of it is given it, and every cycle gets ``notes['keep_out_legs']``, the
+    number of its Dubins legs that meet it."""
+    if keep_out is not None and plan_fn.keep_out_aware:
+        return plan_fn.cycle_fn(points_xy, radii, rho, anchor_pose=anchor, seed=seed,
+                                keep_out=keep_out)
+    res = plan_fn.cycle_fn(points_xy, radii, rho, anchor_pose=anchor, seed=seed)
+    if keep_out is not None:
+        res.notes["keep_out_legs"] = keep_out.legs_meeting(res.poses, rho)
+    return res
+
+
 def make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) -> Callable:
     def plan(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
-             seed: int = 0, home_heading_rad: float = 0.0) -> Tour:
+             seed: int = 0, home_heading_rad: float = 0.0, keep_out=None) -> Tour:
         _check_fw(vehicle, name)
         pts = np.asarray(points_m, float).reshape(-1, 3)
         home = np.asarray(home_m, float).reshape(3)
         rho = vehicle.min_turn_radius_m
         anchor = (float(home[0]), float(home[1]), float(home_heading_rad))
         radii = np.full(len(pts), disc_fraction * limits.delta_m)
-        res = cycle_fn(pts[:, :2], radii, rho, anchor_pose=anchor, seed=seed)
+        res = _solve_cycle(plan, pts[:, :2], radii, rho, anchor, seed, keep_out)
         return build_tour(res, pts, home, vehicle, limits, name)
 
     plan.__name__ = f"plan_{name}"
     plan.__doc__ = f"Fixed-wing '{name}' tour (see module docstring)."
     plan.cycle_fn = cycle_fn
     plan.disc_fraction = disc_fraction
+    # only the DTSPN search can trade length against legs that meet a keep-out
+    plan.keep_out_aware = cycle_fn is best_cycle
     return plan
 
 
@@ -336,9 +354,12 @@ AUTO_CHEAP_MAX_POINTS = 300
 
 def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
               seed: int = 0, home_heading_rad: float = 0.0,
-              planners: Sequence[str] = ("alternating", "spiral", "csa", "best")) -> Tour:
+              planners: Sequence[str] = ("alternating", "spiral", "csa", "best"),
+              keep_out=None) -> Tour:
     """Run the named planners and return the shortest tour that covers every point
-    (``notes['candidates_m']`` records each cycle length). Above ``AUTO_BEST_MAX_POINTS``
+    (``notes['candidates_m']`` records each cycle length). With ``keep_out``
+    (:class:`.keep_out.LegKeepOut`) ``best`` steers clear of it and the cycles are ranked by
+    length plus ``keep_out.penalty_m`` per leg that meets it. Above ``AUTO_BEST_MAX_POINTS``
     points ``best`` is left out; between ``AUTO_CHEAP_MAX_POINTS`` and it, only ``spiral``
     and ``best`` run (the others never won there in our measurements).
 
@@ -360,8 +381,12 @@ def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limi
     for name in planners:
         fn = FIXED_WING_PLANNERS[name]
         radii = np.full(n, fn.disc_fraction * limits.delta_m)
-        cycles[name] = fn.cycle_fn(pts[:, :2], radii, rho, anchor_pose=anchor, seed=seed)
-    ranked = sorted(cycles, key=lambda k: (cycles[k].length_m, list(planners).index(k)))
+        cycles[name] = _solve_cycle(fn, pts[:, :2], radii, rho, anchor, seed, keep_out)
+
+    def cost(k):
+        meets = cycles[k].notes.get("keep_out_legs", 0) if keep_out is not None else 0
+        return cycles[k].length_m + (keep_out.penalty_m * meets if meets else 0.0)
+    ranked = sorted(cycles, key=lambda k: (cost(k), list(planners).index(k)))
     t = None
     for name in ranked:
         t = build_tour(cycles[name], pts, home, vehicle, limits, name)
