@@ -1345,19 +1345,18 @@ def fixed_wing_leg_keep_out(terrain: Terrain, vehicle: FixedWing, limits: Limits
     """The no-fly zones as the fixed-wing tour planners should keep their Dubins legs from
     them (a :class:`..tours.fixedwing.keep_out.LegKeepOut`), or None without zones.
 
-    The repair judges the straight legs between written waypoints: a leg is clear of a zone
-    when its samples keep w + margin from it (:func:`check_leg`). Those legs are chords of
-    the Dubins arcs (waypoints on the arc every ≤ 30°, so within ρ(1 − cos 15°) of it) or
-    the straight segments themselves, so a Dubins path kept w + ρ(1 − cos 15°) + 2·margin
-    from every zone gives legs the repair leaves alone, with one margin to spare.
+    The repair judges the straight legs between the written waypoints, sampled every
+    margin: one is clear of a zone when its samples keep w + margin from it
+    (:func:`check_leg`). The keep-out judges the same legs (the waypoints the tour will write
+    on each Dubins path) by their exact distance, and asks w + 2·margin: a leg it passes
+    the repair leaves alone, with one margin to spare.
     Obstacles are not in it: a fixed wing clears them by climbing, which costs no length."""
     from ..tours.fixedwing.keep_out import LegKeepOut
 
     if not terrain.no_fly:
         return None
     ko = KeepOut.build(terrain, vehicle, limits)
-    sagitta = vehicle.min_turn_radius_m * (1.0 - math.cos(math.radians(15.0)))
-    return LegKeepOut.from_polygons(list(terrain.no_fly), ko.w_m + sagitta + 2 * ko.margin_m)
+    return LegKeepOut.from_polygons(list(terrain.no_fly), ko.w_m + 2 * ko.margin_m)
 
 
 def safe_take_off_heading_rad(home_xy_m, climb_to_agl_m: float, preferred_rad: float,

@@ -248,10 +248,11 @@ class DTSPNSolver:
     (home). Positions inside a disc are kept at most ``shrink``·r from its centre so the
     δ-check by sampling passes with a margin.
 
-    ``keep_out`` (a :class:`.keep_out.LegKeepOut`, e.g. no-fly zones widened by the path
-    repair's clearance): a leg whose Dubins path meets it costs its length plus
-    ``keep_out.penalty_m``, in the leg table, in every DP and in the refinement, so the
-    sequence and the pass headings are chosen with as few such legs as the search finds
+    ``keep_out`` (a :class:`.keep_out.LegKeepOut`, e.g. no-fly zones with the path repair's
+    clearance): a leg whose written waypoints' straight legs come within its clearance costs
+    its length plus ``keep_out.penalty_m`` (up to twice that, the closer), in the leg table,
+    in every DP and in the refinement, so the sequence and the pass headings are chosen with
+    as few such legs as the search finds
     (legs between nodes outside each other's K nearest neighbours, computed outside the
     table on large sets, are not penalised). The result's ``length_m`` is the tour's Dubins
     length without penalties; ``notes['keep_out_legs']`` counts the legs that still meet it.
@@ -321,7 +322,7 @@ class DTSPNSolver:
         self.evals += len(A) * len(B)
         L = lengths_matrix(np.ascontiguousarray(A), np.ascontiguousarray(B), self.rho)
         if self.keep_out is not None:
-            L = L + self.keep_out.penalty_m * self.keep_out.meets(A, B, self.rho)
+            L = L + self.keep_out.penalty(A, B, self.rho)
         return L
 
     def dp(self, seq, states, *, anchor_state: int | None = None, return_index: bool = False):
