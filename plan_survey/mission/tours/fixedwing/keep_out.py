@@ -34,9 +34,11 @@ _TURN = np.array([[1, 0, 1], [1, 0, -1], [-1, 0, 1], [-1, 0, -1], [-1, 1, -1], [
 
 
 @njit(cache=True)
-def dubins_word(x0, y0, h0, x1, y1, h1, rho):
-    """(word index in dubins.WORDS order, t, p, q in metres) of the shortest Dubins path:
-    the same closed forms and the same order of comparison as ``dubins_len``."""
+def dubins_words(x0, y0, h0, x1, y1, h1, rho):
+    """(6, 3) segment lengths (m) t, p, q of every Dubins word from (x0, y0, h0) to
+    (x1, y1, h1), in dubins.WORDS order (inf where a word does not exist): the closed forms
+    of ``dubins_len``."""
+    out = np.full((6, 3), np.inf)
     dx = x1 - x0
     dy = y1 - y0
     d = math.sqrt(dx * dx + dy * dy) / rho
@@ -49,63 +51,54 @@ def dubins_word(x0, y0, h0, x1, y1, h1, rho):
     cb = math.cos(b)
     cab = math.cos(a - b)
     d2 = d * d
-    best = math.inf
-    w, bt, bp, bq = -1, 0.0, 0.0, 0.0
     # LSL
     p2 = 2.0 + d2 - 2.0 * cab + 2.0 * d * (sa - sb)
     if p2 >= -1e-12:
         if p2 < 1e-14:
-            t, p, q = _m2pi(b - a), 0.0, 0.0
+            out[0, 0], out[0, 1], out[0, 2] = _m2pi(b - a), 0.0, 0.0
         else:
             tmp = math.atan2(cb - ca, d + sa - sb)
-            t, p, q = _m2pi(-a + tmp), math.sqrt(p2), _m2pi(b - tmp)
-        if t + p + q < best:
-            best, w, bt, bp, bq = t + p + q, 0, t, p, q
-    # RSR
-    p2 = 2.0 + d2 - 2.0 * cab + 2.0 * d * (sb - sa)
-    if p2 >= -1e-12:
-        if p2 < 1e-14:
-            t, p, q = _m2pi(a - b), 0.0, 0.0
-        else:
-            tmp = math.atan2(ca - cb, d - sa + sb)
-            t, p, q = _m2pi(a - tmp), math.sqrt(p2), _m2pi(-b + tmp)
-        if t + p + q < best:
-            best, w, bt, bp, bq = t + p + q, 3, t, p, q
+            out[0, 0], out[0, 1], out[0, 2] = _m2pi(-a + tmp), math.sqrt(p2), _m2pi(b - tmp)
     # LSR
     p2 = -2.0 + d2 + 2.0 * cab + 2.0 * d * (sa + sb)
     if p2 >= -1e-12:
         p = math.sqrt(max(p2, 0.0))
         tmp = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
-        t, q = _m2pi(-a + tmp), _m2pi(-b + tmp)
-        if t + p + q < best:
-            best, w, bt, bp, bq = t + p + q, 1, t, p, q
+        out[1, 0], out[1, 1], out[1, 2] = _m2pi(-a + tmp), p, _m2pi(-b + tmp)
     # RSL
     p2 = -2.0 + d2 + 2.0 * cab - 2.0 * d * (sa + sb)
     if p2 >= -1e-12:
         p = math.sqrt(max(p2, 0.0))
         tmp = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
-        t, q = _m2pi(a - tmp), _m2pi(b - tmp)
-        if t + p + q < best:
-            best, w, bt, bp, bq = t + p + q, 2, t, p, q
+        out[2, 0], out[2, 1], out[2, 2] = _m2pi(a - tmp), p, _m2pi(b - tmp)
+    # RSR
+    p2 = 2.0 + d2 - 2.0 * cab + 2.0 * d * (sb - sa)
+    if p2 >= -1e-12:
+        if p2 < 1e-14:
+            out[3, 0], out[3, 1], out[3, 2] = _m2pi(a - b), 0.0, 0.0
+        else:
+            tmp = math.atan2(ca - cb, d - sa + sb)
+            out[3, 0], out[3, 1], out[3, 2] = _m2pi(a - tmp), math.sqrt(p2), _m2pi(-b + tmp)
     # RLR
     c = (6.0 - d2 + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
     if abs(c) <= 1.0:
         phi = math.atan2(ca - cb, d - sa + sb)
         p = _m2pi(TWO_PI - math.acos(c))
         t = _m2pi(a - phi + p / 2.0)
-        q = _m2pi(a - b - t + p)
-        if t + p + q < best:
-            best, w, bt, bp, bq = t + p + q, 4, t, p, q
+        out[4, 0], out[4, 1], out[4, 2] = t, p, _m2pi(a - b - t + p)
     # LRL
     c = (6.0 - d2 + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
     if abs(c) <= 1.0:
         phi = math.atan2(ca - cb, d + sa - sb)
         p = _m2pi(TWO_PI - math.acos(c))
         t = _m2pi(-a - phi + p / 2.0)
-        q = _m2pi(b - a - t + p)
-        if t + p + q < best:
-            best, w, bt, bp, bq = t + p + q, 5, t, p, q
-    return w, bt * rho, bp * rho, bq * rho
+        out[5, 0], out[5, 1], out[5, 2] = t, p, _m2pi(b - a - t + p)
+    return out * rho
+
+
+#: two words whose lengths differ by less than this (m) are both taken for the shortest:
+#: which one the tour writes depends on rounding, so a leg is judged by the worse of them
+_TIE_M = 1e-6
 
 
 @njit(cache=True)
@@ -190,14 +183,9 @@ _ARC_STEP_RAD = math.radians(30.0)
 
 
 @njit(cache=True)
-def path_clearance(x0, y0, h0, x1, y1, h1, rho, edges, ptr, bbox, cap):
-    """Least distance (m, at most ``cap``) from the polygons to the straight legs between
-    the waypoints a tour writes along the shortest Dubins path (x0, y0, h0) → (x1, y1, h1):
-    its ends, every junction of its segments and every ≤ 30° along its arcs (the rule of
-    ``dubins.path_waypoints``). Exact segment–polygon distances."""
-    w, t, p, q = dubins_word(x0, y0, h0, x1, y1, h1, rho)
-    segs = (t, p, q)
-    total = t + p + q
+def _word_clearance(x0, y0, h0, x1, y1, w, segs, rho, edges, ptr, bbox, cap):
+    """:func:`path_clearance` of the one word ``w`` with segment lengths ``segs`` (m)."""
+    total = segs[0] + segs[1] + segs[2]
     x, y, h = x0, y0, h0
     px, py = x0, y0           # the last waypoint
     s0 = 0.0
@@ -231,6 +219,24 @@ def path_clearance(x0, y0, h0, x1, y1, h1, rho, edges, ptr, bbox, cap):
         s0 += seg
     d = _chord_distance(px, py, x1, y1, edges, ptr, bbox, best)
     return min(best, d)
+
+
+@njit(cache=True)
+def path_clearance(x0, y0, h0, x1, y1, h1, rho, edges, ptr, bbox, cap):
+    """Least distance (m, at most ``cap``) from the polygons to the straight legs between
+    the waypoints a tour writes along the shortest Dubins path (x0, y0, h0) → (x1, y1, h1):
+    its ends, every junction of its segments and every ≤ 30° along its arcs (the rule of
+    ``dubins.path_waypoints``). Exact segment–polygon distances; when two words tie for the
+    shortest (within :data:`_TIE_M`), the lesser of their clearances."""
+    W = dubins_words(x0, y0, h0, x1, y1, h1, rho)
+    lens = W[:, 0] + W[:, 1] + W[:, 2]
+    shortest = lens.min()
+    best = cap
+    for w in range(6):
+        if lens[w] <= shortest + _TIE_M:
+            best = min(best, _word_clearance(x0, y0, h0, x1, y1, w, W[w], rho, edges, ptr,
+                                             bbox, best))
+    return best
 
 
 @njit(cache=True, inline="always")
