@@ -1,6 +1,6 @@
 """Path safety: unsafe legs before and after the repair, and what safety costs.
 
-    python bench/path_safety.py [--quick]
+    python bench/path_safety.py [--quick] [--repeats N] [--only NAME] [--fixed-wing-blocks]
 
 For the shipped examples and ten seeded random urban blocks with a no-fly strip, plans each
 case twice from the same vantage set and seed: with the path repair off (today's tour planners
@@ -8,6 +8,8 @@ alone; the path certificate still judges the written missions) and on. Prints th
 before and after (target after: 0), and the cost of safety as ratios measured in this run:
 mission time (sum over UAVs of the planned tour time) and planning time, repaired over
 unrepaired (targets: mission time <= 1.10x on the urban examples, planning time <= 1.5x).
+``--fixed-wing-blocks`` adds the random blocks flown by the default fixed wing (not urban
+examples: reported, outside the target's summary).
 
 Planning time is measured twice per run: CPU time of this process (``time.process_time``,
 user + system of all its threads; the pipeline runs in-process, no child processes) and wall
@@ -65,7 +67,7 @@ def random_block(seed: int) -> Terrain:
                    home_xy_m=(5.0, 5.0), obstacles=tuple(obstacles), no_fly=(strip,))
 
 
-def cases(quick: bool):
+def cases(quick: bool, fixed_wing_blocks: bool = False):
     urban = load_terrain(str(ROOT / "examples" / "urban-block.geojson"))
     out = [("urban-block --fov 90 --max-alt 60", urban, dict(LOW), True),
            ("urban-block (defaults)", urban, {}, True),
@@ -89,6 +91,9 @@ def cases(quick: bool):
         for uavs, fleet in ((1, "shared-loop"), (2, "partition"), (2, "shared-loop")):
             out.append((f"random block {s}, {uavs} UAV {fleet}", random_block(s),
                         dict(LOW, uavs=uavs, fleet=fleet), True))
+    if fixed_wing_blocks:   # not urban examples: outside the 1.10x target's median and max
+        out += [(f"random block {s}, fixed wing", random_block(s), dict(vehicle=FixedWing()),
+                 False) for s in blocks]
     return out
 
 
@@ -128,6 +133,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1,
                     help="plan each case this many times each way; medians compared")
     ap.add_argument("--only", default=None, help="only the cases whose name contains this")
+    ap.add_argument("--fixed-wing-blocks", action="store_true",
+                    help="also the random blocks flown by the default fixed wing")
     args = ap.parse_args()
     print(f"machine: {platform.node()} {platform.machine()} python {platform.python_version()}")
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
@@ -136,7 +143,8 @@ def main() -> None:
           f"{'mission x':>9s} {'planning x CPU':>14s} {'wall':>6s} {'CPU s raw/fix':>13s}")
     mt_ratios, pt_ratios, after_total, before_total = [], [], 0, 0
     all_pt = []
-    chosen = [c for c in cases(args.quick) if not args.only or args.only in c[0]]
+    chosen = [c for c in cases(args.quick, args.fixed_wing_blocks)
+              if not args.only or args.only in c[0]]
     warmed = set()
     for name, terrain, kw, urban in chosen:   # numba compilation and imports, per vehicle
         kind = type(kw.get("vehicle", Multirotor())).__name__
