@@ -1362,24 +1362,43 @@ def fixed_wing_leg_keep_out(terrain: Terrain, vehicle: FixedWing, limits: Limits
 def safe_take_off_heading_rad(home_xy_m, climb_to_agl_m: float, preferred_rad: float,
                               ko: KeepOut, vehicle: FixedWing) -> float:
     """A fixed wing's launch heading whose straight-ahead climb (at v_ver / v, to
-    ``climb_to_agl_m``, then one turn radius more) clears every no-fly zone and obstacle:
-    the preferred heading if it does, else the nearest one in steps of
-    :data:`LAUNCH_HEADING_STEP_DEG` (fine enough for a gap between two buildings; the preferred
-    one if none does: the path certificate then says so)."""
+    ``climb_to_agl_m``, then one turn radius more) clears every no-fly zone and obstacle,
+    and whose turn at the top of the climb back onto the landing glide (the shortest Dubins
+    turn onto the reverse heading through the same point, as its waypoints are written: see
+    ``tours.fixedwing.planners.with_landing``) clears every no-fly zone: the preferred heading
+    if it does, else the nearest one in steps of :data:`LAUNCH_HEADING_STEP_DEG` (fine enough
+    for a gap between two buildings); if none has both, the nearest whose climb is clear
+    (the repair and the path certificate then judge the turn); the preferred one if none."""
+    from ..tours.fixedwing.dubins import path_waypoints
+
     hx, hy = home_xy_m
     g0 = float(ko.ground_amsl(hx, hy))
     run = climb_to_agl_m * vehicle.speed_m_s / vehicle.v_ver_m_s
+    rho = vehicle.min_turn_radius_m
     half = int(round(180.0 / LAUNCH_HEADING_STEP_DEG))
+
+    def turn_clear(top, h) -> bool:
+        if ko.no_fly_tree is None:
+            return True
+        q0 = (float(top[0]), float(top[1]), h)
+        sh, _ = path_waypoints(q0, (q0[0], q0[1], h + math.pi), rho)
+        chain = [top, *(np.array([x, y, top[2]]) for x, y in sh), top]
+        return _clear_of_no_fly(chain, ko)
+
+    climb_only = None
     for step in range(0, half + 1):
         for sign in ((1,) if step in (0, half) else (1, -1)):
             h = preferred_rad + sign * math.radians(LAUNCH_HEADING_STEP_DEG * step)
             u = np.array([math.cos(h), math.sin(h)])
             a = np.array([hx, hy, g0])
             top = np.array([hx + u[0] * run, hy + u[1] * run, g0 + climb_to_agl_m])
-            on = top + np.array([*(u * vehicle.min_turn_radius_m), 0.0])
+            on = top + np.array([*(u * rho), 0.0])
             if _climb_line_block(a, top, ko) is None and not check_leg(top, on, ko).blocked:
-                return h
-    return preferred_rad
+                if turn_clear(top, h):
+                    return h
+                if climb_only is None:
+                    climb_only = h
+    return preferred_rad if climb_only is None else climb_only
 
 
 def repair_fleet(fleet_plan: FleetPlan, terrain: Terrain, vehicle: Vehicle,
