@@ -156,3 +156,35 @@ def test_fixed_wing_survey_with_a_no_fly_zone_certifies_without_a_detour():
     assert all(not (tr.path_repair or {}).get("detours") for tr in safe.tours)
     time_of = lambda p: sum(tr.time_s for tr in p.tours)   # noqa: E731
     assert time_of(safe) <= 1.10 * time_of(plain)
+
+
+def test_launch_heading_keeps_the_landing_turn_clear_of_a_no_fly_zone():
+    """A small zone put on the turn that the preferred launch heading would fly at the top of
+    its climb (onto the landing glide): the heading chosen instead keeps that turn's written
+    legs w + margin clear of it (shapely), and its climb clear too."""
+    from plan_survey.mission.safety.repair import KeepOut, safe_take_off_heading_rad
+    from plan_survey.terrain.frame import LocalFrame
+    from plan_survey.terrain.model import Terrain
+
+    v, lim = FixedWing(), Limits()
+    climb_agl = 40.0
+    run = climb_agl * v.speed_m_s / v.v_ver_m_s
+    top0 = (run, 0.0, 0.0)                                    # preferred heading 0: east
+    sh, _ = dubins.path_waypoints(top0, (run, 0.0, math.pi), v.min_turn_radius_m)
+    c = sh[len(sh) // 2]                                      # the far side of the turn
+    zone = box(c[0] - 5, c[1] - 5, c[0] + 5, c[1] + 5)
+    frame = LocalFrame.for_lonlat_bounds(150.31, -33.71, 150.31, -33.71)
+    t = Terrain(source="launch", frame=frame, areas=[box(-50, -50, 50, 50)],
+                home_xy_m=(0.0, 0.0), obstacles=(), no_fly=(zone,))
+    ko = KeepOut.build(t, v, lim)
+    ahead0 = shapely.LineString([(0.0, 0.0), (run + v.min_turn_radius_m, 0.0)])
+    assert shapely.distance(ahead0, zone) > ko.w_m + ko.margin_m + 1.0   # only the turn meets it
+    h = safe_take_off_heading_rad((0.0, 0.0), climb_agl, 0.0, ko, v)
+    assert h != 0.0
+    top = np.array([run * math.cos(h), run * math.sin(h)])
+    sh, _ = dubins.path_waypoints((*top, h), (*top, h + math.pi), v.min_turn_radius_m)
+    turn = shapely.LineString(np.vstack([top, sh, top]))
+    assert shapely.distance(turn, zone) >= ko.w_m + ko.margin_m
+    climb = shapely.LineString([(0.0, 0.0), top + v.min_turn_radius_m *
+                                np.array([math.cos(h), math.sin(h)])])
+    assert shapely.distance(climb, zone) >= ko.w_m + ko.margin_m
