@@ -26,8 +26,12 @@ planner's path's. A fixed wing's detours are timed as length over airspeed.
 
 A fixed wing cannot climb on the spot: its blocked legs are repaired by raising the altitude
 profile of the waypoints around them within the climb gradient v_ver/v (never above Z_max);
-a fixed-wing leg into a no-fly zone is not repaired (a Dubins detour is future work) and
-leaves the tour INFEASIBLE, which the pipeline reports (exit 3) rather than writes.
+a fixed-wing leg into a no-fly zone gets a Dubins detour around the zone
+(:func:`_dubins_detour`, then a circle about it, :func:`_circle_detour`) or new pass headings
+at the vantage points either side (:func:`_reheaded_detour`), each checked leg by leg; when
+none clears, the tour is INFEASIBLE, which the pipeline reports (exit 3) rather than writes.
+(The DTSPN search already avoids most such legs: fixed-wing planners get the keep-out,
+:mod:`..tours.fixedwing.keep_out`, when no-fly zones exist.)
 
 Margins: the sampling step is at most :data:`SAMPLE_STEP_M` = the margin, so any corridor
 point is within margin/2 of a checked sample; the planner therefore never relies on the
