@@ -59,6 +59,12 @@ DP_SUBSTEPS = 12
 DP_CONFIGS = 6
 #: starting sets carried through moves, repair and prune (the fewest after them wins)
 FINISH_CANDIDATES = 6
+#: the fast strip counts' bracket (:mod:`._rect_kernels`): strips and intervals thinned and
+#: thickened by this times the region's coordinate scale (max |coordinate|, at least 1 m)
+BRACKET_REL = 1e-9
+#: the lattice search's bracket: rectangles shrunk and grown by this (relative) around the
+#: planning ones; GEOS decides only the rectangles between the two
+MEET_BRACKET = 1e-7
 
 
 def _rotated(region, yaw_deg: float, swap: bool):
@@ -160,13 +166,60 @@ def _strip_counts(r, along: float, lo, hi) -> tuple[np.ndarray, list]:
     return counts, starts
 
 
+def _edges(r) -> tuple:
+    """(x0, y0, x1, y1, scale): the edges of every ring of polygon(s) ``r`` as arrays, and
+    its coordinate scale (max |coordinate|, at least 1 m)."""
+    rings = shapely.get_rings(shapely.get_parts(r))
+    c, idx = shapely.get_coordinates(rings, return_index=True)
+    same = idx[1:] == idx[:-1]
+    p, q = c[:-1][same], c[1:][same]
+    scale = max(1.0, float(np.abs(c).max())) if len(c) else 1.0
+    return (np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
+            np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1]), scale)
+
+
+def _strip_counts_fast(r, edges, along: float, lo, hi) -> np.ndarray:
+    """The counts of :func:`_strip_counts` (GEOS), without GEOS where the kernel's bracket
+    decides them: a strip whose thinner and thicker versions get the same greedy count has
+    that count (the count is monotone in the covered set); GEOS counts the others."""
+    from ._rect_kernels import strip_count_bracket
+    lo = np.ascontiguousarray(lo, float)
+    hi = np.ascontiguousarray(hi, float)
+    ex0, ey0, ex1, ey1, scale = edges
+    thin, thick = strip_count_bracket(ex0, ey0, ex1, ey1, lo, hi, float(along),
+                                      BRACKET_REL * scale)
+    counts = thin.astype(np.intp)
+    undecided = np.flatnonzero(thin != thick)
+    if len(undecided):
+        counts[undecided] = _strip_counts(r, along, lo[undecided], hi[undecided])[0]
+    return counts
+
+
+def _offset_counts(r, along: float, pitch: float, offsets) -> list[int]:
+    """Point counts of :func:`strip_cover` on the rotated region ``r`` at each strip offset
+    (one kernel call for all of them)."""
+    _, ymin, _, ymax = r.bounds
+    ys_all, which = [], []
+    for m, offset in enumerate(offsets):
+        k0 = math.floor((ymin - offset) / pitch + 0.5)
+        k1 = math.ceil((ymax - offset) / pitch - 0.5)
+        ys = offset + pitch * np.arange(k0, k1 + 1)
+        ys_all.append(ys)
+        which.append(np.full(len(ys), m))
+    ys, which = np.concatenate(ys_all), np.concatenate(which)
+    counts = _strip_counts_fast(r, _edges(r), along, ys - pitch / 2, ys + pitch / 2)
+    return [int(c) for c in np.bincount(which, weights=counts, minlength=len(offsets))]
+
+
 def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: bool, *,
-                   sub: int = DP_SUBSTEPS) -> np.ndarray:
+                   sub: int = DP_SUBSTEPS, exact: bool = False) -> np.ndarray:
     """A strip cover with the strip boundaries chosen too: boundaries on a grid of
     pitch/``sub`` from the area's lowest point, each strip at most one pitch high (its
     rectangles, one footprint high, cover it), the partition minimising the sum of the
     strips' greedy counts by dynamic programming (optimal over such partitions, so never
-    worse than a fixed-pitch strip cover whose offset is on the grid)."""
+    worse than a fixed-pitch strip cover whose offset is on the grid). The strips' counts
+    come from :func:`_strip_counts_fast` (the same numbers as GEOS's) unless ``exact``; the
+    chosen strips' segments from GEOS."""
     w, h = camera.stitch_footprint_size_m(alt_m)
     pu, pv = w * (1.0 - 3 * PLAN_SHRINK), h * (1.0 - 3 * PLAN_SHRINK)
     along, pitch = (pv, pu) if swap else (pu, pv)
@@ -178,7 +231,11 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
     ii, kk = np.meshgrid(np.arange(n), np.arange(1, sub + 1), indexing="ij")
     jj = np.minimum(ii + kk, n)
     pair = np.unique(np.column_stack([ii.ravel(), jj.ravel()]), axis=0)
-    counts, starts = _strip_counts(r, along, ys[pair[:, 0]], ys[pair[:, 1]])
+    lo, hi = ys[pair[:, 0]], ys[pair[:, 1]]
+    if exact:
+        counts, starts = _strip_counts(r, along, lo, hi)
+    else:
+        counts, starts = _strip_counts_fast(r, _edges(r), along, lo, hi), None
     cost = {(int(a), int(b)): (int(c), k) for k, ((a, b), c) in enumerate(zip(pair, counts))}
     best = np.full(n + 1, np.iinfo(np.int64).max, np.int64)
     prev = np.full(n + 1, -1, np.intp)
@@ -188,56 +245,84 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
             c = best[i] + cost[(i, j)][0]
             if c < best[j]:
                 best[j], prev[j] = c, i
-    cu, cv = [], []
+    path = []
     j = n
     while j > 0:
         i = int(prev[j])
-        k = cost[(i, j)][1]
+        path.append((i, j, cost[(i, j)][1]))
+        j = i
+    if starts is None:      # the chosen strips' segments, from GEOS
+        ks = np.array([k for _, _, k in path], np.intp)
+        c_geos, st_geos = _strip_counts(r, along, lo[ks], hi[ks])
+        if not np.array_equal(c_geos, counts[ks]):     # never seen: the bracket's premise
+            return dp_strip_cover(region, camera, alt_m, yaw_deg, swap, sub=sub, exact=True)
+        starts = dict(zip(ks.tolist(), st_geos))
+    cu, cv = [], []
+    for i, j, k in path:
         for st in starts[k]:
             cu.append(st + along / 2)
             cv.append(0.5 * (ys[i] + ys[j]))
-        j = i
     return _strip_frame_to_local(cu, cv, swap, yaw_deg)
 
 
 def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int = 0,
-                  offsets: int = STRIP_OFFSETS) -> tuple[np.ndarray, float, list]:
-    """(points, yaw, [(yaw, count), ...]): the fewest-rectangle strip cover over the yaws,
-    both strip directions and the strip offsets (aligned with the area's extent, centred,
-    and ``offsets`` random)."""
+                  offsets: int = STRIP_OFFSETS, exact: bool = False
+                  ) -> tuple[np.ndarray, float, list, list]:
+    """(points, yaw, [(yaw, count), ...], ranked): the fewest-rectangle strip cover over the
+    yaws, both strip directions and the strip offsets (aligned with the area's extent,
+    centred, and ``offsets`` random); ``ranked``: the best :data:`FINISH_CANDIDATES`
+    covers found, (points, yaw), fewest first (ties: the first found).
+
+    The fixed-pitch covers are counted by :func:`_offset_counts` (the counts GEOS would give,
+    see :func:`_strip_counts_fast`) and only the ranked ones built (:func:`strip_cover`);
+    ``exact`` builds every one with GEOS (the reference; also the fallback should a built
+    cover's count disagree)."""
     rng = np.random.default_rng(seed)
     w, h = camera.stitch_footprint_size_m(alt_m)
-    best, best_yaw, tried = None, None, []
-    found = []          # (count, yaw, swap, points)
+    tried = []
+    found = []          # (count, yaw, swap, offset, points or None)
     for yaw in yaws_deg:
         for swap in (False, True):
             pitch = (w if swap else h) * (1.0 - 3 * PLAN_SHRINK)
-            _, ymin, _, ymax = _rotated(region, yaw, swap).bounds
+            along = (h if swap else w) * (1.0 - 3 * PLAN_SHRINK)
+            r = _rotated(region, yaw, swap)
+            _, ymin, _, ymax = r.bounds
             span = ymax - ymin
             cand = [ymin + pitch / 2,
                     ymin + pitch / 2 - (math.ceil(span / pitch) * pitch - span) / 2]
             cand += list(ymin + rng.uniform(0.0, pitch, offsets))
-            for off in cand:
-                pts = strip_cover(region, camera, alt_m, yaw, off, swap)
-                tried.append((float(yaw), len(pts)))
-                found.append((len(pts), float(yaw), swap, pts))
+            if exact:
+                built = [strip_cover(region, camera, alt_m, yaw, off, swap) for off in cand]
+                counts = [len(p) for p in built]
+            else:
+                built, counts = [None] * len(cand), _offset_counts(r, along, pitch, cand)
+            for off, cnt, pts in zip(cand, counts, built):
+                tried.append((float(yaw), cnt))
+                found.append((cnt, float(yaw), swap, off, pts))
                 if len(found) > 256:      # keep the memory bounded on large areas
                     found.sort(key=lambda f: f[0])
                     del found[64:]
     found.sort(key=lambda f: f[0])
     configs = []
-    for _, yaw, swap, _ in found:
+    for _, yaw, swap, _, _ in found:
         if (yaw, swap) not in configs:
             configs.append((yaw, swap))
         if len(configs) >= DP_CONFIGS:
             break
     for yaw, swap in configs:
-        pts = dp_strip_cover(region, camera, alt_m, yaw, swap)
+        pts = dp_strip_cover(region, camera, alt_m, yaw, swap, exact=exact)
         tried.append((yaw, len(pts)))
-        found.append((len(pts), yaw, swap, pts))
+        found.append((len(pts), yaw, swap, None, pts))
     found.sort(key=lambda f: f[0])
-    best, best_yaw = found[0][3], found[0][1]
-    return best, best_yaw, tried, [(f[3], f[1]) for f in found]
+    ranked = []
+    for cnt, yaw, swap, off, pts in found[:FINISH_CANDIDATES]:
+        if pts is None:
+            pts = strip_cover(region, camera, alt_m, yaw, off, swap)
+            if len(pts) != cnt:         # never seen: the bracket's premise failed
+                return search_strips(region, camera, alt_m, yaws_deg, seed=seed,
+                                     offsets=offsets, exact=True)
+        ranked.append((pts, yaw))
+    return ranked[0][0], ranked[0][1], tried, ranked
 
 
 def lattice_points(region, spacing_across_m: float, spacing_along_m: float, yaw_deg: float,
@@ -259,13 +344,29 @@ def lattice_points(region, spacing_across_m: float, spacing_along_m: float, yaw_
     return np.outer(uu, right) + np.outer(vv, fwd)
 
 
-def _meeting(region, pts, alt, yaw, camera) -> np.ndarray:
-    rects = rectangles(pts, np.full(len(pts), alt), np.full(len(pts), yaw), camera, PLAN_SHRINK)
-    hit = shapely.intersects(rects, region)
-    keep = np.flatnonzero(hit)
-    if len(keep):   # touching along an edge only: no share of the area
-        share = shapely.area(shapely.intersection(rects[keep], region))
-        keep = keep[share > 0.0]
+def _meeting(region, pts, alt, yaw, camera, *, exact: bool = False) -> np.ndarray:
+    """The points whose planning rectangle meets the region in a positive area. A rectangle
+    whose slightly shrunk copy (:data:`MEET_BRACKET`) meets the region does (the shrunk copy
+    lies in the rectangle's interior, the region is the closure of its interior); one whose
+    grown copy does not meet it does not; GEOS decides the rest (all of them if ``exact``)."""
+    n = len(pts)
+    rects = rectangles(pts, np.full(n, alt), np.full(n, yaw), camera, PLAN_SHRINK)
+    if exact:
+        todo = np.arange(n)
+        keep = np.zeros(n, bool)
+    else:
+        inner = rectangles(pts, np.full(n, alt), np.full(n, yaw), camera,
+                           PLAN_SHRINK + MEET_BRACKET)
+        outer = rectangles(pts, np.full(n, alt), np.full(n, yaw), camera,
+                           PLAN_SHRINK - MEET_BRACKET)
+        shapely.prepare(region)
+        keep = shapely.intersects(region, inner)
+        todo = np.flatnonzero(shapely.intersects(region, outer) & ~keep)
+    if len(todo):
+        hit = todo[shapely.intersects(rects[todo], region)]
+        if len(hit):   # touching along an edge only: no share of the area
+            share = shapely.area(shapely.intersection(rects[hit], region))
+            keep[hit[share > 0.0]] = True
     return pts[keep]
 
 
