@@ -123,3 +123,93 @@ def strip_count_bracket(ex0, ey0, ex1, ey1, lo, hi, length, eps):
         b = work[:n, 1] + eps
         thick[k] = greedy_count(a, b, length)
     return thin, thick
+
+
+@njit(cache=True)
+def _meets(work, n, x0, x1, grow):
+    """Whether [x0 − grow, x1 + grow] meets one of the n intervals in ``work`` grown by
+    ``grow`` (grow < 0: shrunk, and the overlap must be of positive length)."""
+    for i in range(n):
+        p, q = work[i, 0] - grow, work[i, 1] + grow
+        if grow < 0.0:
+            if p < q and max(p, x0 - grow) < min(q, x1 + grow):
+                return True
+        elif p <= x1 + grow and q >= x0 - grow:
+            return True
+    return False
+
+
+@njit(cache=True)
+def meet_bracket(ex0, ey0, ex1, ey1, uu, vv, a, b, eps):
+    """Per box [u − a, u + a] × [v − b, v + b] (the strips' frame): 1 if the box shrunk by
+    ``eps`` meets the region (the box's interior then meets the region's: a positive-area
+    share), 0 if the box grown by ``eps`` misses it, −1 if neither is sure. Boxes of one row
+    (equal v, consecutive) share the row's projections."""
+    ne = ex0.shape[0]
+    thin = np.empty((2 * ne + 2, 2))
+    thick = np.empty((2 * ne + 2, 2))
+    xs = np.empty(ne + 1)
+    out = np.empty(uu.shape[0], np.int8)
+    v_row = math.nan
+    n_thin = n_thick = 0
+    for k in range(uu.shape[0]):
+        if vv[k] != v_row:
+            v_row = vv[k]
+            n_thin = _projection(ex0, ey0, ex1, ey1, v_row - b + eps, v_row + b - eps, thin,
+                                 xs)
+            n_thick = _projection(ex0, ey0, ex1, ey1, v_row - b - eps, v_row + b + eps,
+                                  thick, xs)
+        if _meets(thin, n_thin, uu[k] - a, uu[k] + a, -eps):
+            out[k] = 1
+        elif not _meets(thick, n_thick, uu[k] - a, uu[k] + a, eps):
+            out[k] = 0
+        else:
+            out[k] = -1
+    return out
+
+
+@njit(cache=True)
+def uncovered_witness(ex0, ey0, ex1, ey1, cu, cv, a, b, k, near, eps):
+    """Whether box k ([cu_k ± a] × [cv_k ± b], the strips' frame) has a piece of its share
+    of the region that none of the boxes ``near`` covers, shown by a point: a cell of box k
+    (cut at the neighbours' sides) inside none of them whose copy shrunk by ``eps`` meets the
+    region. True proves the share minus the neighbours has positive area; False proves
+    nothing."""
+    x0, x1, y0, y1 = cu[k] - a, cu[k] + a, cv[k] - b, cv[k] + b
+    xb = [x0, x1]
+    yb = [y0, y1]
+    for j in near:
+        for x in (cu[j] - a, cu[j] + a):
+            if x0 < x < x1:
+                xb.append(x)
+        for y in (cv[j] - b, cv[j] + b):
+            if y0 < y < y1:
+                yb.append(y)
+    xs_ = np.sort(np.array(xb))
+    ys_ = np.sort(np.array(yb))
+    ne = ex0.shape[0]
+    work = np.empty((2 * ne + 2, 2))
+    xs = np.empty(ne + 1)
+    for m in range(ys_.shape[0] - 1):
+        ya, yz = ys_[m], ys_[m + 1]
+        if yz - ya <= 2.0 * eps:
+            continue
+        yc = 0.5 * (ya + yz)
+        n = -1
+        for i in range(xs_.shape[0] - 1):
+            xa, xz = xs_[i], xs_[i + 1]
+            if xz - xa <= 2.0 * eps:
+                continue
+            xc = 0.5 * (xa + xz)
+            covered = False
+            for j in near:
+                if abs(xc - cu[j]) <= a and abs(yc - cv[j]) <= b:
+                    covered = True
+                    break
+            if covered:
+                continue
+            if n < 0:
+                n = _projection(ex0, ey0, ex1, ey1, ya + eps, yz - eps, work, xs)
+            if _meets(work, n, xa, xz, -eps):
+                return True
+    return False

@@ -44,7 +44,7 @@ from shapely.ops import nearest_points, unary_union
 from ...models import Camera, Limits
 from ...terrain.checks import allowed_positions
 from ...terrain.model import Terrain
-from ..coverage.rect import rectangles
+from ..coverage.rect import rectangle_corners_m, rectangles
 from ..types import PlannerStatus, VantageSet
 
 PLAN_SHRINK = 1e-6
@@ -62,9 +62,6 @@ FINISH_CANDIDATES = 6
 #: the fast strip counts' bracket (:mod:`._rect_kernels`): strips and intervals thinned and
 #: thickened by this times the region's coordinate scale (max |coordinate|, at least 1 m)
 BRACKET_REL = 1e-9
-#: the lattice search's bracket: rectangles shrunk and grown by this (relative) around the
-#: planning ones; GEOS decides only the rectangles between the two
-MEET_BRACKET = 1e-7
 
 
 def _rotated(region, yaw_deg: float, swap: bool):
@@ -329,6 +326,14 @@ def lattice_points(region, spacing_across_m: float, spacing_along_m: float, yaw_
                    u0: float, v0: float) -> np.ndarray:
     """Points of the rectangular lattice (axes: across and along the yaw) with offset
     (u0, v0) in the rotated frame, covering the region's bounding box with one row spare."""
+    uu, vv, right, fwd = _lattice_uv(region, spacing_across_m, spacing_along_m, yaw_deg, u0,
+                                     v0)
+    return np.outer(uu, right) + np.outer(vv, fwd)
+
+
+def _lattice_uv(region, spacing_across_m, spacing_along_m, yaw_deg, u0, v0):
+    """:func:`lattice_points` in the rotated frame: (u, v, right, fwd), rows of equal v
+    consecutive."""
     psi = math.radians(yaw_deg)
     right = np.array([math.cos(psi), -math.sin(psi)])
     fwd = np.array([math.sin(psi), math.cos(psi)])
@@ -341,31 +346,37 @@ def lattice_points(region, spacing_across_m: float, spacing_along_m: float, yaw_
     ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1))
     uu = u0 + ii.ravel() * spacing_across_m
     vv = v0 + jj.ravel() * spacing_along_m
-    return np.outer(uu, right) + np.outer(vv, fwd)
+    return uu, vv, right, fwd
 
 
-def _meeting(region, pts, alt, yaw, camera, *, exact: bool = False) -> np.ndarray:
-    """The points whose planning rectangle meets the region in a positive area. A rectangle
-    whose slightly shrunk copy (:data:`MEET_BRACKET`) meets the region does (the shrunk copy
+def _meeting(region, pts, alt, yaw, camera, *, uv=None, edges=None) -> np.ndarray:
+    """The points whose planning rectangle meets the region in a positive area (GEOS's
+    intersection area > 0). With ``uv`` (the points in the rotated frame, rows of equal v
+    consecutive) and ``edges`` (:func:`_edges` of the region rotated to the yaw), the kernel
+    decides first: a rectangle whose copy shrunk by a hair meets the region does (the copy
     lies in the rectangle's interior, the region is the closure of its interior); one whose
-    grown copy does not meet it does not; GEOS decides the rest (all of them if ``exact``)."""
+    grown copy misses it does not; GEOS decides the rest."""
     n = len(pts)
-    rects = rectangles(pts, np.full(n, alt), np.full(n, yaw), camera, PLAN_SHRINK)
-    if exact:
+    corners = rectangle_corners_m(pts, np.full(n, alt), np.full(n, yaw), camera, PLAN_SHRINK)
+    if uv is None:
         todo = np.arange(n)
         keep = np.zeros(n, bool)
     else:
-        inner = rectangles(pts, np.full(n, alt), np.full(n, yaw), camera,
-                           PLAN_SHRINK + MEET_BRACKET)
-        outer = rectangles(pts, np.full(n, alt), np.full(n, yaw), camera,
-                           PLAN_SHRINK - MEET_BRACKET)
-        shapely.prepare(region)
-        keep = shapely.intersects(region, inner)
-        todo = np.flatnonzero(shapely.intersects(region, outer) & ~keep)
+        from ._rect_kernels import meet_bracket
+        w1, h1 = camera.stitch_footprint_size_m(1.0)
+        a = alt * w1 / 2.0 * (1.0 - PLAN_SHRINK)
+        b = alt * h1 / 2.0 * (1.0 - PLAN_SHRINK)
+        ex0, ey0, ex1, ey1, scale = edges
+        got = meet_bracket(ex0, ey0, ex1, ey1, np.ascontiguousarray(uv[0], float),
+                           np.ascontiguousarray(uv[1], float), float(a), float(b),
+                           BRACKET_REL * scale)
+        keep = got == 1
+        todo = np.flatnonzero(got < 0)
     if len(todo):
-        hit = todo[shapely.intersects(rects[todo], region)]
+        rects = shapely.polygons(corners[todo])
+        hit = todo[shapely.intersects(rects, region)]
         if len(hit):   # touching along an edge only: no share of the area
-            share = shapely.area(shapely.intersection(rects[hit], region))
+            share = shapely.area(shapely.intersection(shapely.polygons(corners[hit]), region))
             keep[hit[share > 0.0]] = True
     return pts[keep]
 
@@ -408,9 +419,11 @@ def search_lattice(region, camera: Camera, alt_m: float, yaws_deg, *, restarts: 
         offsets.append((u.min() + su / 2 - (math.ceil(span_u / su) * su - span_u) / 2,
                         v.min() + sv / 2 - (math.ceil(span_v / sv) * sv - span_v) / 2))
         offsets += [tuple(rng.uniform(0.0, 1.0, 2) * (su, sv)) for _ in range(restarts)]
+        edges = _edges(_rotated(region, yaw, False))
         for u0, v0 in offsets:
-            pts = _meeting(region, lattice_points(region, su, sv, yaw, u0, v0), alt_m, yaw,
-                           camera)
+            uu, vv, right, fwd = _lattice_uv(region, su, sv, yaw, u0, v0)
+            pts = _meeting(region, np.outer(uu, right) + np.outer(vv, fwd), alt_m, yaw,
+                           camera, uv=(uu, vv), edges=edges)
             tried.append((float(yaw), len(pts)))
             if best is None or len(pts) < len(best):
                 best, best_yaw = pts, float(yaw)
@@ -471,9 +484,22 @@ def _prune(region, pts, alt, yaw, camera) -> np.ndarray:
     order = np.argsort(shapely.area(shares), kind="stable")
     alive = np.ones(len(pts), bool)
     tree = shapely.STRtree(rects)
+    # the kernel's witness (a piece of the share no neighbour covers) keeps a rectangle
+    # without GEOS; GEOS decides the others
+    from ._rect_kernels import uncovered_witness
+    ex0, ey0, ex1, ey1, scale = _edges(_rotated(region, yaw, False))
+    psi = math.radians(yaw)
+    cu = np.ascontiguousarray(pts @ np.array([math.cos(psi), -math.sin(psi)]), float)
+    cv = np.ascontiguousarray(pts @ np.array([math.sin(psi), math.cos(psi)]), float)
+    w1, h1 = camera.stitch_footprint_size_m(1.0)
+    a = float(alt * w1 / 2.0 * (1.0 - PLAN_SHRINK))
+    b = float(alt * h1 / 2.0 * (1.0 - PLAN_SHRINK))
     for k in order:
         near = [j for j in tree.query(rects[k]) if j != k and alive[j]]
         if not near:
+            continue
+        if uncovered_witness(ex0, ey0, ex1, ey1, cu, cv, a, b, int(k),
+                             np.array(near, np.int64), BRACKET_REL * scale):
             continue
         if shares[k].difference(unary_union(rects[near])).area <= 0.0:
             alive[k] = False
