@@ -133,17 +133,18 @@ def greedy_count(a, b, n, length, grow):
 
 
 @njit(cache=True)
-def strip_count_bracket(ex0, ey0, ex1, ey1, lo, hi, length, eps):
-    """(thin, thick): per strip k, the greedy cover count of the projection of region ∩
-    [lo_k + eps, hi_k − eps] with each interval shrunk by eps at both ends, and of region ∩
-    [lo_k − eps, hi_k + eps] with each interval grown by eps."""
-    ne = ex0.shape[0]
+def strip_count_bracket(tx0, ty0, tx1, ty1, ex0, ey0, ex1, ey1, lo, hi, length, eps):
+    """(thin, thick): per strip k, the greedy cover count of the projection of the eroded
+    region (edges t…) ∩ [lo_k + eps, hi_k − eps] with each interval shrunk by eps at both
+    ends, and of the region (edges e…) ∩ [lo_k − eps, hi_k + eps] with each interval grown
+    by eps."""
+    ne = max(ex0.shape[0], tx0.shape[0])
     pa, pb = np.empty(2 * ne + 2), np.empty(2 * ne + 2)
     xs, tmp = np.empty(ne + 1), np.empty(ne + 1)
     thin = np.zeros(lo.shape[0], np.int64)
     thick = np.zeros(lo.shape[0], np.int64)
     for k in range(lo.shape[0]):
-        n = _projection(ex0, ey0, ex1, ey1, lo[k] + eps, hi[k] - eps, pa, pb, xs, tmp)
+        n = _projection(tx0, ty0, tx1, ty1, lo[k] + eps, hi[k] - eps, pa, pb, xs, tmp)
         thin[k] = greedy_count(pa, pb, n, length, -eps)
         n = _projection(ex0, ey0, ex1, ey1, lo[k] - eps, hi[k] + eps, pa, pb, xs, tmp)
         thick[k] = greedy_count(pa, pb, n, length, eps)
@@ -165,12 +166,13 @@ def _meets(pa, pb, n, x0, x1, grow):
 
 
 @njit(cache=True)
-def meet_bracket(ex0, ey0, ex1, ey1, uu, vv, a, b, eps):
+def meet_bracket(tx0, ty0, tx1, ty1, ex0, ey0, ex1, ey1, uu, vv, a, b, eps):
     """Per box [u − a, u + a] × [v − b, v + b] (the strips' frame): 1 if the box shrunk by
-    ``eps`` meets the region (the box's interior then meets the region's: a positive-area
-    share), 0 if the box grown by ``eps`` misses it, −1 if neither is sure. Boxes of one row
-    (equal v, consecutive) share the row's projections."""
-    ne = ex0.shape[0]
+    ``eps`` meets the eroded region (edges t…: the box and the region then share a disc, a
+    positive area GEOS sees), 0 if the box grown by ``eps`` misses the region (edges e…),
+    −1 if neither is sure. Boxes of one row (equal v, consecutive) share the row's
+    projections."""
+    ne = max(ex0.shape[0], tx0.shape[0])
     ta, tb = np.empty(2 * ne + 2), np.empty(2 * ne + 2)
     ga, gb = np.empty(2 * ne + 2), np.empty(2 * ne + 2)
     xs, tmp = np.empty(ne + 1), np.empty(ne + 1)
@@ -180,7 +182,7 @@ def meet_bracket(ex0, ey0, ex1, ey1, uu, vv, a, b, eps):
     for k in range(uu.shape[0]):
         if vv[k] != v_row:
             v_row = vv[k]
-            n_thin = _projection(ex0, ey0, ex1, ey1, v_row - b + eps, v_row + b - eps, ta, tb,
+            n_thin = _projection(tx0, ty0, tx1, ty1, v_row - b + eps, v_row + b - eps, ta, tb,
                                  xs, tmp)
             n_thick = _projection(ex0, ey0, ex1, ey1, v_row - b - eps, v_row + b + eps, ga,
                                   gb, xs, tmp)
@@ -198,8 +200,8 @@ def uncovered_witness(ex0, ey0, ex1, ey1, cu, cv, a, b, k, near, eps):
     """Whether box k ([cu_k ± a] × [cv_k ± b], the strips' frame) has a piece of its share
     of the region that none of the boxes ``near`` covers, shown by a point: a cell of box k
     (cut at the neighbours' sides) inside none of them whose copy shrunk by ``eps`` meets the
-    region. True proves the share minus the neighbours has positive area; False proves
-    nothing."""
+    *eroded* region (edges e…). True proves the share minus the neighbours holds a disc, a
+    positive area GEOS sees; False proves nothing."""
     x0, x1, y0, y1 = cu[k] - a, cu[k] + a, cv[k] - b, cv[k] + b
     nn = near.shape[0]
     gx, gy = np.empty(2 * nn + 2), np.empty(2 * nn + 2)

@@ -34,6 +34,7 @@ whole set (written into each vantage waypoint's NAV_WAYPOINT param4). With overl
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -175,26 +176,46 @@ def _edges(r) -> tuple:
             np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1]), scale)
 
 
+@functools.lru_cache(maxsize=8)
+def _eroded_from_wkb(wkb: bytes):
+    g = shapely.from_wkb(wkb)
+    c = shapely.get_coordinates(g)
+    scale = max(1.0, float(np.abs(c).max())) if len(c) else 1.0
+    return g.buffer(-BRACKET_REL * scale)
+
+
+def _bracket_edges(region, yaw_deg: float, swap: bool) -> tuple:
+    """(r, edges): the region in the strips' frame (:func:`_rotated`) and the kernels' view
+    of it, (thick edges, thin edges, eps): the edges of r, the edges of r eroded by
+    :data:`BRACKET_REL` × the region's coordinate scale (a point of the eroded region has a
+    disc of that radius in the region, so a positive area there is one GEOS sees; slivers
+    thinner than GEOS's rounding are not), and the bracket's margin."""
+    r = _rotated(region, yaw_deg, swap)
+    thick = _edges(r)
+    thin = _edges(_rotated(_eroded_from_wkb(shapely.to_wkb(region)), yaw_deg, swap))
+    return r, (thick[:4], thin[:4], BRACKET_REL * thick[4])
+
+
 def _strip_counts_fast(r, edges, along: float, lo, hi) -> np.ndarray:
     """The counts of :func:`_strip_counts` (GEOS), without GEOS where the kernel's bracket
     decides them: a strip whose thinner and thicker versions get the same greedy count has
-    that count (the count is monotone in the covered set); GEOS counts the others."""
+    that count (the count is monotone in the covered set); GEOS counts the others.
+    ``edges``: :func:`_bracket_edges`."""
     from ._rect_kernels import strip_count_bracket
     lo = np.ascontiguousarray(lo, float)
     hi = np.ascontiguousarray(hi, float)
-    ex0, ey0, ex1, ey1, scale = edges
-    thin, thick = strip_count_bracket(ex0, ey0, ex1, ey1, lo, hi, float(along),
-                                      BRACKET_REL * scale)
-    counts = thin.astype(np.intp)
-    undecided = np.flatnonzero(thin != thick)
+    thick, thin, eps = edges
+    a, b = strip_count_bracket(*thin, *thick, lo, hi, float(along), eps)
+    counts = a.astype(np.intp)
+    undecided = np.flatnonzero(a != b)
     if len(undecided):
         counts[undecided] = _strip_counts(r, along, lo[undecided], hi[undecided])[0]
     return counts
 
 
-def _offset_counts(r, along: float, pitch: float, offsets) -> list[int]:
+def _offset_counts(r, edges, along: float, pitch: float, offsets) -> list[int]:
     """Point counts of :func:`strip_cover` on the rotated region ``r`` at each strip offset
-    (one kernel call for all of them)."""
+    (one kernel call for all of them); ``edges``: :func:`_bracket_edges`."""
     _, ymin, _, ymax = r.bounds
     ys_all, which = [], []
     for m, offset in enumerate(offsets):
@@ -204,23 +225,23 @@ def _offset_counts(r, along: float, pitch: float, offsets) -> list[int]:
         ys_all.append(ys)
         which.append(np.full(len(ys), m))
     ys, which = np.concatenate(ys_all), np.concatenate(which)
-    counts = _strip_counts_fast(r, _edges(r), along, ys - pitch / 2, ys + pitch / 2)
+    counts = _strip_counts_fast(r, edges, along, ys - pitch / 2, ys + pitch / 2)
     return [int(c) for c in np.bincount(which, weights=counts, minlength=len(offsets))]
 
 
 def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: bool, *,
-                   sub: int = DP_SUBSTEPS, exact: bool = False) -> np.ndarray:
+                   sub: int = DP_SUBSTEPS, geos_only: bool = False) -> np.ndarray:
     """A strip cover with the strip boundaries chosen too: boundaries on a grid of
     pitch/``sub`` from the area's lowest point, each strip at most one pitch high (its
     rectangles, one footprint high, cover it), the partition minimising the sum of the
     strips' greedy counts by dynamic programming (optimal over such partitions, so never
     worse than a fixed-pitch strip cover whose offset is on the grid). The strips' counts
-    come from :func:`_strip_counts_fast` (the same numbers as GEOS's) unless ``exact``; the
+    come from :func:`_strip_counts_fast` (the same numbers as GEOS's) unless ``geos_only``; the
     chosen strips' segments from GEOS."""
     w, h = camera.stitch_footprint_size_m(alt_m)
     pu, pv = w * (1.0 - 3 * PLAN_SHRINK), h * (1.0 - 3 * PLAN_SHRINK)
     along, pitch = (pv, pu) if swap else (pu, pv)
-    r = _rotated(region, yaw_deg, swap)
+    r, edges = _bracket_edges(region, yaw_deg, swap)
     _, ymin, _, ymax = r.bounds
     dy = pitch / sub
     n = max(1, int(math.ceil((ymax - ymin) / dy - 1e-9)))
@@ -229,10 +250,10 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
     jj = np.minimum(ii + kk, n)
     pair = np.unique(np.column_stack([ii.ravel(), jj.ravel()]), axis=0)
     lo, hi = ys[pair[:, 0]], ys[pair[:, 1]]
-    if exact:
+    if geos_only:
         counts, starts = _strip_counts(r, along, lo, hi)
     else:
-        counts, starts = _strip_counts_fast(r, _edges(r), along, lo, hi), None
+        counts, starts = _strip_counts_fast(r, edges, along, lo, hi), None
     cost = {(int(a), int(b)): (int(c), k) for k, ((a, b), c) in enumerate(zip(pair, counts))}
     best = np.full(n + 1, np.iinfo(np.int64).max, np.int64)
     prev = np.full(n + 1, -1, np.intp)
@@ -252,7 +273,7 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
         ks = np.array([k for _, _, k in path], np.intp)
         c_geos, st_geos = _strip_counts(r, along, lo[ks], hi[ks])
         if not np.array_equal(c_geos, counts[ks]):     # never seen: the bracket's premise
-            return dp_strip_cover(region, camera, alt_m, yaw_deg, swap, sub=sub, exact=True)
+            return dp_strip_cover(region, camera, alt_m, yaw_deg, swap, sub=sub, geos_only=True)
         starts = dict(zip(ks.tolist(), st_geos))
     cu, cv = [], []
     for i, j, k in path:
@@ -263,7 +284,7 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
 
 
 def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int = 0,
-                  offsets: int = STRIP_OFFSETS, exact: bool = False
+                  offsets: int = STRIP_OFFSETS, geos_only: bool = False
                   ) -> tuple[np.ndarray, float, list, list]:
     """(points, yaw, [(yaw, count), ...], ranked): the fewest-rectangle strip cover over the
     yaws, both strip directions and the strip offsets (aligned with the area's extent,
@@ -272,7 +293,7 @@ def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int =
 
     The fixed-pitch covers are counted by :func:`_offset_counts` (the counts GEOS would give,
     see :func:`_strip_counts_fast`) and only the ranked ones built (:func:`strip_cover`);
-    ``exact`` builds every one with GEOS (the reference; also the fallback should a built
+    ``geos_only`` builds every one with GEOS (the reference; also the fallback should a built
     cover's count disagree)."""
     rng = np.random.default_rng(seed)
     w, h = camera.stitch_footprint_size_m(alt_m)
@@ -282,17 +303,17 @@ def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int =
         for swap in (False, True):
             pitch = (w if swap else h) * (1.0 - 3 * PLAN_SHRINK)
             along = (h if swap else w) * (1.0 - 3 * PLAN_SHRINK)
-            r = _rotated(region, yaw, swap)
+            r, edges = _bracket_edges(region, yaw, swap)
             _, ymin, _, ymax = r.bounds
             span = ymax - ymin
             cand = [ymin + pitch / 2,
                     ymin + pitch / 2 - (math.ceil(span / pitch) * pitch - span) / 2]
             cand += list(ymin + rng.uniform(0.0, pitch, offsets))
-            if exact:
+            if geos_only:
                 built = [strip_cover(region, camera, alt_m, yaw, off, swap) for off in cand]
                 counts = [len(p) for p in built]
             else:
-                built, counts = [None] * len(cand), _offset_counts(r, along, pitch, cand)
+                built, counts = [None] * len(cand), _offset_counts(r, edges, along, pitch, cand)
             for off, cnt, pts in zip(cand, counts, built):
                 tried.append((float(yaw), cnt))
                 found.append((cnt, float(yaw), swap, off, pts))
@@ -307,7 +328,7 @@ def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int =
         if len(configs) >= DP_CONFIGS:
             break
     for yaw, swap in configs:
-        pts = dp_strip_cover(region, camera, alt_m, yaw, swap, exact=exact)
+        pts = dp_strip_cover(region, camera, alt_m, yaw, swap, geos_only=geos_only)
         tried.append((yaw, len(pts)))
         found.append((len(pts), yaw, swap, None, pts))
     found.sort(key=lambda f: f[0])
@@ -317,7 +338,7 @@ def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int =
             pts = strip_cover(region, camera, alt_m, yaw, off, swap)
             if len(pts) != cnt:         # never seen: the bracket's premise failed
                 return search_strips(region, camera, alt_m, yaws_deg, seed=seed,
-                                     offsets=offsets, exact=True)
+                                     offsets=offsets, geos_only=True)
         ranked.append((pts, yaw))
     return ranked[0][0], ranked[0][1], tried, ranked
 
@@ -352,10 +373,10 @@ def _lattice_uv(region, spacing_across_m, spacing_along_m, yaw_deg, u0, v0):
 def _meeting(region, pts, alt, yaw, camera, *, uv=None, edges=None) -> np.ndarray:
     """The points whose planning rectangle meets the region in a positive area (GEOS's
     intersection area > 0). With ``uv`` (the points in the rotated frame, rows of equal v
-    consecutive) and ``edges`` (:func:`_edges` of the region rotated to the yaw), the kernel
+    consecutive) and ``edges`` (:func:`_bracket_edges` at the yaw), the kernel
     decides first: a rectangle whose copy shrunk by a hair meets the region does (the copy
-    lies in the rectangle's interior, the region is the closure of its interior); one whose
-    grown copy misses it does not; GEOS decides the rest."""
+    lies in the rectangle's interior) the eroded region does; one whose grown copy misses the
+    region does not; GEOS decides the rest."""
     n = len(pts)
     corners = rectangle_corners_m(pts, np.full(n, alt), np.full(n, yaw), camera, PLAN_SHRINK)
     if uv is None:
@@ -366,10 +387,9 @@ def _meeting(region, pts, alt, yaw, camera, *, uv=None, edges=None) -> np.ndarra
         w1, h1 = camera.stitch_footprint_size_m(1.0)
         a = alt * w1 / 2.0 * (1.0 - PLAN_SHRINK)
         b = alt * h1 / 2.0 * (1.0 - PLAN_SHRINK)
-        ex0, ey0, ex1, ey1, scale = edges
-        got = meet_bracket(ex0, ey0, ex1, ey1, np.ascontiguousarray(uv[0], float),
-                           np.ascontiguousarray(uv[1], float), float(a), float(b),
-                           BRACKET_REL * scale)
+        thick, thin, eps = edges
+        got = meet_bracket(*thin, *thick, np.ascontiguousarray(uv[0], float),
+                           np.ascontiguousarray(uv[1], float), float(a), float(b), eps)
         keep = got == 1
         todo = np.flatnonzero(got < 0)
     if len(todo):
@@ -400,8 +420,9 @@ def candidate_yaws_deg(region, count: int = 3) -> list[float]:
 
 
 def search_lattice(region, camera: Camera, alt_m: float, yaws_deg, *, restarts: int = 24,
-                   seed: int = 0) -> tuple[np.ndarray, float, list]:
-    """(points, yaw, [(yaw, count), ...]): the fewest lattice rectangles meeting the area."""
+                   seed: int = 0, geos_only: bool = False) -> tuple[np.ndarray, float, list]:
+    """(points, yaw, [(yaw, count), ...]): the fewest lattice rectangles meeting the area
+    (:func:`_meeting`; ``geos_only``: GEOS decides every rectangle)."""
     rng = np.random.default_rng(seed)
     w, h = camera.stitch_footprint_size_m(alt_m)
     # spacing a little below the planning rectangles: neighbours overlap (by 2e-6 of a side)
@@ -419,11 +440,11 @@ def search_lattice(region, camera: Camera, alt_m: float, yaws_deg, *, restarts: 
         offsets.append((u.min() + su / 2 - (math.ceil(span_u / su) * su - span_u) / 2,
                         v.min() + sv / 2 - (math.ceil(span_v / sv) * sv - span_v) / 2))
         offsets += [tuple(rng.uniform(0.0, 1.0, 2) * (su, sv)) for _ in range(restarts)]
-        edges = _edges(_rotated(region, yaw, False))
+        edges = _bracket_edges(region, yaw, False)[1]
         for u0, v0 in offsets:
             uu, vv, right, fwd = _lattice_uv(region, su, sv, yaw, u0, v0)
             pts = _meeting(region, np.outer(uu, right) + np.outer(vv, fwd), alt_m, yaw,
-                           camera, uv=(uu, vv), edges=edges)
+                           camera, uv=None if geos_only else (uu, vv), edges=edges)
             tried.append((float(yaw), len(pts)))
             if best is None or len(pts) < len(best):
                 best, best_yaw = pts, float(yaw)
@@ -478,7 +499,10 @@ def _move_keeping_share(p: np.ndarray, share, allowed, camera, alt, yaw) -> np.n
     return np.array([q.x, q.y])
 
 
-def _prune(region, pts, alt, yaw, camera) -> np.ndarray:
+def _prune(region, pts, alt, yaw, camera, *, geos_only: bool = False) -> np.ndarray:
+    """Drops every rectangle whose share of the region the others (still kept) see, smallest
+    share first; GEOS decides, after the kernel's witness has kept those it can (all by GEOS
+    if ``geos_only``)."""
     rects = rectangles(pts, np.full(len(pts), alt), np.full(len(pts), yaw), camera, PLAN_SHRINK)
     shares = shapely.intersection(rects, region)
     order = np.argsort(shapely.area(shares), kind="stable")
@@ -487,7 +511,7 @@ def _prune(region, pts, alt, yaw, camera) -> np.ndarray:
     # the kernel's witness (a piece of the share no neighbour covers) keeps a rectangle
     # without GEOS; GEOS decides the others
     from ._rect_kernels import uncovered_witness
-    ex0, ey0, ex1, ey1, scale = _edges(_rotated(region, yaw, False))
+    _, (_, thin, eps) = _bracket_edges(region, yaw, False)
     psi = math.radians(yaw)
     cu = np.ascontiguousarray(pts @ np.array([math.cos(psi), -math.sin(psi)]), float)
     cv = np.ascontiguousarray(pts @ np.array([math.sin(psi), math.cos(psi)]), float)
@@ -498,8 +522,8 @@ def _prune(region, pts, alt, yaw, camera) -> np.ndarray:
         near = [j for j in tree.query(rects[k]) if j != k and alive[j]]
         if not near:
             continue
-        if uncovered_witness(ex0, ey0, ex1, ey1, cu, cv, a, b, int(k),
-                             np.array(near, np.int64), BRACKET_REL * scale):
+        if not geos_only and uncovered_witness(*thin, cu, cv, a, b, int(k),
+                                           np.array(near, np.int64), eps):
             continue
         if shares[k].difference(unary_union(rects[near])).area <= 0.0:
             alive[k] = False
