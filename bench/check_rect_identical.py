@@ -73,6 +73,13 @@ def cases():
         Polygon([(251300, 6267200), (251350, 6267220), (251320, 6267260)])))
     skew = local_terrain(Polygon([(251000, 6267000), (251300, 6267040), (251260, 6267230),
                                   (251040, 6267180)]))
+    # a spike 1e-9 m wide along y = +200 (kept by GEOS as a sliver) and a notch touching
+    # the strips' grid lines exactly
+    spiked = local_terrain(Polygon([(251000, 6267000), (251228, 6267190), (251238, 6267200),
+                                    (251230, 6267200), (251265, 6267200.000000001),
+                                    (251300, 6267000)]))
+    notched = local_terrain(box(251000, 6267000, 251240, 6267180).difference(
+        box(251100, 6267000, 251140, 6267060)))
     two = local_terrain(box(251000, 6267000, 251200, 6267150),
                         Polygon([(251300, 6267050), (251500, 6267000), (251450, 6267200)]))
     return [
@@ -91,6 +98,9 @@ def cases():
         ("holed-35m-overlap", holed, ov2, Limits(altitude_m=35.0), None),
         ("skew-40m-yaw23", skew, cam, Limits(altitude_m=40.0), 23.0),
         ("two-parts-30m", two, cam, Limits(altitude_m=30.0), None),
+        ("spiked-30m", spiked, cam, Limits(altitude_m=30.0), None),
+        ("notched-30m-yaw0", notched, cam, Limits(altitude_m=30.0), 0.0),
+        ("notched-30m", notched, cam, Limits(altitude_m=30.0), None),
     ]
 
 

@@ -233,3 +233,19 @@ def test_fast_strip_search_is_the_geos_only_search(poly, yaw, alt, seed):
     for swap in (False, True):
         assert np.array_equal(rl.dp_strip_cover(poly, CAM, alt, yaw, swap),
                               rl.dp_strip_cover(poly, CAM, alt, yaw, swap, geos_only=True))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.integers(-6, 6), st.integers(-6, 6)), min_size=0, max_size=14),
+       st.sampled_from([0.5, 1.0, 2.0, 5.0, math.sqrt(2.0), math.nextafter(5.0, 0.0)]),
+       st.floats(0.25, 4.0))
+@example([(0, 0), (3, 4)], 5.0, 1.0)            # exactly at the distance: a pair
+@example([(0, 0), (3, 4)], math.nextafter(5.0, 0.0), 1.0)
+@example([(0, 0), (0, 0)], 0.5, 1.0)            # duplicates
+def test_pair_check_is_ckdtrees(raw, dist, scale):
+    """The generator's separation check against scipy's cKDTree.query_pairs, on grid points
+    (scaled) with distances exactly at the bound."""
+    from scipy.spatial import cKDTree
+    pts = np.array(raw, float).reshape(-1, 2) * scale
+    want = len(pts) > 1 and bool(len(cKDTree(pts).query_pairs(dist * scale)))
+    assert rl._any_pair_within(pts, dist * scale) == want

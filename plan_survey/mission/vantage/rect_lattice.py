@@ -558,6 +558,32 @@ def _finish(region, allowed, pts, alt, yaw, camera, max_repairs):
     return covered, pts, moved, kept_share, added
 
 
+def _any_pair_within(pts: np.ndarray, dist_m: float) -> bool:
+    """Whether two of the points (k, 2) are at most ``dist_m`` apart: squared distance
+    dx² + dy² ≤ dist_m², the test of scipy's ``cKDTree.query_pairs`` (numpy here: importing
+    scipy.spatial costs more than this check). Points sorted by x; lag by lag, only the pairs
+    whose dx² alone is within the bound stay (dx² grows with the lag)."""
+    n = len(pts)
+    if n < 2:
+        return False
+    r2 = dist_m * dist_m
+    order = np.argsort(pts[:, 0], kind="stable")
+    x, y = pts[order, 0], pts[order, 1]
+    i = np.arange(n)
+    lag = 1
+    while len(i):
+        i = i[i + lag < n]
+        j = i + lag
+        dx = x[i] - x[j]
+        near = dx * dx <= r2
+        i, j, dx = i[near], j[near], dx[near]
+        dy = y[i] - y[j]
+        if np.any(dx * dx + dy * dy <= r2):
+            return True
+        lag += 1
+    return False
+
+
 def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                              yaw_deg: float | None = None, seed: int = 0,
                              max_repairs: int = 200) -> VantageSet:
@@ -600,10 +626,7 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
         covered, pts, _, _, more = _finish(region, allowed, pts, alt, yaw, camera, max_repairs)
         moved += len(off)
         added += more
-    sep_ok = True
-    if len(pts) > 1:
-        from scipy.spatial import cKDTree
-        sep_ok = not len(cKDTree(pts).query_pairs(limits.separation_m))
+    sep_ok = not _any_pair_within(pts, limits.separation_m)
     status = (PlannerStatus.EXACT if covered and sep_ok else
               PlannerStatus.APPROXIMATE if covered else PlannerStatus.INFEASIBLE)
     n = len(pts)
