@@ -254,20 +254,23 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
         counts, starts = _strip_counts(r, along, lo, hi)
     else:
         counts, starts = _strip_counts_fast(r, edges, along, lo, hi), None
-    cost = {(int(a), int(b)): (int(c), k) for k, ((a, b), c) in enumerate(zip(pair, counts))}
+    # strip (i, j) is pair row which[i, j - i]; every j − i ≤ sub with j ≤ n is a pair
+    which = np.full((n, sub + 1), -1, np.intp)
+    which[pair[:, 0], pair[:, 1] - pair[:, 0]] = np.arange(len(pair))
+    cnt = np.asarray(counts, np.int64)
     best = np.full(n + 1, np.iinfo(np.int64).max, np.int64)
     prev = np.full(n + 1, -1, np.intp)
     best[0] = 0
     for j in range(1, n + 1):
-        for i in range(max(0, j - sub), j):
-            c = best[i] + cost[(i, j)][0]
-            if c < best[j]:
-                best[j], prev[j] = c, i
+        i = np.arange(max(0, j - sub), j)
+        c = best[i] + cnt[which[i, j - i]]
+        m = int(np.argmin(c))           # the first of the fewest, as a scan from the left
+        best[j], prev[j] = c[m], i[m]
     path = []
     j = n
     while j > 0:
         i = int(prev[j])
-        path.append((i, j, cost[(i, j)][1]))
+        path.append((i, j, int(which[i, j - i])))
         j = i
     if starts is None:      # the chosen strips' segments, from GEOS
         ks = np.array([k for _, _, k in path], np.intp)
@@ -553,9 +556,11 @@ def _finish(region, allowed, pts, alt, yaw, camera, max_repairs):
         pts = np.vstack([pts, new])
         added += len(new)
         rest = _uncovered(region, pts, alt, yaw, camera)
-    pts = _prune(region, pts, alt, yaw, camera)
-    covered = _uncovered(region, pts, alt, yaw, camera).area <= 0.0
-    return covered, pts, moved, kept_share, added
+    kept = _prune(region, pts, alt, yaw, camera)
+    # nothing pruned: the same rectangles as ``rest``'s, no second union needed
+    covered = (rest if len(kept) == len(pts) else
+               _uncovered(region, kept, alt, yaw, camera)).area <= 0.0
+    return covered, kept, moved, kept_share, added
 
 
 def _any_pair_within(pts: np.ndarray, dist_m: float) -> bool:
