@@ -80,6 +80,13 @@ def cases():
                                     (251300, 6267000)]))
     notched = local_terrain(box(251000, 6267000, 251240, 6267180).difference(
         box(251100, 6267000, 251140, 6267060)))
+    nofly = Terrain(source="check", areas=[box(251000, 6267000, 251300, 6267200)],
+                    frame=LocalFrame.for_lonlat_bounds(150.31, -33.71, 150.31, -33.71),
+                    home_xy_m=(251150.0, 6267100.0),
+                    no_fly=[box(251140, 6267094, 251150, 6267106),
+                            Polygon([(251270, 6267170), (251285, 6267172), (251276, 6267184)])])
+    holed_ex = load_terrain(str(REPO / "examples/holed-area.geojson"))
+    two_ex = load_terrain(str(REPO / "examples/two-areas-600x600.geojson"))
     two = local_terrain(box(251000, 6267000, 251200, 6267150),
                         Polygon([(251300, 6267050), (251500, 6267000), (251450, 6267200)]))
     return [
@@ -98,6 +105,10 @@ def cases():
         ("holed-35m-overlap", holed, ov2, Limits(altitude_m=35.0), None),
         ("skew-40m-yaw23", skew, cam, Limits(altitude_m=40.0), 23.0),
         ("two-parts-30m", two, cam, Limits(altitude_m=30.0), None),
+        ("no-fly-30m", nofly, cam, Limits(altitude_m=30.0), None),
+        ("no-fly-30m-yaw45", nofly, cam, Limits(altitude_m=30.0), 45.0),
+        ("example-holed-60m", holed_ex, p4, Limits(altitude_m=60.0), None),
+        ("example-two-areas-80m", two_ex, p4, Limits(altitude_m=80.0), None),
         ("spiked-30m", spiked, cam, Limits(altitude_m=30.0), None),
         ("notched-30m-yaw0", notched, cam, Limits(altitude_m=30.0), 0.0),
         ("notched-30m", notched, cam, Limits(altitude_m=30.0), None),

@@ -537,9 +537,8 @@ def _finish(region, allowed, pts, alt, yaw, camera, max_repairs):
     """Constraint 5.2 moves, repair and prune of one starting set: (covered, points, moved,
     moved keeping their share, repair points added)."""
     moved = kept_share = 0
-    for k in range(len(pts)):
-        if allowed.covers(shapely.Point(*pts[k])):
-            continue
+    on = shapely.covers(allowed, shapely.points(pts)) if len(pts) else np.zeros(0, bool)
+    for k in np.flatnonzero(~on):
         share = region.intersection(rectangles(pts[k:k + 1], [alt], [yaw], camera,
                                                PLAN_SHRINK)[0])
         q = _move_keeping_share(pts[k], share, allowed, camera, alt, yaw)
@@ -622,7 +621,8 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
         if best is None or (got[0], -len(got[1])) > (best[0], -len(best[1])):
             best = (*got, yaw_k, kind)
     covered, pts, moved, kept_share, added, yaw, start = best
-    off = [k for k in range(len(pts)) if not allowed.covers(shapely.Point(*pts[k]))]
+    off = (np.flatnonzero(~shapely.covers(allowed, shapely.points(pts))).tolist() if len(pts)
+           else [])
     if off:
         # constraint 5.2 whatever the start: a point left off the allowed set is put on it
         # and the cover repaired around it (seen once in a hypothesis run, not reproduced)
