@@ -31,6 +31,16 @@ Planning uses rectangles smaller by a relative 1e-6 so that the full-size certif
 whole set (written into each vantage waypoint's NAV_WAYPOINT param4). With overlaps
 (``--overlap``) every size here is the footprint shrunk by them
 (:meth:`Camera.stitch_footprint_size_m`), as in the certificate.
+
+**Speed, same results.** The searches only need counts, and most of GEOS's work went into
+counting: the numba kernels of :mod:`._rect_kernels` count each strip's cover on a slightly
+thinner (and eroded) and a slightly thicker strip, and a lattice rectangle's meeting the
+area on a shrunk and a grown copy; where the two agree that is GEOS's answer (the count is
+monotone in the covered set), and GEOS decides the rest. GEOS still builds every cover that
+is kept (the ranked strip covers, the dynamic programme's chosen strips) and does the
+prune's removals, so the points are GEOS's, bit for bit; ``geos_only=True`` on the search
+steps is the reference (bench/check_rect_identical.py compares the whole generator against
+the revision before this).
 """
 from __future__ import annotations
 
