@@ -31,9 +31,20 @@ Planning uses rectangles smaller by a relative 1e-6 so that the full-size certif
 whole set (written into each vantage waypoint's NAV_WAYPOINT param4). With overlaps
 (``--overlap``) every size here is the footprint shrunk by them
 (:meth:`Camera.stitch_footprint_size_m`), as in the certificate.
+
+**Speed, same results.** The searches only need counts, and most of GEOS's work went into
+counting: the numba kernels of :mod:`._rect_kernels` count each strip's cover on a slightly
+thinner (and eroded) and a slightly thicker strip, and a lattice rectangle's meeting the
+area on a shrunk and a grown copy; where the two agree that is GEOS's answer (the count is
+monotone in the covered set), and GEOS decides the rest. GEOS still builds every cover that
+is kept (the ranked strip covers, the dynamic programme's chosen strips) and does the
+prune's removals, so the points are GEOS's, bit for bit; ``geos_only=True`` on the search
+steps is the reference (bench/check_rect_identical.py compares the whole generator against
+the revision before this).
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -44,7 +55,7 @@ from shapely.ops import nearest_points, unary_union
 from ...models import Camera, Limits
 from ...terrain.checks import allowed_positions
 from ...terrain.model import Terrain
-from ..coverage.rect import rectangles
+from ..coverage.rect import rectangle_corners_m, rectangles
 from ..types import PlannerStatus, VantageSet
 
 PLAN_SHRINK = 1e-6
@@ -59,6 +70,9 @@ DP_SUBSTEPS = 12
 DP_CONFIGS = 6
 #: starting sets carried through moves, repair and prune (the fewest after them wins)
 FINISH_CANDIDATES = 6
+#: the fast strip counts' bracket (:mod:`._rect_kernels`): strips and intervals thinned and
+#: thickened by this times the region's coordinate scale (max |coordinate|, at least 1 m)
+BRACKET_REL = 1e-9
 
 
 def _rotated(region, yaw_deg: float, swap: bool):
@@ -160,17 +174,84 @@ def _strip_counts(r, along: float, lo, hi) -> tuple[np.ndarray, list]:
     return counts, starts
 
 
+def _edges(r) -> tuple:
+    """(x0, y0, x1, y1, scale): the edges of every ring of polygon(s) ``r`` as arrays, and
+    its coordinate scale (max |coordinate|, at least 1 m)."""
+    rings = shapely.get_rings(shapely.get_parts(r))
+    c, idx = shapely.get_coordinates(rings, return_index=True)
+    same = idx[1:] == idx[:-1]
+    p, q = c[:-1][same], c[1:][same]
+    scale = max(1.0, float(np.abs(c).max())) if len(c) else 1.0
+    return (np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
+            np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1]), scale)
+
+
+@functools.lru_cache(maxsize=8)
+def _eroded_from_wkb(wkb: bytes):
+    g = shapely.from_wkb(wkb)
+    c = shapely.get_coordinates(g)
+    scale = max(1.0, float(np.abs(c).max())) if len(c) else 1.0
+    return g.buffer(-BRACKET_REL * scale)
+
+
+def _bracket_edges(region, yaw_deg: float, swap: bool) -> tuple:
+    """(r, edges): the region in the strips' frame (:func:`_rotated`) and the kernels' view
+    of it, (thick edges, thin edges, eps): the edges of r, the edges of r eroded by
+    :data:`BRACKET_REL` × the region's coordinate scale (a point of the eroded region has a
+    disc of that radius in the region, so a positive area there is one GEOS sees; slivers
+    thinner than GEOS's rounding are not), and the bracket's margin."""
+    r = _rotated(region, yaw_deg, swap)
+    thick = _edges(r)
+    thin = _edges(_rotated(_eroded_from_wkb(shapely.to_wkb(region)), yaw_deg, swap))
+    return r, (thick[:4], thin[:4], BRACKET_REL * thick[4])
+
+
+def _strip_counts_fast(r, edges, along: float, lo, hi) -> np.ndarray:
+    """The counts of :func:`_strip_counts` (GEOS), without GEOS where the kernel's bracket
+    decides them: a strip whose thinner and thicker versions get the same greedy count has
+    that count (the count is monotone in the covered set); GEOS counts the others.
+    ``edges``: :func:`_bracket_edges`."""
+    from ._rect_kernels import strip_count_bracket
+    lo = np.ascontiguousarray(lo, float)
+    hi = np.ascontiguousarray(hi, float)
+    thick, thin, eps = edges
+    a, b = strip_count_bracket(*thin, *thick, lo, hi, float(along), eps)
+    counts = a.astype(np.intp)
+    undecided = np.flatnonzero(a != b)
+    if len(undecided):
+        counts[undecided] = _strip_counts(r, along, lo[undecided], hi[undecided])[0]
+    return counts
+
+
+def _offset_counts(r, edges, along: float, pitch: float, offsets) -> list[int]:
+    """Point counts of :func:`strip_cover` on the rotated region ``r`` at each strip offset
+    (one kernel call for all of them); ``edges``: :func:`_bracket_edges`."""
+    _, ymin, _, ymax = r.bounds
+    ys_all, which = [], []
+    for m, offset in enumerate(offsets):
+        k0 = math.floor((ymin - offset) / pitch + 0.5)
+        k1 = math.ceil((ymax - offset) / pitch - 0.5)
+        ys = offset + pitch * np.arange(k0, k1 + 1)
+        ys_all.append(ys)
+        which.append(np.full(len(ys), m))
+    ys, which = np.concatenate(ys_all), np.concatenate(which)
+    counts = _strip_counts_fast(r, edges, along, ys - pitch / 2, ys + pitch / 2)
+    return [int(c) for c in np.bincount(which, weights=counts, minlength=len(offsets))]
+
+
 def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: bool, *,
-                   sub: int = DP_SUBSTEPS) -> np.ndarray:
+                   sub: int = DP_SUBSTEPS, geos_only: bool = False) -> np.ndarray:
     """A strip cover with the strip boundaries chosen too: boundaries on a grid of
     pitch/``sub`` from the area's lowest point, each strip at most one pitch high (its
     rectangles, one footprint high, cover it), the partition minimising the sum of the
     strips' greedy counts by dynamic programming (optimal over such partitions, so never
-    worse than a fixed-pitch strip cover whose offset is on the grid)."""
+    worse than a fixed-pitch strip cover whose offset is on the grid). The strips' counts
+    come from :func:`_strip_counts_fast` (the same numbers as GEOS's) unless ``geos_only``; the
+    chosen strips' segments from GEOS."""
     w, h = camera.stitch_footprint_size_m(alt_m)
     pu, pv = w * (1.0 - 3 * PLAN_SHRINK), h * (1.0 - 3 * PLAN_SHRINK)
     along, pitch = (pv, pu) if swap else (pu, pv)
-    r = _rotated(region, yaw_deg, swap)
+    r, edges = _bracket_edges(region, yaw_deg, swap)
     _, ymin, _, ymax = r.bounds
     dy = pitch / sub
     n = max(1, int(math.ceil((ymax - ymin) / dy - 1e-9)))
@@ -178,72 +259,115 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
     ii, kk = np.meshgrid(np.arange(n), np.arange(1, sub + 1), indexing="ij")
     jj = np.minimum(ii + kk, n)
     pair = np.unique(np.column_stack([ii.ravel(), jj.ravel()]), axis=0)
-    counts, starts = _strip_counts(r, along, ys[pair[:, 0]], ys[pair[:, 1]])
-    cost = {(int(a), int(b)): (int(c), k) for k, ((a, b), c) in enumerate(zip(pair, counts))}
+    lo, hi = ys[pair[:, 0]], ys[pair[:, 1]]
+    if geos_only:
+        counts, starts = _strip_counts(r, along, lo, hi)
+    else:
+        counts, starts = _strip_counts_fast(r, edges, along, lo, hi), None
+    # strip (i, j) is pair row which[i, j - i]; every j − i ≤ sub with j ≤ n is a pair
+    which = np.full((n, sub + 1), -1, np.intp)
+    which[pair[:, 0], pair[:, 1] - pair[:, 0]] = np.arange(len(pair))
+    cnt = np.asarray(counts, np.int64)
     best = np.full(n + 1, np.iinfo(np.int64).max, np.int64)
     prev = np.full(n + 1, -1, np.intp)
     best[0] = 0
     for j in range(1, n + 1):
-        for i in range(max(0, j - sub), j):
-            c = best[i] + cost[(i, j)][0]
-            if c < best[j]:
-                best[j], prev[j] = c, i
-    cu, cv = [], []
+        i = np.arange(max(0, j - sub), j)
+        c = best[i] + cnt[which[i, j - i]]
+        m = int(np.argmin(c))           # the first of the fewest, as a scan from the left
+        best[j], prev[j] = c[m], i[m]
+    path = []
     j = n
     while j > 0:
         i = int(prev[j])
-        k = cost[(i, j)][1]
+        path.append((i, j, int(which[i, j - i])))
+        j = i
+    if starts is None:      # the chosen strips' segments, from GEOS
+        ks = np.array([k for _, _, k in path], np.intp)
+        c_geos, st_geos = _strip_counts(r, along, lo[ks], hi[ks])
+        if not np.array_equal(c_geos, counts[ks]):     # never seen: the bracket's premise
+            return dp_strip_cover(region, camera, alt_m, yaw_deg, swap, sub=sub, geos_only=True)
+        starts = dict(zip(ks.tolist(), st_geos))
+    cu, cv = [], []
+    for i, j, k in path:
         for st in starts[k]:
             cu.append(st + along / 2)
             cv.append(0.5 * (ys[i] + ys[j]))
-        j = i
     return _strip_frame_to_local(cu, cv, swap, yaw_deg)
 
 
 def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int = 0,
-                  offsets: int = STRIP_OFFSETS) -> tuple[np.ndarray, float, list]:
-    """(points, yaw, [(yaw, count), ...]): the fewest-rectangle strip cover over the yaws,
-    both strip directions and the strip offsets (aligned with the area's extent, centred,
-    and ``offsets`` random)."""
+                  offsets: int = STRIP_OFFSETS, geos_only: bool = False
+                  ) -> tuple[np.ndarray, float, list, list]:
+    """(points, yaw, [(yaw, count), ...], ranked): the fewest-rectangle strip cover over the
+    yaws, both strip directions and the strip offsets (aligned with the area's extent,
+    centred, and ``offsets`` random); ``ranked``: the best :data:`FINISH_CANDIDATES`
+    covers found, (points, yaw), fewest first (ties: the first found).
+
+    The fixed-pitch covers are counted by :func:`_offset_counts` (the counts GEOS would give,
+    see :func:`_strip_counts_fast`) and only the ranked ones built (:func:`strip_cover`);
+    ``geos_only`` builds every one with GEOS (the reference; also the fallback should a built
+    cover's count disagree)."""
     rng = np.random.default_rng(seed)
     w, h = camera.stitch_footprint_size_m(alt_m)
-    best, best_yaw, tried = None, None, []
-    found = []          # (count, yaw, swap, points)
+    tried = []
+    found = []          # (count, yaw, swap, offset, points or None)
     for yaw in yaws_deg:
         for swap in (False, True):
             pitch = (w if swap else h) * (1.0 - 3 * PLAN_SHRINK)
-            _, ymin, _, ymax = _rotated(region, yaw, swap).bounds
+            along = (h if swap else w) * (1.0 - 3 * PLAN_SHRINK)
+            r, edges = _bracket_edges(region, yaw, swap)
+            _, ymin, _, ymax = r.bounds
             span = ymax - ymin
             cand = [ymin + pitch / 2,
                     ymin + pitch / 2 - (math.ceil(span / pitch) * pitch - span) / 2]
             cand += list(ymin + rng.uniform(0.0, pitch, offsets))
-            for off in cand:
-                pts = strip_cover(region, camera, alt_m, yaw, off, swap)
-                tried.append((float(yaw), len(pts)))
-                found.append((len(pts), float(yaw), swap, pts))
+            if geos_only:
+                built = [strip_cover(region, camera, alt_m, yaw, off, swap) for off in cand]
+                counts = [len(p) for p in built]
+            else:
+                built, counts = [None] * len(cand), _offset_counts(r, edges, along, pitch, cand)
+            for off, cnt, pts in zip(cand, counts, built):
+                tried.append((float(yaw), cnt))
+                found.append((cnt, float(yaw), swap, off, pts))
                 if len(found) > 256:      # keep the memory bounded on large areas
                     found.sort(key=lambda f: f[0])
                     del found[64:]
     found.sort(key=lambda f: f[0])
     configs = []
-    for _, yaw, swap, _ in found:
+    for _, yaw, swap, _, _ in found:
         if (yaw, swap) not in configs:
             configs.append((yaw, swap))
         if len(configs) >= DP_CONFIGS:
             break
     for yaw, swap in configs:
-        pts = dp_strip_cover(region, camera, alt_m, yaw, swap)
+        pts = dp_strip_cover(region, camera, alt_m, yaw, swap, geos_only=geos_only)
         tried.append((yaw, len(pts)))
-        found.append((len(pts), yaw, swap, pts))
+        found.append((len(pts), yaw, swap, None, pts))
     found.sort(key=lambda f: f[0])
-    best, best_yaw = found[0][3], found[0][1]
-    return best, best_yaw, tried, [(f[3], f[1]) for f in found]
+    ranked = []
+    for cnt, yaw, swap, off, pts in found[:FINISH_CANDIDATES]:
+        if pts is None:
+            pts = strip_cover(region, camera, alt_m, yaw, off, swap)
+            if len(pts) != cnt:         # never seen: the bracket's premise failed
+                return search_strips(region, camera, alt_m, yaws_deg, seed=seed,
+                                     offsets=offsets, geos_only=True)
+        ranked.append((pts, yaw))
+    return ranked[0][0], ranked[0][1], tried, ranked
 
 
 def lattice_points(region, spacing_across_m: float, spacing_along_m: float, yaw_deg: float,
                    u0: float, v0: float) -> np.ndarray:
     """Points of the rectangular lattice (axes: across and along the yaw) with offset
     (u0, v0) in the rotated frame, covering the region's bounding box with one row spare."""
+    uu, vv, right, fwd = _lattice_uv(region, spacing_across_m, spacing_along_m, yaw_deg, u0,
+                                     v0)
+    return np.outer(uu, right) + np.outer(vv, fwd)
+
+
+def _lattice_uv(region, spacing_across_m, spacing_along_m, yaw_deg, u0, v0):
+    """:func:`lattice_points` in the rotated frame: (u, v, right, fwd), rows of equal v
+    consecutive."""
     psi = math.radians(yaw_deg)
     right = np.array([math.cos(psi), -math.sin(psi)])
     fwd = np.array([math.sin(psi), math.cos(psi)])
@@ -256,16 +380,37 @@ def lattice_points(region, spacing_across_m: float, spacing_along_m: float, yaw_
     ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1))
     uu = u0 + ii.ravel() * spacing_across_m
     vv = v0 + jj.ravel() * spacing_along_m
-    return np.outer(uu, right) + np.outer(vv, fwd)
+    return uu, vv, right, fwd
 
 
-def _meeting(region, pts, alt, yaw, camera) -> np.ndarray:
-    rects = rectangles(pts, np.full(len(pts), alt), np.full(len(pts), yaw), camera, PLAN_SHRINK)
-    hit = shapely.intersects(rects, region)
-    keep = np.flatnonzero(hit)
-    if len(keep):   # touching along an edge only: no share of the area
-        share = shapely.area(shapely.intersection(rects[keep], region))
-        keep = keep[share > 0.0]
+def _meeting(region, pts, alt, yaw, camera, *, uv=None, edges=None) -> np.ndarray:
+    """The points whose planning rectangle meets the region in a positive area (GEOS's
+    intersection area > 0). With ``uv`` (the points in the rotated frame, rows of equal v
+    consecutive) and ``edges`` (:func:`_bracket_edges` at the yaw), the kernel
+    decides first: a rectangle whose copy shrunk by a hair meets the region does (the copy
+    lies in the rectangle's interior) the eroded region does; one whose grown copy misses the
+    region does not; GEOS decides the rest."""
+    n = len(pts)
+    corners = rectangle_corners_m(pts, np.full(n, alt), np.full(n, yaw), camera, PLAN_SHRINK)
+    if uv is None:
+        todo = np.arange(n)
+        keep = np.zeros(n, bool)
+    else:
+        from ._rect_kernels import meet_bracket
+        w1, h1 = camera.stitch_footprint_size_m(1.0)
+        a = alt * w1 / 2.0 * (1.0 - PLAN_SHRINK)
+        b = alt * h1 / 2.0 * (1.0 - PLAN_SHRINK)
+        thick, thin, eps = edges
+        got = meet_bracket(*thin, *thick, np.ascontiguousarray(uv[0], float),
+                           np.ascontiguousarray(uv[1], float), float(a), float(b), eps)
+        keep = got == 1
+        todo = np.flatnonzero(got < 0)
+    if len(todo):
+        rects = shapely.polygons(corners[todo])
+        hit = todo[shapely.intersects(rects, region)]
+        if len(hit):   # touching along an edge only: no share of the area
+            share = shapely.area(shapely.intersection(shapely.polygons(corners[hit]), region))
+            keep[hit[share > 0.0]] = True
     return pts[keep]
 
 
@@ -288,8 +433,9 @@ def candidate_yaws_deg(region, count: int = 3) -> list[float]:
 
 
 def search_lattice(region, camera: Camera, alt_m: float, yaws_deg, *, restarts: int = 24,
-                   seed: int = 0) -> tuple[np.ndarray, float, list]:
-    """(points, yaw, [(yaw, count), ...]): the fewest lattice rectangles meeting the area."""
+                   seed: int = 0, geos_only: bool = False) -> tuple[np.ndarray, float, list]:
+    """(points, yaw, [(yaw, count), ...]): the fewest lattice rectangles meeting the area
+    (:func:`_meeting`; ``geos_only``: GEOS decides every rectangle)."""
     rng = np.random.default_rng(seed)
     w, h = camera.stitch_footprint_size_m(alt_m)
     # spacing a little below the planning rectangles: neighbours overlap (by 2e-6 of a side)
@@ -307,9 +453,11 @@ def search_lattice(region, camera: Camera, alt_m: float, yaws_deg, *, restarts: 
         offsets.append((u.min() + su / 2 - (math.ceil(span_u / su) * su - span_u) / 2,
                         v.min() + sv / 2 - (math.ceil(span_v / sv) * sv - span_v) / 2))
         offsets += [tuple(rng.uniform(0.0, 1.0, 2) * (su, sv)) for _ in range(restarts)]
+        edges = _bracket_edges(region, yaw, False)[1]
         for u0, v0 in offsets:
-            pts = _meeting(region, lattice_points(region, su, sv, yaw, u0, v0), alt_m, yaw,
-                           camera)
+            uu, vv, right, fwd = _lattice_uv(region, su, sv, yaw, u0, v0)
+            pts = _meeting(region, np.outer(uu, right) + np.outer(vv, fwd), alt_m, yaw,
+                           camera, uv=None if geos_only else (uu, vv), edges=edges)
             tried.append((float(yaw), len(pts)))
             if best is None or len(pts) < len(best):
                 best, best_yaw = pts, float(yaw)
@@ -364,15 +512,31 @@ def _move_keeping_share(p: np.ndarray, share, allowed, camera, alt, yaw) -> np.n
     return np.array([q.x, q.y])
 
 
-def _prune(region, pts, alt, yaw, camera) -> np.ndarray:
+def _prune(region, pts, alt, yaw, camera, *, geos_only: bool = False) -> np.ndarray:
+    """Drops every rectangle whose share of the region the others (still kept) see, smallest
+    share first; GEOS decides, after the kernel's witness has kept those it can (all by GEOS
+    if ``geos_only``)."""
     rects = rectangles(pts, np.full(len(pts), alt), np.full(len(pts), yaw), camera, PLAN_SHRINK)
     shares = shapely.intersection(rects, region)
     order = np.argsort(shapely.area(shares), kind="stable")
     alive = np.ones(len(pts), bool)
     tree = shapely.STRtree(rects)
+    # the kernel's witness (a piece of the share no neighbour covers) keeps a rectangle
+    # without GEOS; GEOS decides the others
+    from ._rect_kernels import uncovered_witness
+    _, (_, thin, eps) = _bracket_edges(region, yaw, False)
+    psi = math.radians(yaw)
+    cu = np.ascontiguousarray(pts @ np.array([math.cos(psi), -math.sin(psi)]), float)
+    cv = np.ascontiguousarray(pts @ np.array([math.sin(psi), math.cos(psi)]), float)
+    w1, h1 = camera.stitch_footprint_size_m(1.0)
+    a = float(alt * w1 / 2.0 * (1.0 - PLAN_SHRINK))
+    b = float(alt * h1 / 2.0 * (1.0 - PLAN_SHRINK))
     for k in order:
         near = [j for j in tree.query(rects[k]) if j != k and alive[j]]
         if not near:
+            continue
+        if not geos_only and uncovered_witness(*thin, cu, cv, a, b, int(k),
+                                           np.array(near, np.int64), eps):
             continue
         if shares[k].difference(unary_union(rects[near])).area <= 0.0:
             alive[k] = False
@@ -383,9 +547,8 @@ def _finish(region, allowed, pts, alt, yaw, camera, max_repairs):
     """Constraint 5.2 moves, repair and prune of one starting set: (covered, points, moved,
     moved keeping their share, repair points added)."""
     moved = kept_share = 0
-    for k in range(len(pts)):
-        if allowed.covers(shapely.Point(*pts[k])):
-            continue
+    on = shapely.covers(allowed, shapely.points(pts)) if len(pts) else np.zeros(0, bool)
+    for k in np.flatnonzero(~on):
         share = region.intersection(rectangles(pts[k:k + 1], [alt], [yaw], camera,
                                                PLAN_SHRINK)[0])
         q = _move_keeping_share(pts[k], share, allowed, camera, alt, yaw)
@@ -402,9 +565,37 @@ def _finish(region, allowed, pts, alt, yaw, camera, max_repairs):
         pts = np.vstack([pts, new])
         added += len(new)
         rest = _uncovered(region, pts, alt, yaw, camera)
-    pts = _prune(region, pts, alt, yaw, camera)
-    covered = _uncovered(region, pts, alt, yaw, camera).area <= 0.0
-    return covered, pts, moved, kept_share, added
+    kept = _prune(region, pts, alt, yaw, camera)
+    # nothing pruned: the same rectangles as ``rest``'s, no second union needed
+    covered = (rest if len(kept) == len(pts) else
+               _uncovered(region, kept, alt, yaw, camera)).area <= 0.0
+    return covered, kept, moved, kept_share, added
+
+
+def _any_pair_within(pts: np.ndarray, dist_m: float) -> bool:
+    """Whether two of the points (k, 2) are at most ``dist_m`` apart: squared distance
+    dx² + dy² ≤ dist_m², the test of scipy's ``cKDTree.query_pairs`` (numpy here: importing
+    scipy.spatial costs more than this check). Points sorted by x; lag by lag, only the pairs
+    whose dx² alone is within the bound stay (dx² grows with the lag)."""
+    n = len(pts)
+    if n < 2:
+        return False
+    r2 = dist_m * dist_m
+    order = np.argsort(pts[:, 0], kind="stable")
+    x, y = pts[order, 0], pts[order, 1]
+    i = np.arange(n)
+    lag = 1
+    while len(i):
+        i = i[i + lag < n]
+        j = i + lag
+        dx = x[i] - x[j]
+        near = dx * dx <= r2
+        i, j, dx = i[near], j[near], dx[near]
+        dy = y[i] - y[j]
+        if np.any(dx * dx + dy * dy <= r2):
+            return True
+        lag += 1
+    return False
 
 
 def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
@@ -440,7 +631,8 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
         if best is None or (got[0], -len(got[1])) > (best[0], -len(best[1])):
             best = (*got, yaw_k, kind)
     covered, pts, moved, kept_share, added, yaw, start = best
-    off = [k for k in range(len(pts)) if not allowed.covers(shapely.Point(*pts[k]))]
+    off = (np.flatnonzero(~shapely.covers(allowed, shapely.points(pts))).tolist() if len(pts)
+           else [])
     if off:
         # constraint 5.2 whatever the start: a point left off the allowed set is put on it
         # and the cover repaired around it (seen once in a hypothesis run, not reproduced)
@@ -449,10 +641,7 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
         covered, pts, _, _, more = _finish(region, allowed, pts, alt, yaw, camera, max_repairs)
         moved += len(off)
         added += more
-    sep_ok = True
-    if len(pts) > 1:
-        from scipy.spatial import cKDTree
-        sep_ok = not len(cKDTree(pts).query_pairs(limits.separation_m))
+    sep_ok = not _any_pair_within(pts, limits.separation_m)
     status = (PlannerStatus.EXACT if covered and sep_ok else
               PlannerStatus.APPROXIMATE if covered else PlannerStatus.INFEASIBLE)
     n = len(pts)
