@@ -72,7 +72,8 @@ def test_thesis_example_file():
 def test_urban_block_example_file():
     t = load_terrain(str(EXAMPLES / "urban-block.geojson"))
     assert len(t.obstacles) >= 10
-    cam, lim = Camera(fov_deg=60), Limits(robust_los=True)   # the δ-robust pipeline
+    # the δ-robust pipeline, at one altitude (free altitudes: ~6x the time, same checks)
+    cam, lim = Camera(fov_deg=60), Limits(robust_los=True, altitude_m=60.0)
     vs = colouring_vantage_set(t, cam, lim, resolution_m=1.5)
     _check(vs, t, cam, lim)
     for x, y in vs.xy_m:

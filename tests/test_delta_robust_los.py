@@ -138,7 +138,9 @@ def test_cli_robust_los_flag_makes_the_certificate_delta_robust(tmp_path):
     got = {}
     for flags in ((), ("--robust-los",)):
         out = tmp_path / ("robust" if flags else "plain")
-        assert main([str(src), "--fov", "90", "--max-alt", "40", "--planner", "etsp",
+        # at 60 m two points see the block round the obstacle: the flag's wiring is tested
+        # here, the δ-ball seen-sets themselves by the tests above (at 40 m: 135 s)
+        assert main([str(src), "--fov", "90", "--altitude", "60", "--planner", "etsp",
                      "--quiet", "--out", str(out), *flags]) == 0
         got[flags] = json.loads((out / "report.json").read_text())
     assert got[()]["certificate_delta_robust_m"] is None

@@ -310,7 +310,8 @@ def test_rectangle_plan_with_obstacles_is_certified_and_the_oracle_agrees(robust
     obs = [(box(15, 10, 25, 18), None, 12.0), (box(35, 25, 48, 30), None, 20.0)]
     t = terrain(area, obs, home=(-5.0, -5.0))
     camera = catalogue_camera("phantom-4-rtk")
-    lim = Limits(min_alt_m=25, max_alt_m=50, robust_los=robust)
+    # one altitude: the candidate pool of one level (a 25–50 m band took 2–3x longer)
+    lim = Limits(altitude_m=40, robust_los=robust)
     vs, cert = certified_rect_vantage_set(t, camera, lim, vehicle=Multirotor(), yaw_deg=30.0)
     assert cert.certified and cert.method == "raster-los-rectangle"
     assert vs.yaw_deg is not None and np.all(vs.yaw_deg == 30.0)

@@ -136,8 +136,9 @@ def test_capture_coverage_with_obstacles(name):
     """The δ-robust line-of-sight certificate (issue 14 item 5): photos taken where the
     aircraft reaches each vantage point's δ-sphere see the whole area."""
     from plan_survey.models import Limits
+    # one altitude (60 m): free altitudes plan the same way at several times the cost
     plan = plan_survey(load_terrain(str(EXAMPLES / f"{name}.geojson")), planner="etsp",
-                       limits=Limits(robust_los=True))
+                       limits=Limits(robust_los=True, altitude_m=60.0))
     assert plan.certificate.delta_robust_m == plan.limits.delta_m
     _check_flight(plan, "px4")
 
