@@ -352,8 +352,9 @@ def test_cli_rectangles_on_urban_block_fly_to_full_photo_coverage(tmp_path, caps
     from plan_survey.cli import main
     out = tmp_path / "out"
     assert main([str(EXAMPLES / "urban-block.geojson"), "--camera", "phantom-4-rtk",
-                 "--footprint", "rectangle", "--yaw", "0", "--robust-los", "--planner", "etsp", "--simulate",
-                 "--speedup", "200", "--quiet", "--out", str(out)]) == 0
+                 "--footprint", "rectangle", "--yaw", "0", "--altitude", "60", "--robust-los",
+                 "--planner", "etsp", "--simulate", "--speedup", "200", "--quiet",
+                 "--out", str(out)]) == 0
     report = json.loads((out / "report.json").read_text())
     assert report["certificate_method"] == "raster-los-rectangle"
     n = report["vantage_point_count"]
