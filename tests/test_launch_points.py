@@ -108,7 +108,7 @@ def test_fixed_wing_sorties_from_two_launch_points(tmp_path):
     plane = FixedWing(speed_m_s=15.0, turn_radius_m=25.0, endurance_s=300.0,
                       reserve_fraction=0.2)
     plan = plan_survey(terrain, camera=Camera(fov_deg=90.0), vehicle=plane,
-                       limits=Limits(min_alt_m=30.0, max_alt_m=60.0))
+                       limits=Limits(altitude_m=60.0))   # one altitude: no descent
     assert plan.path_safety.certified
     assert {s.home for s in plan.fleet.sorties} == {1, 2}
     visited = sorted(v for s in plan.fleet.sorties for v in s.vantage_indices)
