@@ -13,7 +13,8 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True, inline="always")
-def _m2pi(a):
+def mod_two_pi(a):
+    """a mod 2π in [0, 2π), radians (values within 1e-9 of 2π give 0)."""
     m = a - TWO_PI * math.floor(a / TWO_PI)
     if m > TWO_PI - 1e-9 or m < 0.0:
         return 0.0
@@ -27,8 +28,8 @@ def dubins_len(x0, y0, h0, x1, y1, h1, rho):
     dy = y1 - y0
     d = math.sqrt(dx * dx + dy * dy) / rho
     th = math.atan2(dy, dx) if d > 0.0 else 0.0
-    a = _m2pi(h0 - th)
-    b = _m2pi(h1 - th)
+    a = mod_two_pi(h0 - th)
+    b = mod_two_pi(h1 - th)
     sa = math.sin(a)
     sb = math.sin(b)
     ca = math.cos(a)
@@ -40,49 +41,49 @@ def dubins_len(x0, y0, h0, x1, y1, h1, rho):
     p2 = 2.0 + d2 - 2.0 * cab + 2.0 * d * (sa - sb)
     if p2 >= -1e-12:
         if p2 < 1e-14:
-            v = _m2pi(b - a)
+            v = mod_two_pi(b - a)
         else:
             tmp = math.atan2(cb - ca, d + sa - sb)
-            v = _m2pi(-a + tmp) + math.sqrt(p2) + _m2pi(b - tmp)
+            v = mod_two_pi(-a + tmp) + math.sqrt(p2) + mod_two_pi(b - tmp)
         best = min(best, v)
     # RSR
     p2 = 2.0 + d2 - 2.0 * cab + 2.0 * d * (sb - sa)
     if p2 >= -1e-12:
         if p2 < 1e-14:
-            v = _m2pi(a - b)
+            v = mod_two_pi(a - b)
         else:
             tmp = math.atan2(ca - cb, d - sa + sb)
-            v = _m2pi(a - tmp) + math.sqrt(p2) + _m2pi(-b + tmp)
+            v = mod_two_pi(a - tmp) + math.sqrt(p2) + mod_two_pi(-b + tmp)
         best = min(best, v)
     # LSR
     p2 = -2.0 + d2 + 2.0 * cab + 2.0 * d * (sa + sb)
     if p2 >= -1e-12:
         p = math.sqrt(max(p2, 0.0))
         tmp = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
-        v = _m2pi(-a + tmp) + p + _m2pi(-b + tmp)
+        v = mod_two_pi(-a + tmp) + p + mod_two_pi(-b + tmp)
         best = min(best, v)
     # RSL
     p2 = -2.0 + d2 + 2.0 * cab - 2.0 * d * (sa + sb)
     if p2 >= -1e-12:
         p = math.sqrt(max(p2, 0.0))
         tmp = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
-        v = _m2pi(a - tmp) + p + _m2pi(b - tmp)
+        v = mod_two_pi(a - tmp) + p + mod_two_pi(b - tmp)
         best = min(best, v)
     # RLR
     c = (6.0 - d2 + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
     if abs(c) <= 1.0:
         phi = math.atan2(ca - cb, d - sa + sb)
-        p = _m2pi(TWO_PI - math.acos(c))
-        t = _m2pi(a - phi + p / 2.0)
-        v = t + p + _m2pi(a - b - t + p)
+        p = mod_two_pi(TWO_PI - math.acos(c))
+        t = mod_two_pi(a - phi + p / 2.0)
+        v = t + p + mod_two_pi(a - b - t + p)
         best = min(best, v)
     # LRL
     c = (6.0 - d2 + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
     if abs(c) <= 1.0:
         phi = math.atan2(ca - cb, d + sa - sb)
-        p = _m2pi(TWO_PI - math.acos(c))
-        t = _m2pi(-a - phi + p / 2.0)
-        v = t + p + _m2pi(b - a - t + p)
+        p = mod_two_pi(TWO_PI - math.acos(c))
+        t = mod_two_pi(-a - phi + p / 2.0)
+        v = t + p + mod_two_pi(b - a - t + p)
         best = min(best, v)
     return best * rho
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ._dubins_kernels import _m2pi, dubins_len
+from ._dubins_kernels import mod_two_pi, dubins_len
 
 TWO_PI = 2.0 * math.pi
 
@@ -43,8 +43,8 @@ def dubins_words(x0, y0, h0, x1, y1, h1, rho):
     dy = y1 - y0
     d = math.sqrt(dx * dx + dy * dy) / rho
     th = math.atan2(dy, dx) if d > 0.0 else 0.0
-    a = _m2pi(h0 - th)
-    b = _m2pi(h1 - th)
+    a = mod_two_pi(h0 - th)
+    b = mod_two_pi(h1 - th)
     sa = math.sin(a)
     sb = math.sin(b)
     ca = math.cos(a)
@@ -55,44 +55,44 @@ def dubins_words(x0, y0, h0, x1, y1, h1, rho):
     p2 = 2.0 + d2 - 2.0 * cab + 2.0 * d * (sa - sb)
     if p2 >= -1e-12:
         if p2 < 1e-14:
-            out[0, 0], out[0, 1], out[0, 2] = _m2pi(b - a), 0.0, 0.0
+            out[0, 0], out[0, 1], out[0, 2] = mod_two_pi(b - a), 0.0, 0.0
         else:
             tmp = math.atan2(cb - ca, d + sa - sb)
-            out[0, 0], out[0, 1], out[0, 2] = _m2pi(-a + tmp), math.sqrt(p2), _m2pi(b - tmp)
+            out[0, 0], out[0, 1], out[0, 2] = mod_two_pi(-a + tmp), math.sqrt(p2), mod_two_pi(b - tmp)
     # LSR
     p2 = -2.0 + d2 + 2.0 * cab + 2.0 * d * (sa + sb)
     if p2 >= -1e-12:
         p = math.sqrt(max(p2, 0.0))
         tmp = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
-        out[1, 0], out[1, 1], out[1, 2] = _m2pi(-a + tmp), p, _m2pi(-b + tmp)
+        out[1, 0], out[1, 1], out[1, 2] = mod_two_pi(-a + tmp), p, mod_two_pi(-b + tmp)
     # RSL
     p2 = -2.0 + d2 + 2.0 * cab - 2.0 * d * (sa + sb)
     if p2 >= -1e-12:
         p = math.sqrt(max(p2, 0.0))
         tmp = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
-        out[2, 0], out[2, 1], out[2, 2] = _m2pi(a - tmp), p, _m2pi(b - tmp)
+        out[2, 0], out[2, 1], out[2, 2] = mod_two_pi(a - tmp), p, mod_two_pi(b - tmp)
     # RSR
     p2 = 2.0 + d2 - 2.0 * cab + 2.0 * d * (sb - sa)
     if p2 >= -1e-12:
         if p2 < 1e-14:
-            out[3, 0], out[3, 1], out[3, 2] = _m2pi(a - b), 0.0, 0.0
+            out[3, 0], out[3, 1], out[3, 2] = mod_two_pi(a - b), 0.0, 0.0
         else:
             tmp = math.atan2(ca - cb, d - sa + sb)
-            out[3, 0], out[3, 1], out[3, 2] = _m2pi(a - tmp), math.sqrt(p2), _m2pi(-b + tmp)
+            out[3, 0], out[3, 1], out[3, 2] = mod_two_pi(a - tmp), math.sqrt(p2), mod_two_pi(-b + tmp)
     # RLR
     c = (6.0 - d2 + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
     if abs(c) <= 1.0:
         phi = math.atan2(ca - cb, d - sa + sb)
-        p = _m2pi(TWO_PI - math.acos(c))
-        t = _m2pi(a - phi + p / 2.0)
-        out[4, 0], out[4, 1], out[4, 2] = t, p, _m2pi(a - b - t + p)
+        p = mod_two_pi(TWO_PI - math.acos(c))
+        t = mod_two_pi(a - phi + p / 2.0)
+        out[4, 0], out[4, 1], out[4, 2] = t, p, mod_two_pi(a - b - t + p)
     # LRL
     c = (6.0 - d2 + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
     if abs(c) <= 1.0:
         phi = math.atan2(ca - cb, d + sa - sb)
-        p = _m2pi(TWO_PI - math.acos(c))
-        t = _m2pi(-a - phi + p / 2.0)
-        out[5, 0], out[5, 1], out[5, 2] = t, p, _m2pi(b - a - t + p)
+        p = mod_two_pi(TWO_PI - math.acos(c))
+        t = mod_two_pi(-a - phi + p / 2.0)
+        out[5, 0], out[5, 1], out[5, 2] = t, p, mod_two_pi(b - a - t + p)
     return out * rho
 
 
