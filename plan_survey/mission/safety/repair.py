@@ -1359,8 +1359,9 @@ def fixed_wing_leg_keep_out(terrain: Terrain, vehicle: FixedWing, limits: Limits
 
     if not terrain.no_fly:
         return None
-    ko = KeepOut.build(terrain, vehicle, limits)
-    return LegKeepOut.from_polygons(list(terrain.no_fly), ko.w_m + 2 * ko.margin_m)
+    # KeepOut.build's w and margin, without its obstacle tops and trees (not used here)
+    clearance_m = corridor_half_width_m(vehicle, limits) + 2 * PLANNER_MARGIN_M
+    return LegKeepOut.from_polygons(list(terrain.no_fly), clearance_m)
 
 
 def safe_take_off_heading_rad(home_xy_m, climb_to_agl_m: float, preferred_rad: float,

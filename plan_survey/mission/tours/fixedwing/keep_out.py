@@ -182,6 +182,17 @@ def _chord_distance(ax, ay, bx, by, edges, ptr, bbox, cap):
 _ARC_STEP_RAD = math.radians(30.0)
 
 
+@njit(cache=True, inline="always")
+def _advance(x, y, h, turn, s, rho):
+    """The pose (x, y m, heading rad) after ``s`` metres along a straight (``turn`` 0) or an
+    arc of radius ``rho`` turning left (+1) or right (-1)."""
+    if turn == 0.0:
+        return x + s * math.cos(h), y + s * math.sin(h), h
+    h2 = h + turn * s / rho
+    return (x + turn * rho * (math.sin(h2) - math.sin(h)),
+            y - turn * rho * (math.cos(h2) - math.cos(h)), h2)
+
+
 @njit(cache=True)
 def _word_clearance(x0, y0, h0, x1, y1, w, segs, rho, edges, ptr, bbox, cap):
     """:func:`path_clearance` of the one word ``w`` with segment lengths ``segs`` (m)."""
@@ -198,24 +209,13 @@ def _word_clearance(x0, y0, h0, x1, y1, w, segs, rho, edges, ptr, bbox, cap):
         sub = 1 if turn == 0.0 else max(1, int(math.ceil(seg / rho / _ARC_STEP_RAD - 1e-9)))
         for j in range(1, sub + 1):
             s = seg * j / sub
-            if turn == 0.0:
-                qx, qy = x + s * math.cos(h), y + s * math.sin(h)
-            else:
-                h2 = h + turn * s / rho
-                qx = x + turn * rho * (math.sin(h2) - math.sin(h))
-                qy = y - turn * rho * (math.cos(h2) - math.cos(h))
+            qx, qy, _ = _advance(x, y, h, turn, s, rho)
             if s0 + s < total - 1e-6 * max(1.0, rho):
                 d = _chord_distance(px, py, qx, qy, edges, ptr, bbox, best)
                 if d < best:
                     best = d
                 px, py = qx, qy
-        if turn == 0.0:
-            x, y = x + seg * math.cos(h), y + seg * math.sin(h)
-        else:
-            h2 = h + turn * seg / rho
-            x = x + turn * rho * (math.sin(h2) - math.sin(h))
-            y = y - turn * rho * (math.cos(h2) - math.cos(h))
-            h = h2
+        x, y, h = _advance(x, y, h, turn, seg, rho)
         s0 += seg
     d = _chord_distance(px, py, x1, y1, edges, ptr, bbox, best)
     return min(best, d)
