@@ -42,6 +42,7 @@ _FLAG_OF_PARAMETER = {
     "planner": "--planner", "vehicle": "--vehicle", "urls": "--upload",
     "capture": "--capture", "flavour": "--flavour", "footprint": "--footprint", "yaw_deg": "--yaw",
     "tile_m": "--tile-km", "scheduler": "--scheduler", "workers": "--workers",
+    "yaw_tolerance_deg": "--yaw-tolerance",
 }
 
 
@@ -93,6 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--yaw", type=float, metavar="DEG",
                    help="with --footprint rectangle: the footprints' yaw, compass degrees "
                         "(default: searched)")
+    g.add_argument("--yaw-tolerance", type=float, metavar="DEG",
+                   help="with --footprint rectangle: the footprint yaw error, degrees either "
+                        "way, that the plan and its certificate allow (default 3 on a fixed "
+                        "wing, whose heading at each pass is flown, not commanded; 0 on a "
+                        "multirotor)")
     g.add_argument("--overlap", type=float, nargs=2, metavar=("FRONT", "SIDE"),
                    help="with --footprint rectangle: photogrammetric overlaps in percent "
                         "(front along the image height, side across it) for stitched maps; "
@@ -289,6 +295,14 @@ def _yaw(args) -> Optional[float]:
     return args.yaw % 360.0
 
 
+def _yaw_tolerance(args) -> Optional[float]:
+    if args.yaw_tolerance is None:
+        return None
+    if args.footprint != "rectangle":
+        raise InputError("--yaw-tolerance", "only with --footprint rectangle")
+    return args.yaw_tolerance
+
+
 def _gsd_ceiling(args, camera) -> float:
     """--max-alt, lowered by --gsd-cm to the highest altitude AGL that gives that GSD."""
     if args.gsd_cm is None:
@@ -409,6 +423,7 @@ def run_plan(args) -> int:
                        alt_frame=args.alt_frame, seed=args.seed, progress=_progress(args),
                        capture=args.capture, flavour=args.flavour,
                        footprint=args.footprint, yaw_deg=_yaw(args),
+                       yaw_tolerance_deg=_yaw_tolerance(args),
                        swap_s=args.swap_min * 60.0, **tiling)
     _check_capacity(args, plan.missions)
     # with sorties, each UAV gets its first flight; the next ones are uploaded after a swap

@@ -27,6 +27,7 @@ MAX_SENSOR_MM = 100.0         #: camera sensor sides (medium format is 54 mm)
 MAX_FOCAL_MM = 2_000.0        #: camera focal length
 MAX_IMAGE_PX = 100_000        #: image sides in pixels
 MAX_OVERLAP_PCT = 95.0        #: photogrammetric overlap (a stitched map needs < 100 %)
+MAX_YAW_TOLERANCE_DEG = 20.0  #: footprint heading error certified (beyond it little is left)
 MAX_ENDURANCE_S = 48 * 3600.0  #: a battery (or tank) lasting two days is not a survey UAV
 
 
@@ -72,6 +73,10 @@ class Camera(_Model):
     #: front along the image's height (the yaw direction), side across it
     overlap_front_pct: float = Field(0.0, ge=0.0, le=MAX_OVERLAP_PCT)
     overlap_side_pct: float = Field(0.0, ge=0.0, le=MAX_OVERLAP_PCT)
+    #: rectangle footprints only: the error (degrees, either way) of the footprint's yaw that
+    #: the plan and its certificate allow — a fixed wing's heading at the pass is not
+    #: commanded, only flown (docs/camera.md, "Fixed wings")
+    yaw_tolerance_deg: float = Field(0.0, ge=0.0, le=MAX_YAW_TOLERANCE_DEG)
 
     @model_validator(mode="after")
     def _rectangle(self) -> "Camera":
@@ -80,6 +85,9 @@ class Camera(_Model):
             if self.overlap_front_pct or self.overlap_side_pct:
                 raise ValueError("overlaps need a rectangular camera (sensor, focal length "
                                  "and image size)")
+            if self.yaw_tolerance_deg:
+                raise ValueError("a yaw tolerance needs a rectangular camera (sensor, focal "
+                                 "length and image size)")
             return self
         if not all(given):
             missing = [f for f, g in zip(_SENSOR_FIELDS, given) if not g]
@@ -150,12 +158,18 @@ class Camera(_Model):
                 height_m * self.sensor_height_mm / self.focal_length_mm)
 
     def stitch_footprint_size_m(self, height_m: float) -> tuple[float, float]:
-        """The footprint shrunk by the overlaps, (width·(1 − side), height·(1 − front)): the
-        rectangle the plan and its certificate use, so that photos whose shrunk rectangles
-        meet overlap by at least the percentages (docs/camera.md, "Overlap")."""
+        """The rectangle the plan and its certificate use (width, height), metres: the
+        footprint shrunk by the overlaps, (width·(1 − side), height·(1 − front)), so that
+        photos whose shrunk rectangles meet overlap by at least the percentages
+        (docs/camera.md, "Overlap"); then, with ``yaw_tolerance_deg``, shrunk to a rectangle
+        inside every rotation of that one by up to the tolerance about its centre
+        (:func:`yaw_tolerant_size`)."""
         w, h = self.footprint_size_m(height_m)
-        return (w * (1.0 - self.overlap_side_pct / 100.0),
+        w, h = (w * (1.0 - self.overlap_side_pct / 100.0),
                 h * (1.0 - self.overlap_front_pct / 100.0))
+        if self.yaw_tolerance_deg:
+            w, h = yaw_tolerant_size(w, h, self.yaw_tolerance_deg)
+        return w, h
 
     @property
     def has_overlap(self) -> bool:
@@ -173,6 +187,36 @@ class Camera(_Model):
     def height_for_radius_m(self, radius_m: float) -> float:
         """Inverse of :meth:`footprint_radius_m`."""
         return radius_m / self.half_angle_tan
+
+
+def yaw_tolerant_size(width_m: float, height_m: float, tolerance_deg: float
+                      ) -> tuple[float, float]:
+    """(w, h) of a centred rectangle inside the ``width_m`` × ``height_m`` rectangle turned
+    by any angle ψ with |ψ| ≤ ``tolerance_deg``: so a footprint certified at yaw θ is seen
+    whatever the yaw in θ ± tolerance.
+
+    A corner (a, b) of the inner rectangle (half-sizes) turned by ψ lies at most
+    a·cos ψ + b·|sin ψ| across and a·|sin ψ| + b·cos ψ along; both grow with |ψ| while
+    tan|ψ| < min(a/b, b/a). The inner rectangle touching both sides at ψ = ε solves
+    a·cos ε + b·sin ε = A, a·sin ε + b·cos ε = B; where that leaves a side ≤ 0 or ε past the
+    monotone range, the rectangle is instead scaled uniformly by the worst case over
+    [0, ε] (a square of the smaller side at worst)."""
+    A, B = width_m / 2.0, height_m / 2.0
+    e = math.radians(tolerance_deg)
+    if e <= 0.0:
+        return width_m, height_m
+    c, s = math.cos(e), math.sin(e)
+    det = c * c - s * s
+    a = (A * c - B * s) / det if det > 0 else -1.0
+    b = (B * c - A * s) / det if det > 0 else -1.0
+    if a > 0 and b > 0 and math.tan(e) < min(a / b, b / a):
+        return 2.0 * a, 2.0 * b
+
+    def worst(p: float, q: float) -> float:
+        # max over ψ in [0, ε] of p·cos ψ + q·sin ψ (peak sqrt(p² + q²) at atan2(q, p))
+        return math.hypot(p, q) if math.atan2(q, p) <= e else p * c + q * s
+    k = min(A / worst(A, B), B / worst(B, A))
+    return 2.0 * k * A, 2.0 * k * B
 
 
 _SENSOR_FIELDS = ("sensor_width_mm", "sensor_height_mm", "focal_length_mm", "image_width_px",

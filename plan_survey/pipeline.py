@@ -5,6 +5,7 @@ load (io) ─▶ Terrain ─vantage─▶ VantageSet ─certify/repair─▶ Cov
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from typing import Callable, Optional
@@ -266,6 +267,13 @@ def tiled_etsp_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle,
 
 
 FOOTPRINTS = ("cone", "rectangle")
+#: rectangle footprints on a fixed wing: the footprint yaw error the certificate allows
+#: unless told (degrees): the heading error of a path follower on a straight pass in calm
+#: air; wind's crab angle is not modelled (docs/camera.md, "Fixed wings")
+FIXED_WING_YAW_TOLERANCE_DEG = 3.0
+#: ... and the straight flown before and after each vantage point, in turn radii, so that
+#: the heading at the capture is the pass heading and not a turn's
+FIXED_WING_PASS_LEAD_RHO = 1.0
 #: rectangle footprints with line of sight: repair seeds tried per yaw
 RECT_LOS_SEEDS = 2
 
@@ -274,7 +282,9 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
                                vehicle: Vehicle, yaw_deg: Optional[float] = None,
                                seed: int = 0, progress: Progress = None
                                ) -> tuple[VantageSet, CoverageCertificate]:
-    """Rectangle footprints (a rectangular camera, multirotor).
+    """Rectangle footprints (a rectangular camera; a multirotor is commanded the yaw at each
+    point, a fixed wing passes each on the footprints' heading, :func:`plan_fleet`, within
+    the camera's ``yaw_tolerance_deg``).
 
     Flat open ground: the rectangular lattice (:mod:`.mission.vantage.rect_lattice`)
     certified by the exact union of its rectangles (:mod:`.mission.coverage.rect`),
@@ -294,13 +304,13 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
     if not camera.is_rectangular:
         raise InputError("footprint", "rectangle needs a rectangular camera (--camera NAME, "
                                         "or --sensor-mm/--focal-mm/--image-px)")
-    if not isinstance(vehicle, Multirotor):
-        raise InputError("footprint", "rectangle footprints need a multirotor (the yaw is "
-                                        "commanded at each waypoint)")
     say = progress or (lambda message: None)
+    # a fixed wing flies each strip as one pass on the footprints' heading
+    lanes = isinstance(vehicle, FixedWing)
     if needs_line_of_sight(terrain):
         from .mission.coverage.los import repair_los
-        flat = rect_lattice_vantage_set(terrain, camera, limits, yaw_deg=yaw_deg, seed=seed)
+        flat = rect_lattice_vantage_set(terrain, camera, limits, yaw_deg=yaw_deg, seed=seed,
+                                        lanes_along_yaw=lanes)
         best_flat = float(flat.notes.get("yaw_deg", 0.0))
         # the greedy line-of-sight cover varies a lot with the yaw and the candidates'
         # offsets (urban-block: 10 to 23 photos): without a given yaw, the flat lattice's
@@ -310,7 +320,7 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
         tried = []
         for yaw in yaws:
             seed_set = flat if yaw == best_flat else rect_lattice_vantage_set(
-                terrain, camera, limits, yaw_deg=yaw, seed=seed)
+                terrain, camera, limits, yaw_deg=yaw, seed=seed, lanes_along_yaw=lanes)
             for k in range(RECT_LOS_SEEDS):
                 say("coverage certificate")
                 got = repair_los(seed_set, terrain, camera, limits, seed=seed + k, yaw_deg=yaw)
@@ -326,7 +336,8 @@ def certified_rect_vantage_set(terrain: Terrain, camera: Camera, limits: Limits,
         return replace(vantage, notes=notes), certificate
     shift = rect_delta_shift_m(camera, limits)
     low = _shift_limits(limits, shift)
-    vantage = rect_lattice_vantage_set(terrain, camera, low, yaw_deg=yaw_deg, seed=seed)
+    vantage = rect_lattice_vantage_set(terrain, camera, low, yaw_deg=yaw_deg, seed=seed,
+                                       lanes_along_yaw=lanes)
     say("coverage certificate")
     certificate = certify_rectangles(vantage, terrain, camera)
     notes = {**vantage.notes, "delta_robust_shift_m": shift}
@@ -368,6 +379,8 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
         plan_one = _crossing_aware(plan_one, terrain, limits)
     if repair_paths and terrain.no_fly and isinstance(vehicle, FixedWing):
         plan_one = _no_fly_aware_fixed_wing(plan_one, terrain, vehicle, limits)
+    if isinstance(vehicle, FixedWing) and getattr(vantage, "yaw_deg", None) is not None:
+        plan_one = _on_footprint_heading(plan_one, vantage, vehicle)
     return fleet_stage.plan(vantage, terrain, vehicle, limits, plan_one=plan_one, uavs=uavs,
                             fleet=fleet, seed=seed, repair_paths=repair_paths)
 
@@ -394,6 +407,30 @@ def _no_fly_aware_fixed_wing(plan_one, terrain: Terrain, vehicle: FixedWing, lim
 
     def plan(points_m, home_m, vehicle_, limits_, **kw):
         return plan_one(points_m, home_m, vehicle_, limits_, keep_out=keep_out, **kw)
+    return plan
+
+
+def pass_heading_rad(vantage: VantageSet) -> float:
+    """The heading (radians, counter-clockwise from east, as the Dubins poses) on which a
+    fixed wing passes the vantage points of a rectangle plan, from their one footprint yaw
+    (compass degrees: the image's top faces it); the reverse heading sees the same
+    rectangle. InputError if the points have different yaws."""
+    yaw = np.asarray(vantage.yaw_deg, float).reshape(-1)
+    if len(yaw) and np.ptp(np.mod(yaw, 180.0)) > 1e-9:
+        raise InputError("footprint", "a fixed wing flies rectangle footprints of one yaw "
+                                        "(its heading at every pass); these have several")
+    return math.pi / 2.0 - math.radians(float(yaw[0]) if len(yaw) else 0.0)
+
+
+def _on_footprint_heading(plan_one, vantage: VantageSet, vehicle: FixedWing):
+    """A fixed-wing planner that passes every vantage point on the footprints' heading or
+    its reverse, straight for ``FIXED_WING_PASS_LEAD_RHO`` turn radii either side."""
+    heading = pass_heading_rad(vantage)
+    lead_m = FIXED_WING_PASS_LEAD_RHO * vehicle.min_turn_radius_m
+
+    def plan(points_m, home_m, vehicle_, limits_, **kw):
+        return plan_one(points_m, home_m, vehicle_, limits_, pass_heading_rad=heading,
+                        lead_m=lead_m, **kw)
     return plan
 
 
@@ -503,6 +540,22 @@ def _shared_loop_endurance(fleet_plan, terrain, vehicle, limits, swap_s, alt_fra
     return replace(fleet_plan, tours=tours)
 
 
+def _with_yaw_tolerance(camera: Camera, vehicle: Vehicle, footprint: str,
+                        yaw_tolerance_deg: Optional[float]) -> Camera:
+    """The camera with the footprint yaw tolerance the plan uses (:func:`plan_survey`)."""
+    if yaw_tolerance_deg is None:
+        if footprint != "rectangle" or camera.yaw_tolerance_deg or \
+                not isinstance(vehicle, FixedWing):
+            return camera
+        yaw_tolerance_deg = FIXED_WING_YAW_TOLERANCE_DEG
+    if footprint != "rectangle" and yaw_tolerance_deg:
+        raise InputError("yaw_tolerance_deg", "a yaw tolerance is for rectangle footprints")
+    try:
+        return Camera(**(camera.model_dump() | {"yaw_tolerance_deg": float(yaw_tolerance_deg)}))
+    except ValueError as exc:
+        raise InputError("yaw_tolerance_deg", str(exc).splitlines()[-1]) from None
+
+
 def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle = Multirotor(),
                 limits: Limits = Limits(), uavs: int = 1, fleet: str = "shared-loop",
                 method: str = "auto", planner: str = "auto", alt_frame: str = "relative",
@@ -512,7 +565,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
                 yaw_deg: Optional[float] = None, swap_s: float = 0.0,
                 vantage_set: Optional[tuple] = None, tile_m=None,
                 scheduler: Optional[str] = None, workers: Optional[int] = None,
-                processes: bool = True) -> SurveyPlan:
+                processes: bool = True, yaw_tolerance_deg: Optional[float] = None
+                ) -> SurveyPlan:
     """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
     cannot be certified, PathNotCertified if the flown path of a mission cannot.
 
@@ -533,6 +587,10 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     (VantageSet, CoverageCertificate) skips the vantage stage (``plan-survey resume``).
     ``tile_m`` (metres, or "auto") plans the vantage points over tiles on Dask
     (:func:`tiled_vantage_set`: ``scheduler``, ``workers``, ``processes``); None: untiled.
+    ``yaw_tolerance_deg`` (rectangle footprints): the footprint yaw error the plan and its
+    certificate allow (the camera's ``yaw_tolerance_deg``; None: the camera's, or
+    ``FIXED_WING_YAW_TOLERANCE_DEG`` on a fixed wing whose camera gives none); the plan's
+    ``camera`` carries it.
     """
     if uavs < 1:
         raise InputError("uavs", f"need at least one UAV, got {uavs}")
@@ -550,6 +608,7 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
     if alt_frame not in ALT_FRAMES:
         raise InputError("alt_frame", f"unknown altitude frame '{alt_frame}'; choose from "
                                         f"{', '.join(ALT_FRAMES)}")
+    camera = _with_yaw_tolerance(camera, vehicle, footprint, yaw_tolerance_deg)
     from .terrain.checks import check_problem_size
     if tile_m is not None and footprint == "rectangle":
         raise InputError("footprint", "rectangle footprints are not tiled yet; plan the "
@@ -598,8 +657,10 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
         fleet_plan = with_sorties(fleet_plan, vantage, terrain, vehicle, limits, uavs=uavs,
                                   swap_s=swap_s, planner=planner, seed=seed,
                                   alt_frame=alt_frame, repair_paths=repair_paths)
+    # a fixed wing's yaw is its heading at the pass (the tours fly it): no yaw is commanded
     missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame,
-                              capture=capture, flavour=flavour, yaw_deg=vantage.yaw_deg,
+                              capture=capture, flavour=flavour,
+                              yaw_deg=None if isinstance(vehicle, FixedWing) else vantage.yaw_deg,
                               sorties=fleet_plan.sorties)
     say("path certificate")
     path_safety = certify_paths(missions, terrain, vehicle, limits)

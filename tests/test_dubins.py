@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from plan_survey.mission.tours.fixedwing import dubins as D
@@ -76,12 +76,14 @@ _seg = st.floats(0.0, 2 * math.pi - 1e-3)
 @settings(max_examples=300, deadline=None)
 @given(t=_seg, p=st.floats(0.0, 10.0), q=_seg, turns=st.sampled_from([(1, 1), (1, -1), (-1, 1), (-1, -1)]),
        rho=st.floats(0.2, 5.0), h0=st.floats(-math.pi, math.pi))
+# a pure arc written as LSL with a 1e-12 m straight: 1.3e-7 m of rounding over 9 m
+@example(t=0.0, p=1e-12, q=2.0, turns=(1, 1), rho=4.5, h0=0.0)
 def test_solver_never_longer_than_a_constructed_csc_path(t, p, q, turns, rho, h0):
     segs = (t * rho, p, q * rho)
     q0 = (0.3, -1.2, h0)
     q1 = D._advance(*D._advance(*D._advance(*q0, turns[0], segs[0], rho), 0, segs[1], rho),
                     turns[1], segs[2], rho)
-    assert D.path_length(q0, q1, rho) <= sum(segs) + 1e-7
+    assert D.path_length(q0, q1, rho) <= sum(segs) + 1e-7 * max(1.0, sum(segs))
 
 
 @settings(max_examples=200, deadline=None)

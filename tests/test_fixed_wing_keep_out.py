@@ -83,7 +83,7 @@ def test_table_penalties_match_a_brute_force_without_the_ellipse_shortcut():
     centres = np.array([[-30.0, 20.0], [70.0, 20.0], [20.0, -40.0], [20.0, 80.0]])
     solver = DTSPNSolver(centres, np.full(4, 3.0), rho)
     states, _ = solver.grid_states(6, 2)
-    table = K.build_dense_table(states, rho)
+    table = K.build_dense_table(states, solver.geo)
     lengths = table.copy()
     ko = LegKeepOut.from_polygons([ZONE], clear, penalty_m=1000.0)
     n = ko.penalise(table, states, np.zeros((len(states), 0), np.int64), rho)

@@ -140,8 +140,6 @@ def _small(tmp_path):
     (["--footprint", "rectangle"], "--footprint"),                       # cone camera
     (["--camera", "phantom-4-rtk", "--yaw", "30"], "--yaw"),
     (["--camera", "phantom-4-rtk", "--footprint", "rectangle", "--yaw", "inf"], "--yaw"),
-    (["--camera", "phantom-4-rtk", "--footprint", "rectangle", "--vehicle", "fixed-wing"],
-     "--footprint"),
 ])
 def test_bad_footprint_flags_exit_2(tmp_path, capsys, flags, flag_named):
     out = tmp_path / "out"

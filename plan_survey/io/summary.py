@@ -189,6 +189,8 @@ def plan_summary(plan: "SurveyPlan", written: Sequence[Path] = (),
         sep_text = "–" if sep is None else f"{sep:.1f} m"
         basis = (f" from {f.get('nadir_photos', 0)} photos" if f.get("coverage_basis") == "photos"
                  else " from the video" if f.get("coverage_basis") == "video" else "")
+        if f.get("photo_yaw_error_deg_max") is not None:
+            basis += f" at their headings (yaw within {f['photo_yaw_error_deg_max']:.2f}°)"
         track = ("" if f.get("track_coverage_fraction") is None else
                  f" (track {100.0 * f['track_coverage_fraction']:.4f} %)")
         lines.append(f"  flown         coverage {100.0 * f.get('coverage_fraction', 0):.4f} %"

@@ -578,6 +578,19 @@ def capture_positions_m(result: FlownResult, terrain, *, with_heading: bool = Fa
     return p
 
 
+def photo_yaw_error_deg(photo_yaw_deg: np.ndarray, planned_yaw_deg: np.ndarray
+                        ) -> Optional[float]:
+    """The largest angle (degrees) between a photo's footprint yaw and the nearest planned
+    one, modulo 180° (a rectangle turned by 180° is the same rectangle); None without
+    photos."""
+    photos = np.asarray(photo_yaw_deg, float).reshape(-1, 1)
+    planned = np.unique(np.mod(np.asarray(planned_yaw_deg, float).reshape(-1), 180.0))
+    if not len(photos) or not len(planned):
+        return None
+    d = np.abs(np.mod(photos - planned[None, :] + 90.0, 180.0) - 90.0)
+    return round(float(d.min(axis=1).max()), 4)
+
+
 def video_tracks(result: FlownResult) -> list[np.ndarray]:
     """The parts of the tracks (certificate layout) recorded on video."""
     out = []
@@ -605,6 +618,8 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     """
     from ..mission.coverage.flown import capture_certificate, flown_certificate
     from ..pipeline import choose_certifier
+
+    yaw_error = None
 
     counts: dict[int, int] = {}
     for s in plan.fleet.sorties:
@@ -635,16 +650,19 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
     elif getattr(plan.vantage, "yaw_deg", None) is not None:
         # rectangle footprints: each photo's rectangle at its position, altitude and heading
         # (with obstacles or a DEM: the camera's pyramid at that heading, in line of sight)
+        # the camera as it is: each photo's yaw is known, so no yaw tolerance
         from ..mission.coverage.rect import certify_rectangles
         from ..mission.types import VantageSet
         from ..pipeline import needs_line_of_sight
         ph = capture_positions_m(result, plan.terrain, with_heading=True)
+        camera = plan.camera.model_copy(update={"yaw_tolerance_deg": 0.0})
         vs = VantageSet(xy_m=ph[:, :2].copy(), alt_m=ph[:, 2].copy(),
-                        footprint_radius_m=plan.camera.footprint_radius_m(1.0) * ph[:, 2],
+                        footprint_radius_m=camera.footprint_radius_m(1.0) * ph[:, 2],
                         method="flown-captures", yaw_deg=ph[:, 3].copy())
-        cert = (certify(vs, plan.terrain, plan.camera) if needs_line_of_sight(plan.terrain)
-                else certify_rectangles(vs, plan.terrain, plan.camera))
+        cert = (certify(vs, plan.terrain, camera) if needs_line_of_sight(plan.terrain)
+                else certify_rectangles(vs, plan.terrain, camera))
         basis = "photos"
+        yaw_error = photo_yaw_error_deg(ph[:, 3], plan.vantage.yaw_deg)
     else:
         cert = capture_certificate(photos, plan.terrain, plan.camera, certify)
         basis = "photos"
@@ -669,6 +687,8 @@ def simulate_and_certify(plan, *, flavour: str = PX4, speedup: float = 50.0,
         "mission_time_s": out["flown_mission_time_s"],
         "uploads_verified": [bool(u.ok and u.verified) for u in result.uploads],
     })
+    if yaw_error is not None:
+        out["photo_yaw_error_deg_max"] = yaw_error
     if getattr(plan.vehicle, "endurance_s", None) is not None:
         out["battery_min_fraction"] = round(min(tr.battery_min_fraction
                                                 for tr in result.tracks), 4)

@@ -51,6 +51,7 @@ from ...terrain.visibility import (
     CellGrid, Occluders, Pyramid, build_occluders, cell_grid, cells_seen_from,
     surveyed_region, vantage_amsl_m)
 from ..types import CoverageCertificate, PlannerStatus, VantageSet
+from .rect import yaw_tolerance_suffix
 
 #: the uncovered geometry lists at most this many cell squares (the count is always exact)
 _MAX_UNCOVERED_SQUARES = 20_000
@@ -119,7 +120,8 @@ def certify_los(vantage: VantageSet, terrain: Terrain, camera: Camera, *,
     return CoverageCertificate(
         fraction_seen=frac, uncovered_area_m2=float(len(unseen) * cell_a) if n else (
             0.0 if region_area == 0 else region_area),
-        area_m2=region_area, method=METHOD_RECT if rect else METHOD, uncovered=uncovered,
+        area_m2=region_area, uncovered=uncovered,
+        method=METHOD_RECT + yaw_tolerance_suffix(camera) if rect else METHOD,
         resolution_m=float(grid.res_m), delta_robust_m=float(delta_m) if delta_m > 0 else None)
 
 

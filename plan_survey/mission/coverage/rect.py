@@ -46,14 +46,26 @@ def rectangle_corners_m(xy_m: np.ndarray, alt_m: np.ndarray, yaw_deg: np.ndarray
             + signs[None, :, 1:2] * (half_h[:, None, None] * fwd[:, None, :]))
 
 
+def whole_footprint_camera(camera: Camera) -> Camera:
+    """The camera without overlaps or yaw tolerance: its photos' whole footprints."""
+    return camera.model_copy(update={"overlap_front_pct": 0.0, "overlap_side_pct": 0.0,
+                                     "yaw_tolerance_deg": 0.0})
+
+
 def full_footprint_corners_m(xy_m, alt_m, yaw_deg, camera: Camera) -> np.ndarray:
-    """The photos' whole footprints (overlaps ignored), corners as :func:`rectangle_corners_m`."""
-    return rectangle_corners_m(xy_m, alt_m, yaw_deg, camera.model_copy(
-        update={"overlap_front_pct": 0.0, "overlap_side_pct": 0.0}))
+    """The photos' whole footprints (overlaps and yaw tolerance ignored), corners as
+    :func:`rectangle_corners_m`."""
+    return rectangle_corners_m(xy_m, alt_m, yaw_deg, whole_footprint_camera(camera))
+
+
+def yaw_tolerance_suffix(camera: Camera) -> str:
+    """``-yaw±E°`` in a rectangle certificate's name when it allows a yaw error of E°."""
+    return f"-yaw±{camera.yaw_tolerance_deg:g}°" if camera.yaw_tolerance_deg else ""
 
 
 def method_of(camera: Camera) -> str:
-    return METHOD + "-overlap" if camera.has_overlap else METHOD
+    """The certificate's name: ``-overlap`` with overlaps, ``-yaw±E°`` with a yaw tolerance."""
+    return (METHOD + "-overlap" if camera.has_overlap else METHOD) + yaw_tolerance_suffix(camera)
 
 
 def rectangles(xy_m, alt_m, yaw_deg, camera: Camera, shrink: float = 0.0) -> np.ndarray:

@@ -297,12 +297,13 @@ def dp_strip_cover(region, camera: Camera, alt_m: float, yaw_deg: float, swap: b
 
 
 def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int = 0,
-                  offsets: int = STRIP_OFFSETS, geos_only: bool = False
-                  ) -> tuple[np.ndarray, float, list, list]:
+                  offsets: int = STRIP_OFFSETS, geos_only: bool = False,
+                  swaps: tuple = (False, True)) -> tuple[np.ndarray, float, list, list]:
     """(points, yaw, [(yaw, count), ...], ranked): the fewest-rectangle strip cover over the
     yaws, both strip directions and the strip offsets (aligned with the area's extent,
     centred, and ``offsets`` random); ``ranked``: the best :data:`FINISH_CANDIDATES`
-    covers found, (points, yaw), fewest first (ties: the first found).
+    covers found, (points, yaw), fewest first (ties: the first found). ``swaps``: the strip
+    directions, False across the yaw (strips one footprint high), True along it.
 
     The fixed-pitch covers are counted by :func:`_offset_counts` (the counts GEOS would give,
     see :func:`_strip_counts_fast`) and only the ranked ones built (:func:`strip_cover`);
@@ -313,7 +314,7 @@ def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int =
     tried = []
     found = []          # (count, yaw, swap, offset, points or None)
     for yaw in yaws_deg:
-        for swap in (False, True):
+        for swap in swaps:
             pitch = (w if swap else h) * (1.0 - 3 * PLAN_SHRINK)
             along = (h if swap else w) * (1.0 - 3 * PLAN_SHRINK)
             r, edges = _bracket_edges(region, yaw, swap)
@@ -351,7 +352,7 @@ def search_strips(region, camera: Camera, alt_m: float, yaws_deg, *, seed: int =
             pts = strip_cover(region, camera, alt_m, yaw, off, swap)
             if len(pts) != cnt:         # never seen: the bracket's premise failed
                 return search_strips(region, camera, alt_m, yaws_deg, seed=seed,
-                                     offsets=offsets, geos_only=True)
+                                     offsets=offsets, geos_only=True, swaps=swaps)
         ranked.append((pts, yaw))
     return ranked[0][0], ranked[0][1], tried, ranked
 
@@ -600,9 +601,12 @@ def _any_pair_within(pts: np.ndarray, dist_m: float) -> bool:
 
 def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *,
                              yaw_deg: float | None = None, seed: int = 0,
-                             max_repairs: int = 200) -> VantageSet:
+                             max_repairs: int = 200, lanes_along_yaw: bool = False
+                             ) -> VantageSet:
     """Rectangle-footprint vantage set at ``limits.altitude_m`` (else ``max_alt_m``) on flat
-    open ground, see the module docstring. ``yaw_deg`` fixes the yaw; else it is searched."""
+    open ground, see the module docstring. ``yaw_deg`` fixes the yaw; else it is searched.
+    ``lanes_along_yaw`` (a fixed wing, whose camera faces its heading): strip covers only
+    in strips along the yaw, so that each strip is one straight pass."""
     if not camera.is_rectangular:
         raise ValueError("rectangle footprints need a rectangular camera")
     t0 = time.perf_counter()
@@ -621,7 +625,9 @@ def rect_lattice_vantage_set(terrain: Terrain, camera: Camera, limits: Limits, *
     lattice_count = len(pts)
     sweep = yaws if yaw_deg is not None else sorted(
         set(yaws) | {float(a) for a in np.arange(0.0, 180.0, YAW_STEP_DEG)})
-    s_pts, s_yaw, s_tried, ranked = search_strips(region, camera, alt, sweep, seed=seed)
+    s_pts, s_yaw, s_tried, ranked = search_strips(
+        region, camera, alt, sweep, seed=seed,
+        swaps=(True,) if lanes_along_yaw else (False, True))
     strip_count = len(s_pts)
     starts = [(pts, yaw, "lattice")] + [(p_, y_, "strips") for p_, y_ in ranked]
     starts.sort(key=lambda c: len(c[0]))

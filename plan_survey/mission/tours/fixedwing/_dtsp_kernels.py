@@ -10,6 +10,12 @@ legs have the same length: a Dubins path read backwards with headings flipped is
 lengths between a node and its K nearest neighbours are tabulated (``table[i, kk, s, r]``
 for ``nb[i, kk]``; no ``nb`` columns: a dense table of all pairs), others computed once
 and cached in a bounded pool.
+
+``geo`` is ``[ρ]``, or ``[ρ, lead_0, …, lead_{m-1}]`` for passes flown straight: a leg from
+node i to node j is then flown straight ``lead_i`` on i's heading, the Dubins path, and
+straight ``lead_j`` into j on its heading (:func:`leg_len`) — unless the Dubins path is one
+straight already. Read backwards with headings flipped that is the same leg, as a Dubins
+path is, so the flip rule above still holds.
 """
 from __future__ import annotations
 
@@ -21,8 +27,35 @@ from numba import njit
 from ._dubins_kernels import dubins_len
 
 
+@njit(cache=True, inline="always")
+def leg_len(i, ax, ay, ah, j, bx, by, bh, geo):
+    """Length (m) of the leg from node i's pose to node j's (see the module docstring)."""
+    rho = geo[0]
+    d = dubins_len(ax, ay, ah, bx, by, bh, rho)
+    if geo.shape[0] == 1:
+        return d
+    la = geo[1 + i]
+    lb = geo[1 + j]
+    if la == 0.0 and lb == 0.0:
+        return d
+    if d <= math.hypot(bx - ax, by - ay) + 1e-6 * max(1.0, d):
+        return d                  # one straight: the pass is in line already
+    return la + lb + dubins_len(ax + la * math.cos(ah), ay + la * math.sin(ah), ah,
+                                bx - lb * math.cos(bh), by - lb * math.sin(bh), bh, rho)
+
+
 @njit(cache=True)
-def build_dense_table(states, rho):
+def leg_matrix(i, A, j, B, geo):
+    """(len(A), len(B)) leg lengths from node i's poses ``A`` to node j's poses ``B``."""
+    out = np.empty((A.shape[0], B.shape[0]))
+    for s in range(A.shape[0]):
+        for r in range(B.shape[0]):
+            out[s, r] = leg_len(i, A[s, 0], A[s, 1], A[s, 2], j, B[r, 0], B[r, 1], B[r, 2], geo)
+    return out
+
+
+@njit(cache=True)
+def build_dense_table(states, geo):
     m, S, _ = states.shape
     table = np.empty((m, m, S, S))
     for i in range(m):
@@ -31,12 +64,12 @@ def build_dense_table(states, rho):
                 a = states[i, s]
                 for r in range(S):
                     b = states[j, r]
-                    table[i, j, s, r] = dubins_len(a[0], a[1], a[2], b[0], b[1], b[2], rho)
+                    table[i, j, s, r] = leg_len(i, a[0], a[1], a[2], j, b[0], b[1], b[2], geo)
     return table
 
 
 @njit(cache=True)
-def build_table(states, nb, rho):
+def build_table(states, nb, geo):
     m, S, _ = states.shape
     K = nb.shape[1]
     table = np.empty((m, K, S, S))
@@ -49,7 +82,7 @@ def build_table(states, nb, rho):
                 a = states[i, s]
                 for r in range(S):
                     b = states[j, r]
-                    table[i, kk, s, r] = dubins_len(a[0], a[1], a[2], b[0], b[1], b[2], rho)
+                    table[i, kk, s, r] = leg_len(i, a[0], a[1], a[2], j, b[0], b[1], b[2], geo)
     return table
 
 
@@ -64,7 +97,7 @@ def _nb_index(a, b, nb):
 
 
 @njit(cache=True, inline="always")
-def _cost(i, s, j, r, states, nb, table, rho, cache, pool):
+def _cost(i, s, j, r, states, nb, table, geo, cache, pool):
     kk = _nb_index(i, j, nb)
     if kk >= 0:
         return table[i, kk, s, r]
@@ -73,22 +106,22 @@ def _cost(i, s, j, r, states, nb, table, rho, cache, pool):
         return pool[cache[key], s, r]
     a = states[i, s]
     b = states[j, r]
-    return dubins_len(a[0], a[1], a[2], b[0], b[1], b[2], rho)
+    return leg_len(i, a[0], a[1], a[2], j, b[0], b[1], b[2], geo)
 
 
 @njit(cache=True)
-def tour_cost(seq, st, states, nb, table, rho, cache, pool):
+def tour_cost(seq, st, states, nb, table, geo, cache, pool):
     k = seq.shape[0]
     tot = 0.0
     for t in range(k):
         a = seq[t]
         b = seq[(t + 1) % k]
-        tot += _cost(a, st[a], b, st[b], states, nb, table, rho, cache, pool)
+        tot += _cost(a, st[a], b, st[b], states, nb, table, geo, cache, pool)
     return tot
 
 
 @njit(cache=True)
-def _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt):
+def _leg_matrix(a, b, states, nb, table, geo, scratch, cache, pool, cnt):
     """The (S, S) leg-length matrix a -> b: a table view, a cached matrix, or computed (and
     cached while the pool has room)."""
     kk = _nb_index(a, b, nb)
@@ -108,12 +141,12 @@ def _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt):
         p = states[a, s]
         for r in range(S):
             q = states[b, r]
-            out[s, r] = dubins_len(p[0], p[1], p[2], q[0], q[1], q[2], rho)
+            out[s, r] = leg_len(a, p[0], p[1], p[2], b, q[0], q[1], q[2], geo)
     return out
 
 
 @njit(cache=True)
-def _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt):
+def _chain_dp(nodes, fixed, L, states, nb, table, geo, out, cache, pool, cnt):
     """Min cost along chain elements 0..L-1; ``fixed[t]`` is the state of element t or -1
     (free: any of the S states). Elements 0 and L-1 must be fixed. Writes chosen states."""
     S = states.shape[1]
@@ -128,7 +161,7 @@ def _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt):
         a = nodes[t - 1]
         b = nodes[t]
         if fixed[t] >= 0 and not prev_free:
-            cur = cur + _cost(a, prev_state, b, fixed[t], states, nb, table, rho, cache, pool)
+            cur = cur + _cost(a, prev_state, b, fixed[t], states, nb, table, geo, cache, pool)
             prev_state = fixed[t]
             continue
         if fixed[t] >= 0:
@@ -136,7 +169,7 @@ def _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt):
             r = fixed[t]
             best = math.inf
             arg = -1
-            M = _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt)
+            M = _leg_matrix(a, b, states, nb, table, geo, scratch, cache, pool, cnt)
             for s in range(S):
                 v = cost[s] + M[s, r]
                 if v < best:
@@ -147,7 +180,7 @@ def _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt):
             prev_free = False
             prev_state = r
         elif prev_free:
-            M = _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt)
+            M = _leg_matrix(a, b, states, nb, table, geo, scratch, cache, pool, cnt)
             for r in range(S):
                 newc[r] = math.inf
             for s in range(S):
@@ -162,7 +195,7 @@ def _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt):
             prev_free = True
         else:
             # fixed -> free: one row
-            M = _leg_matrix(a, b, states, nb, table, rho, scratch, cache, pool, cnt)
+            M = _leg_matrix(a, b, states, nb, table, geo, scratch, cache, pool, cnt)
             for r in range(S):
                 cost[r] = cur + M[prev_state, r]
             prev_free = True
@@ -188,7 +221,7 @@ def _mark_free(free, L, e, w):
 
 @njit(cache=True)
 def _apply_relocation(seq, st, pos, ec, p, cpos, v, nodes, out, c, nodes2, out2, c2,
-                      states, nb, table, rho, cache, pool):
+                      states, nb, table, geo, cache, pool):
     """Apply an accepted Or-opt move in place: node ``v`` moves from position ``p`` to just
     after position ``cpos``; the chain-DP states ``out[:c]`` of ``nodes[:c]`` and
     ``out2[:c2]`` of ``nodes2[:c2]`` are written (``c2 = 0`` when the move was scored as one
@@ -221,17 +254,17 @@ def _apply_relocation(seq, st, pos, ec, p, cpos, v, nodes, out, c, nodes2, out2,
         for t in range(k):
             x = seq[t]
             y = seq[(t + 1) % k]
-            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, geo, cache, pool)
     else:
         for tt in range(lo - reach, hi + reach + 1):
             t = tt % k
             x = seq[t]
             y = seq[(t + 1) % k]
-            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, geo, cache, pool)
 
 
 @njit(cache=True)
-def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cache, pool, cnt):
+def local_search(seq, st, states, flip, cand, nb, table, geo, w, max_passes, cache, pool, cnt):
     """2-opt and Or-opt with chain-DP scoring until no improving move (in place).
     Returns the number of moves applied."""
     k = seq.shape[0]
@@ -250,7 +283,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
     out2 = np.empty(2 * w + 8, np.int64)
     ec = np.empty(k)
     moves = 0
-    eps = 1e-9 * max(1.0, rho)
+    eps = 1e-9 * max(1.0, geo[0])
     for _pass in range(max_passes):
         improved = False
         for t in range(k):
@@ -258,7 +291,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
         for t in range(k):
             a = seq[t]
             b = seq[(t + 1) % k]
-            ec[t] = _cost(a, st[a], b, st[b], states, nb, table, rho, cache, pool)
+            ec[t] = _cost(a, st[a], b, st[b], states, nb, table, geo, cache, pool)
         # ------------------------------------------------------------- 2-opt
         for i in range(1, k - 1):
             a = seq[i - 1]
@@ -315,10 +348,10 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
                         old += ec[p]
                     for p in range(j, j + w + 1):
                         old += ec[p % k]
-                    new = _chain_dp(nodes, fixed, c, states, nb, table, rho, out, cache, pool, cnt)
+                    new = _chain_dp(nodes, fixed, c, states, nb, table, geo, out, cache, pool, cnt)
                     if new >= old - eps:
                         continue
-                    new += _chain_dp(nodes2, fixed2, c2, states, nb, table, rho, out2, cache,
+                    new += _chain_dp(nodes2, fixed2, c2, states, nb, table, geo, out2, cache,
                                      pool, cnt)
                     if new < old - eps:
                         for p in range(i, j + 1):
@@ -341,7 +374,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
                         for t in range(k):
                             x = seq[t]
                             y = seq[(t + 1) % k]
-                            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+                            ec[t] = _cost(x, st[x], y, st[y], states, nb, table, geo, cache, pool)
                         moves += 1
                         improved = True
                         a = seq[i - 1]
@@ -377,7 +410,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
                 old = 0.0
                 for p in range(i - 1 - w, j + 1 + w):
                     old += ec[p % k]
-                new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt)
+                new = _chain_dp(nodes, fixed, L, states, nb, table, geo, out, cache, pool, cnt)
                 if new < old - eps:
                     # apply: reverse, then take the chain's states
                     lo = i
@@ -395,7 +428,7 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
                     for t in range(k):
                         x = seq[t]
                         y = seq[(t + 1) % k]
-                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, rho, cache, pool)
+                        ec[t] = _cost(x, st[x], y, st[y], states, nb, table, geo, cache, pool)
                     moves += 1
                     improved = True
                     a = seq[i - 1]
@@ -463,14 +496,14 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
                         old += ec[q % k]
                     for q in range(cpos - w, cpos + w + 1):
                         old += ec[q % k]
-                    new = _chain_dp(nodes, fixed, c, states, nb, table, rho, out, cache, pool, cnt)
+                    new = _chain_dp(nodes, fixed, c, states, nb, table, geo, out, cache, pool, cnt)
                     if new >= old - eps:
                         continue
-                    new += _chain_dp(nodes2, fixed2, c2, states, nb, table, rho, out2, cache,
+                    new += _chain_dp(nodes2, fixed2, c2, states, nb, table, geo, out2, cache,
                                      pool, cnt)
                     if new < old - eps:
                         _apply_relocation(seq, st, pos, ec, p, cpos, v, nodes, out, c,
-                                          nodes2, out2, c2, states, nb, table, rho, cache, pool)
+                                          nodes2, out2, c2, states, nb, table, geo, cache, pool)
                         moves += 1
                         improved = True
                         break
@@ -551,11 +584,11 @@ def local_search(seq, st, states, flip, cand, nb, table, rho, w, max_passes, cac
                 for t in range(L):
                     if free[t]:
                         fixed[t] = -1
-                new = _chain_dp(nodes, fixed, L, states, nb, table, rho, out, cache, pool, cnt)
+                new = _chain_dp(nodes, fixed, L, states, nb, table, geo, out, cache, pool, cnt)
                 if new < old - eps:
                     # one chain only: the second is empty (length 0)
                     _apply_relocation(seq, st, pos, ec, p, cpos, v, nodes, out, L,
-                                      nodes2, out2, 0, states, nb, table, rho, cache, pool)
+                                      nodes2, out2, 0, states, nb, table, geo, cache, pool)
                     moves += 1
                     improved = True
                     break

@@ -256,10 +256,19 @@ class DTSPNSolver:
     (legs between nodes outside each other's K nearest neighbours, computed outside the
     table on large sets, are not penalised). The result's ``length_m`` is the tour's Dubins
     length without penalties; ``notes['keep_out_legs']`` counts the legs that still meet it.
+
+    ``pass_heading_rad`` (radians, counter-clockwise from east): every node but the anchor is
+    passed on that heading or its reverse, the only two poses in which a camera fixed to the
+    airframe sees a footprint planned at one yaw (a rectangle is the same turned by π); the
+    heading grids then hold those two headings and the refinement moves positions only.
+    ``lead_m``: each leg is costed as flown with straights of ``lead_m`` out of and into
+    every vantage point, unless it is one straight (``_dtsp_kernels.leg_len``), as
+    :func:`.planners.build_tour` flies it.
     """
 
     def __init__(self, centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
-                 shrink: float = 0.999, keep_out=None):
+                 shrink: float = 0.999, keep_out=None, pass_heading_rad=None,
+                 lead_m: float = 0.0):
         self.c = np.asarray(centres_m, float).reshape(-1, 2)
         self.r = np.broadcast_to(np.asarray(radii_m, float), (len(self.c),)).copy() * shrink
         self.rho = float(rho_m)
@@ -268,18 +277,31 @@ class DTSPNSolver:
         self.rng = np.random.default_rng(seed)
         self.evals = 0
         self.keep_out = keep_out
+        self.pass_heading = None if pass_heading_rad is None else float(pass_heading_rad)
         if self.anchor is not None:
             self.c = np.vstack([self.c, self.anchor[:2]])
             self.r = np.append(self.r, 0.0)
         self.m = len(self.c)          # nodes including the anchor
+        # the kernels' leg geometry: ρ, then the lead of every node (none at the anchor)
+        leads = np.full(self.m, float(lead_m))
+        if self.anchor is not None:
+            leads[self.n] = 0.0
+        self.geo = (np.array([self.rho]) if lead_m <= 0 else
+                    np.concatenate([[self.rho], leads]))
 
     # ---- state sets ------------------------------------------------------------------
+    def _headings(self, k_headings: int) -> np.ndarray:
+        """The heading grid of ``k_headings`` (with a pass heading: it and its reverse)."""
+        if self.pass_heading is not None:
+            return _heading_grid(2, self.pass_heading)
+        return _heading_grid(k_headings)
+
     def initial_states(self, k_headings: int, m_positions: int) -> list[np.ndarray]:
         """Per node an (S, 3) array of candidate poses: ``m_positions`` points on the
         (shrunk) disc boundary (or the centre when r = 0 or m_positions = 0) times
         ``k_headings`` headings. The anchor has its one fixed pose."""
         states = []
-        hs = _heading_grid(k_headings)
+        hs = self._headings(k_headings)
         for i in range(self.m):
             if self.anchor is not None and i == self.n:
                 states.append(self.anchor[None, :].copy())
@@ -311,16 +333,33 @@ class DTSPNSolver:
                 pos = self.c[i] + off * scale[:, None]
             else:
                 pos = self.c[i][None, :]
-            hs = p[2] + np.array([0.0, -step_head, step_head])
+            hs = p[2] + (np.zeros(1) if self.pass_heading is not None
+                         else np.array([0.0, -step_head, step_head]))
             P = np.repeat(pos, len(hs), axis=0)
             H = np.tile(hs, len(pos))
             states.append(np.column_stack([P, H]))
         return states
 
+    def cycle_length(self, seq, poses: np.ndarray) -> float:
+        """Length (m) of the closed tour through ``poses`` (sequence order), leads included."""
+        if len(self.geo) == 1:
+            return poses_length(poses, self.rho)
+        from . import _dtsp_kernels as K
+        k = len(seq)
+        return float(sum(K.leg_matrix(seq[t], poses[t:t + 1], seq[(t + 1) % k],
+                                      poses[(t + 1) % k:(t + 1) % k + 1], self.geo)[0, 0]
+                         for t in range(k)))
+
     # ---- dynamic programming over states ------------------------------------------------
-    def _edge(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    def _edge(self, A: np.ndarray, B: np.ndarray, i: int, j: int) -> np.ndarray:
+        """Leg lengths from node i's poses ``A`` to node j's ``B`` (with leads and penalties)."""
         self.evals += len(A) * len(B)
-        L = lengths_matrix(np.ascontiguousarray(A), np.ascontiguousarray(B), self.rho)
+        A, B = np.ascontiguousarray(A), np.ascontiguousarray(B)
+        if len(self.geo) > 1:
+            from . import _dtsp_kernels as K
+            L = K.leg_matrix(i, A, j, B, self.geo)
+        else:
+            L = lengths_matrix(A, B, self.rho)
         if self.keep_out is not None:
             L = L + self.keep_out.penalty(A, B, self.rho)
         return L
@@ -343,7 +382,7 @@ class DTSPNSolver:
         back = []
         for j in range(1, k + 1):
             nxt = starts if j == k else states[seq[j]]
-            C = self._edge(prev_states, nxt)                       # (Sp, Sn)
+            C = self._edge(prev_states, nxt, seq[j - 1], seq[j % k])   # (Sp, Sn)
             tot = cost[:, :, None] + C[None, :, :]                 # (S0, Sp, Sn)
             arg = np.argmin(tot, axis=1)                            # (S0, Sn)
             cost = np.take_along_axis(tot, arg[:, None, :], axis=1)[:, 0, :]
@@ -370,8 +409,10 @@ class DTSPNSolver:
     def grid_states(self, k_headings: int, m_positions: int) -> tuple[np.ndarray, np.ndarray]:
         """Uniform (m, S, 3) state grid (position-major) and the heading-flip permutation.
         Point nodes and the anchor repeat their one position; the anchor its one pose."""
+        if self.pass_heading is not None:
+            k_headings = 2
         k_headings += k_headings % 2                # even, so that flipping maps grid to grid
-        hs = _heading_grid(k_headings)
+        hs = self._headings(k_headings)
         ang = _heading_grid(max(1, m_positions))
         S = k_headings * max(1, m_positions)
         states = np.empty((self.m, S, 3))
@@ -428,7 +469,7 @@ class DTSPNSolver:
         # against the turn radius (below 5% of ρ the continuous refinement handles them)
         has_disc = bool((self.r > 0.05 * self.rho).any())
         mpos = m_positions if has_disc else 0
-        kh = k_headings
+        kh = 2 if self.pass_heading is not None else k_headings
         Kn = max(1, min(neighbours, self.m - 1))
         # keep the leg table within budget (large n): fewer states first
         while self.m * Kn * (kh * max(1, mpos)) ** 2 * 8 > max_table_bytes and kh * max(1, mpos) > 8:
@@ -441,10 +482,10 @@ class DTSPNSolver:
         S = states.shape[1]
         if self.m * self.m * S * S * 8 <= max_table_bytes / 2:
             nb = np.zeros((self.m, 0), np.int64)            # dense table of all legs
-            table = K.build_dense_table(states, self.rho)
+            table = K.build_dense_table(states, self.geo)
         else:
             nb = _symmetric_neighbours(cand)
-            table = K.build_table(states, nb, self.rho)
+            table = K.build_table(states, nb, self.geo)
         self.evals += table.size
         penalised = 0 if self.keep_out is None else \
             self.keep_out.penalise(table, states, nb, self.rho)
@@ -465,18 +506,18 @@ class DTSPNSolver:
             st = np.zeros(self.m, np.int64)
             st[seq] = idx0
             cur_seq = np.asarray(seq, np.int64)
-            K.local_search(cur_seq, st, states, flip, cand, nb, table, self.rho, window,
+            K.local_search(cur_seq, st, states, flip, cand, nb, table, self.geo, window,
                            passes, cache, pool, cnt)
-            cur_len = K.tour_cost(cur_seq, st, states, nb, table, self.rho, *cc)
+            cur_len = K.tour_cost(cur_seq, st, states, nb, table, self.geo, *cc)
             cur_st = st
             if k >= 8:
                 # deterministic effort: fewer kicks on large tours (each costs O(k) moves)
                 for _ in range(min(ils_rounds, int(ils_budget / k))):
                     cseq = np.asarray(_double_bridge(list(cur_seq), self.rng), np.int64)
                     cst = cur_st.copy()
-                    K.local_search(cseq, cst, states, flip, cand, nb, table, self.rho, window,
+                    K.local_search(cseq, cst, states, flip, cand, nb, table, self.geo, window,
                                    passes, cache, pool, cnt)
-                    L = K.tour_cost(cseq, cst, states, nb, table, self.rho, *cc)
+                    L = K.tour_cost(cseq, cst, states, nb, table, self.geo, *cc)
                     rounds_done += 1
                     if L < cur_len - 1e-9:
                         cur_len, cur_seq, cur_st = L, cseq, cst
@@ -512,7 +553,7 @@ class DTSPNSolver:
                  "ils_rounds": rounds_done, "grid_length_m": float(best_len),
                  "best_start": best_start, "dense_table": bool(nb.shape[1] == 0)}
         if self.keep_out is not None:
-            length = poses_length(poses, self.rho)   # the tour's length, penalties off
+            length = self.cycle_length(seq, poses)   # the tour's length, penalties off
             notes["grid_length_m"] = None
             notes["keep_out_legs"] = self.keep_out.legs_meeting(poses, self.rho)
             notes["keep_out_table_legs"] = penalised

@@ -175,10 +175,13 @@ SPIRAL_START_MAX_POINTS = 200
 
 
 def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
-               keep_out=None, **solver_kw) -> dtsp.DTSPNResult:
+               keep_out=None, pass_heading_rad=None, lead_m: float = 0.0,
+               **solver_kw) -> dtsp.DTSPNResult:
     """DTSPN solver started from the ETSP order and (up to 200 points) from the spiral
     order; the shorter. ``keep_out`` (:class:`.keep_out.LegKeepOut`): legs whose Dubins
-    paths meet it are penalised in the search (:class:`dtsp.DTSPNSolver`)."""
+    paths meet it are penalised in the search; ``pass_heading_rad``: every vantage point
+    passed on that heading or its reverse, legs costed with straight leads of ``lead_m``
+    (:class:`dtsp.DTSPNSolver`)."""
     c = np.asarray(centres_m, float).reshape(-1, 2)
     n = len(c)
     nodes = c if anchor_pose is None else np.vstack([c, np.asarray(anchor_pose, float)[:2]])
@@ -188,7 +191,8 @@ def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int 
         sp = dtsp.spiral_order(c, entry)
         starts["spiral"] = ([n] + sp) if anchor_pose is not None else sp
     solver = dtsp.DTSPNSolver(c, radii_m, rho_m, anchor_pose=anchor_pose, seed=seed,
-                              keep_out=keep_out)
+                              keep_out=keep_out, pass_heading_rad=pass_heading_rad,
+                              lead_m=lead_m)
     res = solver.solve(list(starts.values()), **solver_kw)
     res.notes["start"] = list(starts)[res.notes.get("best_start", 0)]
     return res
@@ -231,10 +235,59 @@ def _coverage_missed(path_xy: np.ndarray, points_xy: np.ndarray, delta_m: float)
     return [int(i) for i in np.flatnonzero(dist > delta_m * (1 + 1e-9) + 1e-9)]
 
 
+def _straight_samples(q, length_m: float, step_m: float) -> np.ndarray:
+    """Poses every ≤ ``step_m`` along a straight of ``length_m`` from pose ``q`` (end left out)."""
+    k = max(1, int(math.ceil(length_m / step_m - 1e-9)))
+    t = np.arange(k) * (length_m / k)
+    return np.column_stack([q[0] + t * math.cos(q[2]), q[1] + t * math.sin(q[2]),
+                            np.full(k, q[2])])
+
+
+def _leg_geometry(q0, q1, rho_m: float, step_m: float, lead_out_m: float, lead_in_m: float):
+    """One leg q0 → q1: (samples (k, 3) from q0, end left out; shaping waypoints (w, 2);
+    their arc lengths (w,); the leg's length m). With leads: straight ``lead_out_m`` on q0's
+    heading, the Dubins path, straight ``lead_in_m`` into q1 on its heading — unless the
+    Dubins path is itself one straight (a pass already in line)."""
+    dp = dubins.shortest_path(q0, q1, rho_m)
+    L = dp.length_m
+    straight = L <= float(np.hypot(*(np.asarray(q1[:2]) - np.asarray(q0[:2])))) + 1e-6 * max(1.0, L)
+    if (lead_out_m <= 0 and lead_in_m <= 0) or straight:
+        samp = dp.sample(step_m, include_end=False) if L > 0 else np.asarray(q0, float)[None, :]
+        sh, s_at = path_waypoints(q0, q1, rho_m)
+        return samp, sh, s_at, L
+    q0 = np.asarray(q0, float)
+    q1 = np.asarray(q1, float)
+    a = q0 + np.array([lead_out_m * math.cos(q0[2]), lead_out_m * math.sin(q0[2]), 0.0])
+    b = q1 - np.array([lead_in_m * math.cos(q1[2]), lead_in_m * math.sin(q1[2]), 0.0])
+    mid = dubins.shortest_path(a, b, rho_m)
+    Lm = mid.length_m
+    parts, wps, s_at = [], [], []
+    if lead_out_m > 0:
+        parts.append(_straight_samples(q0, lead_out_m, step_m))
+        wps.append(a[:2])
+        s_at.append(lead_out_m)
+    parts.append(mid.sample(step_m, include_end=False) if Lm > 0 else a[None, :])
+    sh, s_mid = path_waypoints(a, b, rho_m)
+    wps.extend(sh)
+    s_at.extend(lead_out_m + s_mid)
+    if lead_in_m > 0:
+        parts.append(_straight_samples(b, lead_in_m, step_m))
+        wps.append(b[:2])
+        s_at.append(lead_out_m + Lm)
+    return (np.vstack(parts), np.array(wps, float).reshape(-1, 2), np.array(s_at, float),
+            lead_out_m + Lm + lead_in_m)
+
+
 def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
-               vehicle: FixedWing, limits: Limits, planner: str, *, notes: dict | None = None) -> Tour:
+               vehicle: FixedWing, limits: Limits, planner: str, *, notes: dict | None = None,
+               lead_m: float = 0.0) -> Tour:
     """Turn a solved cycle (anchor = home = node n first) into a Tour: dense path, waypoints,
-    time at cruise speed, coverage status by sampling."""
+    time at cruise speed, coverage status by sampling.
+
+    ``lead_m`` > 0: every vantage pose is flown straight for ``lead_m`` before and after it
+    (unless its legs are straight already), so that the heading at the pass — where a fixed
+    camera's footprint is certified — is the pose's and not that of a turn cut short by the
+    path follower (:func:`_leg_geometry`)."""
     pts = np.asarray(points_m, float).reshape(-1, 3)
     home = np.asarray(home_m, float).reshape(3)
     n = len(pts)
@@ -250,14 +303,12 @@ def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
     total = 0.0
     for j in range(len(seq)):
         q0, q1 = poses[j], poses[j + 1]
-        dp = dubins.shortest_path(q0, q1, rho)
-        L = dp.length_m
-        samp = dp.sample(step, include_end=False) if L > 0 else poses[j:j + 1]
+        samp, sh, s_at, L = _leg_geometry(q0, q1, rho, step, lead_m if j > 0 else 0.0,
+                                          lead_m if j + 1 < len(seq) else 0.0)
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(samp[:, :2], axis=0).T))])
         frac = s / L if L > 0 else np.zeros(len(s))
         z = alt[j] + (alt[j + 1] - alt[j]) * np.clip(frac, 0, 1)
         path.append(np.column_stack([samp[:, :2], z]))
-        sh, s_at = path_waypoints(q0, q1, rho)
         for (x, y), sa in zip(sh, s_at):
             za = alt[j] + (alt[j + 1] - alt[j]) * (sa / L if L > 0 else 0.0)
             wps.append(TourWaypoint(x_m=float(x), y_m=float(y), alt_m=float(za),
@@ -280,6 +331,8 @@ def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
                  "waypoint_rule": "arc junctions + every <= 30 deg of turn",
                  "sharp_turns": sharp_turns(path_m, rho), "missed": missed,
                  "home_heading_rad": float(poses[0, 2])}
+    if lead_m > 0:
+        out_notes["pass_lead_m"] = float(lead_m)
     out_notes.update(res.notes)
     out_notes.update(notes or {})
     return Tour(path_m=path_m, waypoints=wps, order=[v for v in seq[1:]], length_m=float(total),
@@ -293,10 +346,20 @@ def _check_fw(vehicle, name: str) -> None:
 
 
 def _solve_cycle(plan_fn: Callable, points_xy, radii, rho: float, anchor, seed: int,
-                 keep_out) -> dtsp.DTSPNResult:
+                 keep_out, pass_heading_rad=None, lead_m: float = 0.0) -> dtsp.DTSPNResult:
     """The planner's cycle; with ``keep_out`` (:class:`.keep_out.LegKeepOut`) a planner that
     can steer clear of it is given it, and every cycle gets ``notes['keep_out_legs']``, the
-    number of its Dubins legs that meet it."""
+    number of its Dubins legs that meet it. ``pass_heading_rad``: only the DTSPN search can
+    pass every point on a given heading (or its reverse)."""
+    if pass_heading_rad is not None:
+        if not plan_fn.keep_out_aware:
+            raise InputError("planner", f"planner '{plan_fn.planner_name}' cannot pass the "
+                                        "vantage points on the footprints' heading; "
+                                        "rectangle footprints on a fixed wing plan with "
+                                        "'best' (or 'auto')")
+        return plan_fn.cycle_fn(points_xy, radii, rho, anchor_pose=anchor, seed=seed,
+                                keep_out=keep_out, pass_heading_rad=pass_heading_rad,
+                              lead_m=lead_m)
     if keep_out is not None and plan_fn.keep_out_aware:
         return plan_fn.cycle_fn(points_xy, radii, rho, anchor_pose=anchor, seed=seed,
                                 keep_out=keep_out)
@@ -308,16 +371,19 @@ def _solve_cycle(plan_fn: Callable, points_xy, radii, rho: float, anchor, seed: 
 
 def make_planner(cycle_fn: Callable, name: str, *, disc_fraction: float = 0.0) -> Callable:
     def plan(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
-             seed: int = 0, home_heading_rad: float = 0.0, keep_out=None) -> Tour:
+             seed: int = 0, home_heading_rad: float = 0.0, keep_out=None,
+             pass_heading_rad=None, lead_m: float = 0.0) -> Tour:
         _check_fw(vehicle, name)
         pts = np.asarray(points_m, float).reshape(-1, 3)
         home = np.asarray(home_m, float).reshape(3)
         rho = vehicle.min_turn_radius_m
         anchor = (float(home[0]), float(home[1]), float(home_heading_rad))
         radii = np.full(len(pts), disc_fraction * limits.delta_m)
-        res = _solve_cycle(plan, pts[:, :2], radii, rho, anchor, seed, keep_out)
-        return build_tour(res, pts, home, vehicle, limits, name)
+        res = _solve_cycle(plan, pts[:, :2], radii, rho, anchor, seed, keep_out,
+                           pass_heading_rad, lead_m)
+        return build_tour(res, pts, home, vehicle, limits, name, lead_m=lead_m)
 
+    plan.planner_name = name
     plan.__name__ = f"plan_{name}"
     plan.__doc__ = f"Fixed-wing '{name}' tour (see module docstring)."
     plan.cycle_fn = cycle_fn
@@ -355,7 +421,7 @@ AUTO_CHEAP_MAX_POINTS = 300
 def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limits: Limits, *,
               seed: int = 0, home_heading_rad: float = 0.0,
               planners: Sequence[str] = ("alternating", "spiral", "csa", "best"),
-              keep_out=None) -> Tour:
+              keep_out=None, pass_heading_rad=None, lead_m: float = 0.0) -> Tour:
     """Run the named planners and return the shortest tour that covers every point
     (``notes['candidates_m']`` records each cycle length). With ``keep_out``
     (:class:`.keep_out.LegKeepOut`) ``best`` steers clear of it and the cycles are ranked by
@@ -366,12 +432,19 @@ def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limi
     Only the cycles are computed for every planner (the tour length is the cycle length);
     the dense path, waypoints and coverage check are built for the shortest one, and for
     the next shortest only if that one fails the coverage check. The ETSP order is shared
-    between planners (``dtsp.etsp_cycle`` memo)."""
+    between planners (``dtsp.etsp_cycle`` memo).
+
+    ``pass_heading_rad`` (rectangle footprints of a camera fixed to the airframe): only
+    ``best`` runs, every point passed on that heading or its reverse, with straight leads of
+    ``lead_m`` either side (:func:`build_tour`); its two headings a node keep the search
+    cheap at any size, so it is not left out above ``AUTO_BEST_MAX_POINTS``."""
     _check_fw(vehicle, "auto")
     pts = np.asarray(points_m, float).reshape(-1, 3)
     home = np.asarray(home_m, float).reshape(3)
     n = len(pts)
-    if n > AUTO_BEST_MAX_POINTS:
+    if pass_heading_rad is not None:
+        planners = ["best"]
+    elif n > AUTO_BEST_MAX_POINTS:
         planners = [p for p in planners if p != "best"] or ["csa"]
     elif n > AUTO_CHEAP_MAX_POINTS and "best" in planners:
         planners = [p for p in planners if p in ("spiral", "best")]
@@ -381,7 +454,8 @@ def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limi
     for name in planners:
         fn = FIXED_WING_PLANNERS[name]
         radii = np.full(n, fn.disc_fraction * limits.delta_m)
-        cycles[name] = _solve_cycle(fn, pts[:, :2], radii, rho, anchor, seed, keep_out)
+        cycles[name] = _solve_cycle(fn, pts[:, :2], radii, rho, anchor, seed, keep_out,
+                                    pass_heading_rad, lead_m)
 
     def cost(k):
         meets = cycles[k].notes.get("keep_out_legs", 0) if keep_out is not None else 0
@@ -389,12 +463,12 @@ def plan_auto(points_m: np.ndarray, home_m: np.ndarray, vehicle: FixedWing, limi
     ranked = sorted(cycles, key=lambda k: (cost(k), list(planners).index(k)))
     t = None
     for name in ranked:
-        t = build_tour(cycles[name], pts, home, vehicle, limits, name)
+        t = build_tour(cycles[name], pts, home, vehicle, limits, name, lead_m=lead_m)
         if t.status is PlannerStatus.EXACT:
             break
     else:
         name = ranked[0]
-        t = build_tour(cycles[name], pts, home, vehicle, limits, name)
+        t = build_tour(cycles[name], pts, home, vehicle, limits, name, lead_m=lead_m)
     notes = dict(t.notes)
     notes["candidates_m"] = {k: float(v.length_m) for k, v in cycles.items()}
     notes["chosen"] = name
