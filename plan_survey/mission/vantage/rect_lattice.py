@@ -510,7 +510,22 @@ def _move_keeping_share(p: np.ndarray, share, allowed, camera, alt, yaw) -> np.n
     if ok.is_empty:
         return None
     q = nearest_points(ok, shapely.Point(*p))[0]
-    return np.array([q.x, q.y])
+    if allowed.covers(q):
+        return np.array([q.x, q.y])
+    # the nearest point lies on the allowed set's boundary, which GEOS's covers may round
+    # either way: a step of at most 1 mm into ``ok`` keeps the share and is allowed (moving
+    # it by _inside instead, off the feasible set, cost Katoomba 3 repair photos)
+    inner = ok.representative_point()
+    d = np.array([inner.x - q.x, inner.y - q.y])
+    n = float(np.hypot(*d))
+    for step in (1e-6, 1e-5, 1e-4, 1e-3):
+        if n <= 0.0:
+            break
+        c = np.array([q.x, q.y]) + d / n * min(step, n)
+        pt = shapely.Point(*c)
+        if allowed.covers(pt) and feasible.covers(pt):
+            return c
+    return None
 
 
 def _prune(region, pts, alt, yaw, camera, *, geos_only: bool = False) -> np.ndarray:
