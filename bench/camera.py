@@ -22,6 +22,14 @@ GSD at nadir (``Camera.height_for_gsd_m``), fixed, no δ margin (the same for al
            (as in the first run). ``c*`` is the same grid at the angle with the fewest
            triggers over 0°, 5°, …, 175° (with its own coverage: fewer photos, less seen).
 
+``c100`` is the same grid as a QGC user sets it to see everything, with QGC's own options
+(side and front overlap, "Turnaround dist" with "Images in turnarounds": each transect flown
+past the area's edge, triggering all along): the setting with the fewest photos that the
+rectangle union certifies at 100.00 % (:func:`_qgc_full`); its count, settings and mission
+time. With zero overlap a lane whose centre line misses the area gets no transect (QGC clips
+transects to the polygon), so the last strip of the 2 km square is never seen without some
+side overlap.
+
 ``bound`` is ⌈A / (w·h)⌉, w × h the footprint: no set of footprints covers the area with
 fewer. ``cpu s`` is the planning CPU time (user + sys) of (a) and (b); (a) runs under a CPU
 limit (``--a-limit-s``) and is reported as not finished if it hits it.
@@ -62,9 +70,15 @@ CAMERAS = ("phantom-4-rtk", "zenmuse-p1-35mm")
 VEHICLE = Multirotor()
 
 
-def qgc_grid(region, camera, alt_m: float, angle_deg: float) -> tuple[np.ndarray, list]:
-    """Trigger points (k, 2) and the transects [(a, b), ...] in flight order."""
+def qgc_grid(region, camera, alt_m: float, angle_deg: float, turnaround_m: float = 0.0,
+             side_pct: float = 0.0, front_pct: float = 0.0) -> tuple[np.ndarray, list]:
+    """Trigger points (k, 2) and the transects [(a, b), ...] in flight order.
+    ``turnaround_m`` > 0: QGC's "Turnaround dist" with "Images in turnarounds" — each
+    transect flown that much past the area's edge at both ends, triggering all along;
+    ``side_pct``/``front_pct``: QGC's image overlaps (lanes w·(1 − side) apart, triggers
+    every h·(1 − front))."""
     w, h = camera.footprint_size_m(alt_m)
+    w, h = w * (1.0 - side_pct / 100.0), h * (1.0 - front_pct / 100.0)
     psi = math.radians(angle_deg)
     fwd = np.array([math.sin(psi), math.cos(psi)])          # along the transects
     right = np.array([math.cos(psi), -math.sin(psi)])      # across
@@ -88,6 +102,7 @@ def qgc_grid(region, camera, alt_m: float, angle_deg: float) -> tuple[np.ndarray
             p0, p1 = cc[0], cc[-1]
             L = float(np.hypot(*(p1 - p0)))
             d = (p1 - p0) / L
+            p0, p1, L = p0 - turnaround_m * d, p1 + turnaround_m * d, L + 2 * turnaround_m
             s = np.arange(0.0, L + 1e-9, h)
             if L - s[-1] > h / 2:
                 s = np.append(s, L)
@@ -173,7 +188,35 @@ def run_case(name, terrain, camera, gsd_cm, a_limit_s=1800.0):
     path = [home] + [np.array([*p, alt]) for a, b in lanes for p in (a, b)] + [home]
     out["c_mission_s"] = stop_and_go_time_s(np.array(path), VEHICLE)
     out["c_angle"] = angle
+    out.update(_qgc_full(terrain, camera, alt, angle, home))
     return out
+
+
+def _qgc_full(terrain, camera, alt, angle, home) -> dict:
+    """(c100): the QGC grid at ``angle`` with the fewest photos that the rectangle union
+    certifies at 100.00 %, over QGC's own settings — side and front overlap 0–30 % in steps
+    of 2 %, turnaround 0, h/2, h, w or 2w with images in turnarounds — each counted exactly,
+    certified when it has fewer photos than the best so far (None if none certifies)."""
+    w, h = camera.footprint_size_m(alt)
+    grid = [(sp, fp, turn) for sp in range(0, 31, 2) for fp in range(0, 31, 2)
+            for turn in (0.0, h / 2, h, w, 2 * w)]
+    grid.sort(key=lambda g: (1.0 / ((1 - g[0] / 100) * (1 - g[1] / 100)), g[2]))
+    best = None
+    for sp, fp, turn in grid:
+        pts, lanes = qgc_grid(terrain.region, camera, alt, angle, turn, sp, fp)
+        if best is not None and len(pts) >= best[0]:
+            continue
+        vs = VantageSet(xy_m=pts, alt_m=np.full(len(pts), alt),
+                        footprint_radius_m=np.full(len(pts), camera.footprint_radius_m(alt)),
+                        method="qgc-grid", yaw_deg=np.full(len(pts), angle))
+        if certify_rectangles(vs, terrain, camera).certified:
+            best = (len(pts), sp, fp, turn, lanes)
+    if best is None:
+        return {"cf_n": None}
+    n, sp, fp, turn, lanes = best
+    path = [home] + [np.array([*p, alt]) for a, b in lanes for p in (a, b)] + [home]
+    return {"cf_n": n, "cf_side": sp, "cf_front": fp, "cf_turn_m": turn,
+            "cf_mission_s": stop_and_go_time_s(np.array(path), VEHICLE)}
 
 
 def square_terrain(km: float, like: Terrain) -> Terrain:
@@ -202,8 +245,8 @@ def main(argv=None) -> int:
           f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})")
     print("| area | camera | alt m | bound | (a) cone n | (b) rect n | (c) qgc n | b/a | b/c | "
           "b/bound | cov a / b / c | time a / b / c min | yaw b, angle c | cpu s a / b | "
-          "c* n, cov, angle |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "c* n, cov, angle | c100 n (side %, front %, turnaround m), time min | b/c100 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, terrain in cases:
         for cam_name in CAMERAS:
             r = run_case(name, terrain, catalogue_camera(cam_name), args.gsd_cm,
@@ -217,7 +260,11 @@ def main(argv=None) -> int:
                   f"{r['a_mission_s'] / 60:.1f} / {r['b_mission_s'] / 60:.1f} / "
                   f"{r['c_mission_s'] / 60:.1f} | {r['b_yaw']:.1f}°, {r['c_angle']:.1f}° | "
                   f"{r['a_cpu_s']:.1f} / {r['b_cpu_s']:.1f} | {r['cs_n']}, "
-                  f"{100 * r['cs_cov']:.4f} %, {r['cs_angle']:.0f}° |", flush=True)
+                  f"{100 * r['cs_cov']:.4f} %, {r['cs_angle']:.0f}° | " + (
+                      f"{r['cf_n']} ({r['cf_side']}, {r['cf_front']}, {r['cf_turn_m']:.1f}), "
+                      f"{r['cf_mission_s'] / 60:.1f} | "
+                      f"{r['b_n'] / r['cf_n']:.3f} |" if r["cf_n"] else "none found | — |"),
+                  flush=True)
     return 0
 
 
