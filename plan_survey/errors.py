@@ -87,6 +87,18 @@ class PathNotCertified(PlanSurveyError):
         self.unsafe_legs = unsafe_legs
 
 
+class PassHeadingNotHeld(PlanSurveyError):
+    """A fixed wing's written mission does not pass a vantage point straight on the heading
+    its rectangle footprint was certified at (exit code 3): the message names the UAV, the
+    vantage point and the heading error."""
+
+    exit_code = 3
+
+    def __init__(self, description: str):
+        super().__init__(f"coverage not certified as flown: {description}; nothing written")
+        self.description = description
+
+
 class EnduranceExceeded(PlanSurveyError):
     """A vantage point (or a tour) cannot be flown within the usable endurance (exit code
     3): the message names it and the times."""

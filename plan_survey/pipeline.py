@@ -410,6 +410,43 @@ def _no_fly_aware_fixed_wing(plan_one, terrain: Terrain, vehicle: FixedWing, lim
     return plan
 
 
+def _check_pass_headings(fleet_plan: FleetPlan, vantage: VantageSet, vehicle: FixedWing,
+                         limits: Limits, camera: Camera) -> FleetPlan:
+    """The written passes of a fixed wing's rectangle plan, checked after the path repair:
+    every vantage waypoint flown straight through on the footprints' heading (or its
+    reverse) within the camera's yaw tolerance, with legs of at least the lead less δ either
+    side (:func:`.mission.tours.fixedwing.planners.pass_heading_errors_deg`); each tour
+    gets ``notes['pass_heading_error_deg_max']``. PassHeadingNotHeld otherwise."""
+    from .errors import PassHeadingNotHeld
+    from .mission.tours.fixedwing.planners import pass_heading_errors_deg
+
+    heading = pass_heading_rad(vantage)
+    lead = FIXED_WING_PASS_LEAD_RHO * vehicle.min_turn_radius_m - limits.delta_m
+    tours = []
+    for k, tour in enumerate(fleet_plan.tours):
+        errors = pass_heading_errors_deg(tour, heading, lead)
+        worst = max(errors.values(), default=0.0)
+        if worst > camera.yaw_tolerance_deg:
+            v = max(errors, key=errors.get)
+            what = ("not a straight pass" if not math.isfinite(worst)
+                    else f"{worst:.1f}° off the footprint heading")
+            raise PassHeadingNotHeld(
+                f"tour {k + 1} passes vantage point {v} {what} (yaw tolerance "
+                f"±{camera.yaw_tolerance_deg:g}°)")
+        tours.append(replace(tour, notes={**tour.notes,
+                                          "pass_heading_error_deg_max": round(worst, 4)}))
+    return replace(fleet_plan, tours=tours)
+
+
+def _footprint_planner(vehicle: Vehicle, planner: str, vantage: VantageSet):
+    """The tours registry's planner, on the footprints' heading for a fixed wing's
+    rectangle plan (:func:`_on_footprint_heading`)."""
+    _, plan_one = resolve_planner(vehicle, planner)
+    if isinstance(vehicle, FixedWing) and getattr(vantage, "yaw_deg", None) is not None:
+        plan_one = _on_footprint_heading(plan_one, vantage, vehicle)
+    return plan_one
+
+
 def pass_heading_rad(vantage: VantageSet) -> float:
     """The heading (radians, counter-clockwise from east, as the Dubins poses) on which a
     fixed wing passes the vantage points of a rectangle plan, from their one footprint yaw
@@ -466,7 +503,7 @@ def with_sorties(fleet_plan: FleetPlan, vantage: VantageSet, terrain: Terrain,
                                       alt_frame)
     points = vantage.points_m
     home = home_pose_m(terrain, vantage)
-    _, plan_one = resolve_planner(vehicle, planner)
+    plan_one = _footprint_planner(vehicle, planner, vantage)
 
     # open flat ground has nothing to repair (the path certificate still checks every leg)
     needs_repair = repair_paths and (needs_line_of_sight(terrain) or bool(terrain.no_fly))
@@ -508,7 +545,7 @@ def _one_tour_if_no_part_can_fit(vantage, terrain, vehicle, limits, uavs, *, pla
     from .mission.flight_time import energy_s, mission_flight_time
     from .mission.items import build_mission
 
-    _, plan_one = resolve_planner(vehicle, planner)
+    plan_one = _footprint_planner(vehicle, planner, vantage)
     if isinstance(vehicle, FixedWing):
         return None   # the fixed-wing fleet stage plans per area
     one = plan_one(vantage.points_m, home_pose_m(terrain, vantage), vehicle, limits,
@@ -657,6 +694,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
         fleet_plan = with_sorties(fleet_plan, vantage, terrain, vehicle, limits, uavs=uavs,
                                   swap_s=swap_s, planner=planner, seed=seed,
                                   alt_frame=alt_frame, repair_paths=repair_paths)
+    if isinstance(vehicle, FixedWing) and vantage.yaw_deg is not None:
+        fleet_plan = _check_pass_headings(fleet_plan, vantage, vehicle, limits, camera)
     # a fixed wing's yaw is its heading at the pass (the tours fly it): no yaw is commanded
     missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame,
                               capture=capture, flavour=flavour,

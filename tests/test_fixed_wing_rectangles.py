@@ -25,7 +25,8 @@ from plan_survey.cli import main
 from plan_survey.models import Camera, FixedWing, Limits, catalogue_camera, yaw_tolerant_size
 from plan_survey.mission.tours.fixedwing import _dtsp_kernels as K
 from plan_survey.mission.tours.fixedwing import dubins
-from plan_survey.mission.tours.fixedwing.planners import _leg_geometry
+from plan_survey.mission.tours.fixedwing.planners import _leg_geometry, pass_heading_errors_deg
+from plan_survey.mission.types import PlannerStatus, Tour, TourWaypoint
 from plan_survey.pipeline import pass_heading_rad, plan_survey
 
 from terrain_files import box_m, collection, feature, polygon, write
@@ -76,7 +77,7 @@ def test_leg_with_leads_is_the_closed_form_and_reads_backwards(a, b, la, lb, rho
     back = K.leg_matrix(1, np.array([fb]), 0, np.array([fa]), geo)[0, 0]
     assert back == pytest.approx(got, rel=1e-7, abs=1e-5)
     # the flown geometry: the samples' polyline is as long, and leaves and enters straight
-    samp, _, _, length = _leg_geometry(np.array(a), np.array(b), rho, rho / 50.0, la, lb)
+    samp, _, _, length, _ = _leg_geometry(np.array(a), np.array(b), rho, rho / 50.0, la, lb)
     assert length == pytest.approx(got, rel=1e-9, abs=1e-6)
     poly = np.vstack([samp[:, :2], [b[:2]]])
     assert np.hypot(*np.diff(poly, axis=0).T).sum() == pytest.approx(got, rel=2e-3, abs=1e-3)
@@ -197,3 +198,45 @@ def test_a_multirotor_rectangle_plan_keeps_no_tolerance(tmp_path):
     assert plan.camera.yaw_tolerance_deg == 0.0
     assert plan.certificate.method == "exact-rectangle-union"
     assert isinstance(plan.camera, Camera)
+
+
+def _tour(xy, vantage):
+    wps = [TourWaypoint(x_m=float(x), y_m=float(y), alt_m=50.0,
+                        vantage_index=k if k in vantage else None) for k, (x, y) in enumerate(xy)]
+    return Tour(path_m=np.array([[x, y, 50.0] for x, y in xy]), waypoints=wps,
+                order=list(vantage), length_m=0.0, time_s=0.0, planner="test",
+                status=PlannerStatus.EXACT)
+
+
+@pytest.mark.parametrize("turn_deg", [0.0, 2.0, 10.0, 120.0])
+def test_pass_heading_errors_measure_the_written_legs_within_the_lead(turn_deg):
+    """A pass along east (heading 0) whose lead-out turns by ``turn_deg`` after 10 m: the
+    error is the turn when it happens within the lead (30 m), nothing when beyond it (60 m),
+    inf when the legs reverse; flown westwards it is the same pass (modulo π)."""
+    t = math.radians(turn_deg)
+    for at, seen in ((10.0, True), (60.0, False)):
+        xy = [(-40.0, 0.0), (0.0, 0.0), (at, 0.0),
+              (at + 40.0 * math.cos(t), 40.0 * math.sin(t))]
+        for pts in (xy, [(-x, -y) for x, y in xy]):
+            err = pass_heading_errors_deg(_tour(pts, {1}), 0.0, 30.0)[1]
+            if not seen:
+                assert err == pytest.approx(0.0, abs=1e-9)
+            elif turn_deg > 90:
+                assert err == math.inf
+            else:
+                assert err == pytest.approx(turn_deg, abs=1e-9)
+
+
+def test_a_pass_turned_off_the_heading_is_refused(tmp_path, monkeypatch):
+    """The written passes are checked after the repair: a planner whose passes are 10° off
+    the footprint heading gives PassHeadingNotHeld (exit 3), nothing written."""
+    from plan_survey import pipeline
+    from plan_survey.errors import PassHeadingNotHeld
+    real = pipeline.pass_heading_rad
+    monkeypatch.setattr(pipeline, "_on_footprint_heading",
+                        lambda plan_one, vantage, vehicle: (
+                            lambda p, h, v, lim, **kw: plan_one(
+                                p, h, v, lim, pass_heading_rad=real(vantage) + math.radians(10),
+                                lead_m=vehicle.min_turn_radius_m, **kw)))
+    with pytest.raises(PassHeadingNotHeld, match="10.0° off the footprint heading"):
+        _plan(tmp_path)

@@ -90,6 +90,8 @@ class TourWaypoint:
     ``vantage_index`` is the vantage point this waypoint serves (None for a shaping point on
     a curve); ``speed_m_s`` is the commanded speed on the leg INTO this waypoint (None:
     unchanged), so the mission puts its DO_CHANGE_SPEED just before this NAV_WAYPOINT.
+    ``pass_lead``: the start or end of a straight lead into or out of a vantage point (a
+    fixed wing's rectangle plan: the camera faces the heading), which the path repair keeps.
     """
 
     x_m: float
@@ -98,6 +100,7 @@ class TourWaypoint:
     vantage_index: Optional[int] = None
     speed_m_s: Optional[float] = None
     acceptance_radius_m: Optional[float] = None
+    pass_lead: bool = False
 
 
 @dataclass(frozen=True)

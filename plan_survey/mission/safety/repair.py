@@ -1194,8 +1194,11 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
     pts = np.array([_amsl(ko, w) for w in wps])
     # 1. runs of legs into no-fly zones, replaced by Dubins detours
     crossing = [bool(check_leg(pts[k], pts[k + 1], ko).no_fly) for k in range(len(pts) - 1)]
+    # a straight pass lead (rectangle footprints: the photo is taken on the pass heading) is
+    # kept as a vantage waypoint is: detours start and end outside it, passes are not re-headed
+    leads = any(w.pass_lead for w in wps)
     if any(crossing):
-        is_v = [w.vantage_index is not None for w in wps]
+        is_v = [w.vantage_index is not None or w.pass_lead for w in wps]
         keep = list(range(len(wps)))          # indices of the original waypoints kept
         extra: dict[int, list] = {}           # detour points inserted after waypoint i
         k = 0
@@ -1226,7 +1229,7 @@ def _repair_fixed_wing(tour: Tour, home_xy_m, ko: KeepOut, vehicle: FixedWing):
         wps = out
         pts = np.array([_amsl(ko, w) for w in wps])
         # what is left: new pass headings at the vantage points either side, one at a time
-        for _ in range(_MAX_REHEADED_DETOURS):
+        for _ in range(0 if leads else _MAX_REHEADED_DETOURS):
             crossing = [k for k in range(len(pts) - 1)
                         if check_leg(pts[k], pts[k + 1], ko).no_fly]
             if not crossing:

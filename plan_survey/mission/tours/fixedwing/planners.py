@@ -245,37 +245,41 @@ def _straight_samples(q, length_m: float, step_m: float) -> np.ndarray:
 
 def _leg_geometry(q0, q1, rho_m: float, step_m: float, lead_out_m: float, lead_in_m: float):
     """One leg q0 → q1: (samples (k, 3) from q0, end left out; shaping waypoints (w, 2);
-    their arc lengths (w,); the leg's length m). With leads: straight ``lead_out_m`` on q0's
-    heading, the Dubins path, straight ``lead_in_m`` into q1 on its heading — unless the
-    Dubins path is itself one straight (a pass already in line)."""
+    their arc lengths (w,); the leg's length m; which waypoints end a lead (w,) bool). With
+    leads: straight ``lead_out_m`` on q0's heading, the Dubins path, straight ``lead_in_m``
+    into q1 on its heading — unless the Dubins path is itself one straight (a pass already
+    in line)."""
     dp = dubins.shortest_path(q0, q1, rho_m)
     L = dp.length_m
     straight = L <= float(np.hypot(*(np.asarray(q1[:2]) - np.asarray(q0[:2])))) + 1e-6 * max(1.0, L)
     if (lead_out_m <= 0 and lead_in_m <= 0) or straight:
         samp = dp.sample(step_m, include_end=False) if L > 0 else np.asarray(q0, float)[None, :]
         sh, s_at = path_waypoints(q0, q1, rho_m)
-        return samp, sh, s_at, L
+        return samp, sh, s_at, L, np.zeros(len(sh), bool)
     q0 = np.asarray(q0, float)
     q1 = np.asarray(q1, float)
     a = q0 + np.array([lead_out_m * math.cos(q0[2]), lead_out_m * math.sin(q0[2]), 0.0])
     b = q1 - np.array([lead_in_m * math.cos(q1[2]), lead_in_m * math.sin(q1[2]), 0.0])
     mid = dubins.shortest_path(a, b, rho_m)
     Lm = mid.length_m
-    parts, wps, s_at = [], [], []
+    parts, wps, s_at, lead = [], [], [], []
     if lead_out_m > 0:
         parts.append(_straight_samples(q0, lead_out_m, step_m))
         wps.append(a[:2])
         s_at.append(lead_out_m)
+        lead.append(True)
     parts.append(mid.sample(step_m, include_end=False) if Lm > 0 else a[None, :])
     sh, s_mid = path_waypoints(a, b, rho_m)
     wps.extend(sh)
     s_at.extend(lead_out_m + s_mid)
+    lead.extend([False] * len(sh))
     if lead_in_m > 0:
         parts.append(_straight_samples(b, lead_in_m, step_m))
         wps.append(b[:2])
         s_at.append(lead_out_m + Lm)
+        lead.append(True)
     return (np.vstack(parts), np.array(wps, float).reshape(-1, 2), np.array(s_at, float),
-            lead_out_m + Lm + lead_in_m)
+            lead_out_m + Lm + lead_in_m, np.array(lead, bool))
 
 
 def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
@@ -303,16 +307,18 @@ def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
     total = 0.0
     for j in range(len(seq)):
         q0, q1 = poses[j], poses[j + 1]
-        samp, sh, s_at, L = _leg_geometry(q0, q1, rho, step, lead_m if j > 0 else 0.0,
-                                          lead_m if j + 1 < len(seq) else 0.0)
+        samp, sh, s_at, L, ends_lead = _leg_geometry(q0, q1, rho, step,
+                                                     lead_m if j > 0 else 0.0,
+                                                     lead_m if j + 1 < len(seq) else 0.0)
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(samp[:, :2], axis=0).T))])
         frac = s / L if L > 0 else np.zeros(len(s))
         z = alt[j] + (alt[j + 1] - alt[j]) * np.clip(frac, 0, 1)
         path.append(np.column_stack([samp[:, :2], z]))
-        for (x, y), sa in zip(sh, s_at):
+        for (x, y), sa, is_lead in zip(sh, s_at, ends_lead):
             za = alt[j] + (alt[j + 1] - alt[j]) * (sa / L if L > 0 else 0.0)
             wps.append(TourWaypoint(x_m=float(x), y_m=float(y), alt_m=float(za),
-                                    speed_m_s=None if speed_set else vehicle.speed_m_s))
+                                    speed_m_s=None if speed_set else vehicle.speed_m_s,
+                                    pass_lead=bool(is_lead)))
             speed_set = True
         if j + 1 < len(seq):
             v = seq[j + 1]
@@ -338,6 +344,43 @@ def build_tour(res: dtsp.DTSPNResult, points_m: np.ndarray, home_m: np.ndarray,
     return Tour(path_m=path_m, waypoints=wps, order=[v for v in seq[1:]], length_m=float(total),
                 time_s=float(total) / vehicle.speed_m_s, planner=planner, status=status,
                 notes=out_notes)
+
+
+def pass_heading_errors_deg(tour: Tour, heading_rad: float, lead_m: float) -> dict:
+    """For each vantage waypoint of ``tour`` (vantage index -> degrees): the largest turn
+    from ``heading_rad`` (modulo π: a rectangle turned by π is itself) of the written
+    straight legs flown within ``lead_m`` before and after it (or up to the neighbouring
+    vantage waypoint, or the tour's end); inf if those legs are not one pass (one of them
+    turns more than 90° from the first)."""
+    wps = tour.waypoints
+    out = {}
+    for k, w in enumerate(wps):
+        if w.vantage_index is None:
+            continue
+        directions = []
+        for step in (-1, 1):
+            prev = np.array([w.x_m, w.y_m])
+            run = 0.0
+            j = k + step
+            while 0 <= j < len(wps):
+                q = np.array([wps[j].x_m, wps[j].y_m])
+                d = (q - prev) if step > 0 else (prev - q)      # in the direction flown
+                n = float(np.hypot(*d))
+                if n > 1e-9:
+                    directions.append(math.atan2(d[1], d[0]))
+                run += n
+                if run >= lead_m or wps[j].vantage_index is not None:
+                    break
+                prev = q
+                j += step
+        err = 0.0
+        for a in directions:
+            if abs(math.remainder(a - directions[0], 2 * math.pi)) > math.pi / 2:
+                err = math.inf
+                break
+            err = max(err, abs(math.remainder(a - heading_rad, math.pi)))
+        out[int(w.vantage_index)] = math.degrees(err)
+    return out
 
 
 def _check_fw(vehicle, name: str) -> None:
