@@ -194,11 +194,14 @@ def run_case(name, terrain, camera, gsd_cm, a_limit_s=1800.0):
 
 def _qgc_full(terrain, camera, alt, angle, home) -> dict:
     """(c100): the QGC grid at ``angle`` with the fewest photos that the rectangle union
-    certifies at 100.00 %, over QGC's own settings — side and front overlap 0–30 % in steps
-    of 2 %, turnaround 0, h/2, h, w or 2w with images in turnarounds — each counted exactly,
+    certifies at 100.00 %, over QGC's own settings — side and front overlap 0, 0.001 %, then
+    2–30 % in steps of 2 %, turnaround 0, h/2, h, w or 2w with images in turnarounds — each counted exactly,
     certified when it has fewer photos than the best so far (None if none certifies)."""
     w, h = camera.footprint_size_m(alt)
-    grid = [(sp, fp, turn) for sp in range(0, 31, 2) for fp in range(0, 31, 2)
+    # 0.001 %: neighbours overlapping by 1e-5 of a footprint, what floating point needs for
+    # a union to close the seams (plan-survey's own sets keep 3e-6); QGC accepts decimals
+    steps = [0.0, 0.001] + list(range(2, 31, 2))
+    grid = [(sp, fp, turn) for sp in steps for fp in steps
             for turn in (0.0, h / 2, h, w, 2 * w)]
     grid.sort(key=lambda g: (1.0 / ((1 - g[0] / 100) * (1 - g[1] / 100)), g[2]))
     best = None
