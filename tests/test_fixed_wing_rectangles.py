@@ -240,3 +240,29 @@ def test_a_pass_turned_off_the_heading_is_refused(tmp_path, monkeypatch):
                                 lead_m=vehicle.min_turn_radius_m, **kw)))
     with pytest.raises(PassHeadingNotHeld, match="10.0° off the footprint heading"):
         _plan(tmp_path)
+
+
+@settings(max_examples=40, deadline=None)
+@given(heading=st.floats(0.0, 2 * math.pi), lanes=st.lists(st.integers(1, 6), min_size=1,
+                                                            max_size=6))
+def test_lane_order_is_a_serpentine_over_the_lanes(heading, lanes):
+    """Lanes 70 m apart across the heading (points jittered by < 1 m across, 40 m apart
+    along, in a shuffled input order): the order is a permutation that takes the lanes in
+    turn, along the heading in the first, against it in the next, and so on."""
+    from plan_survey.mission.tours.fixedwing.planners import lane_order
+    u = np.array([math.cos(heading), math.sin(heading)])
+    v = np.array([-math.sin(heading), math.cos(heading)])
+    rng = np.random.default_rng(len(lanes))
+    pts, lane_of = [], []
+    for k, count in enumerate(lanes):
+        for j in range(count):
+            pts.append(40.0 * j * u + (70.0 * k + rng.uniform(-0.5, 0.5)) * v)
+            lane_of.append(k)
+    perm = rng.permutation(len(pts))
+    pts, lane_of = np.array(pts)[perm], np.array(lane_of)[perm]
+    order = lane_order(pts, heading)
+    assert sorted(order) == list(range(len(pts)))
+    assert list(lane_of[order]) == sorted(lane_of)
+    for k in range(len(lanes)):
+        along = [pts[i] @ u for i in order if lane_of[i] == k]
+        assert along == sorted(along, reverse=bool(k % 2))

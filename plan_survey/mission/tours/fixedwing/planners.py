@@ -174,6 +174,37 @@ def _csa_cycle_one(centres_m, rho_m, *, anchor_pose, seed, extent) -> dtsp.DTSPN
 SPIRAL_START_MAX_POINTS = 200
 
 
+#: points whose distances across the pass heading differ by more than this (m) are on
+#: different lanes (a strip cover's lane is one line; points moved onto the area leave it)
+LANE_GAP_M = 5.0
+
+
+def lane_order(centres_m, heading_rad: float) -> list[int]:
+    """Serpentine order of the points in lanes along ``heading_rad`` (radians from east):
+    lanes by their distance across the heading (a gap over :data:`LANE_GAP_M` starts the
+    next), each flown along the heading, the next back — a start order for the DTSPN search
+    of a fixed wing's rectangle plan, which then improves it (a racetrack start, every other
+    lane out and the rest back, measured no better on Katoomba: the points the generator
+    moved onto the area leave their lanes)."""
+    c = np.asarray(centres_m, float).reshape(-1, 2)
+    along = c @ np.array([math.cos(heading_rad), math.sin(heading_rad)])
+    across = c @ np.array([-math.sin(heading_rad), math.cos(heading_rad)])
+    order = np.argsort(across, kind="stable")
+    lanes, cur = [], [int(order[0])] if len(order) else []
+    for a, b in zip(order[:-1], order[1:]):
+        if across[b] - across[a] > LANE_GAP_M:
+            lanes.append(cur)
+            cur = []
+        cur.append(int(b))
+    if cur:
+        lanes.append(cur)
+    out = []
+    for k, lane in enumerate(lanes):
+        lane.sort(key=lambda i: along[i] if k % 2 == 0 else -along[i])
+        out.extend(lane)
+    return out
+
+
 def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int = 0,
                keep_out=None, pass_heading_rad=None, lead_m: float = 0.0,
                **solver_kw) -> dtsp.DTSPNResult:
@@ -190,6 +221,9 @@ def best_cycle(centres_m, radii_m, rho_m: float, *, anchor_pose=None, seed: int 
         entry = c.mean(axis=0) if anchor_pose is None else np.asarray(anchor_pose, float)[:2]
         sp = dtsp.spiral_order(c, entry)
         starts["spiral"] = ([n] + sp) if anchor_pose is not None else sp
+    if pass_heading_rad is not None and n > 1:
+        lanes = lane_order(c, pass_heading_rad)
+        starts["lanes"] = ([n] + lanes) if anchor_pose is not None else lanes
     solver = dtsp.DTSPNSolver(c, radii_m, rho_m, anchor_pose=anchor_pose, seed=seed,
                               keep_out=keep_out, pass_heading_rad=pass_heading_rad,
                               lead_m=lead_m)
