@@ -266,3 +266,17 @@ def test_lane_order_is_a_serpentine_over_the_lanes(heading, lanes):
     for k in range(len(lanes)):
         along = [pts[i] @ u for i in order if lane_of[i] == k]
         assert along == sorted(along, reverse=bool(k % 2))
+
+
+@settings(max_examples=50, deadline=None)
+@given(yaw=st.floats(0.0, 359.0), errors=st.lists(st.floats(-20.0, 20.0), min_size=1,
+                                                   max_size=8),
+       flips=st.lists(st.booleans(), min_size=8, max_size=8))
+def test_photo_yaw_error_is_the_largest_turn_modulo_180(yaw, errors, flips):
+    """Photos at the planned yaw plus an error, some turned by 180° on top (the same
+    rectangle): the reported error is the largest |error| (to the 4 decimals it keeps)."""
+    from plan_survey.sim.fleet_runner import photo_yaw_error_deg
+    photos = [(yaw + e + (180.0 if f else 0.0)) % 360.0 for e, f in zip(errors, flips)]
+    got = photo_yaw_error_deg(np.array(photos), np.full(3, yaw))
+    assert got == pytest.approx(max(abs(e) for e in errors), abs=1e-4)
+    assert photo_yaw_error_deg(np.empty(0), np.full(3, yaw)) is None
