@@ -184,27 +184,12 @@ def _segments_hit_polygon(ax, ay, bx, by, slab: Slab) -> np.ndarray:
     rest = ~hit
     if not rest.any():
         return hit
-    idx = np.nonzero(rest)[0]
-    e0x, e0y = slab.e0[:, 0], slab.e0[:, 1]
-    e1x, e1y = slab.e1[:, 0], slab.e1[:, 1]
-    # chunk over segments so that the (M, E) temporaries stay small
-    step = max(1, 400_000 // max(1, len(e0x)))
-    for s in range(0, len(idx), step):
-        ii = idx[s:s + step]
-        Ax, Ay, Bx, By = ax[ii, None], ay[ii, None], bx[ii, None], by[ii, None]
-        dx, dy = Bx - Ax, By - Ay
-        d1 = dx * (e0y - Ay) - dy * (e0x - Ax)
-        d2 = dx * (e1y - Ay) - dy * (e1x - Ax)
-        ex, ey = e1x - e0x, e1y - e0y
-        d3 = ex * (Ay - e0y) - ey * (Ax - e0x)
-        d4 = ex * (By - e0y) - ey * (Bx - e0x)
-        cross = (d1 * d2 <= 0) & (d3 * d4 <= 0)
-        # collinear pairs pass the sign test even when disjoint: require bbox overlap
-        overlap = ((np.maximum(np.minimum(Ax, Bx), np.minimum(e0x, e1x))
-                    <= np.minimum(np.maximum(Ax, Bx), np.maximum(e0x, e1x)))
-                   & (np.maximum(np.minimum(Ay, By), np.minimum(e0y, e1y))
-                      <= np.minimum(np.maximum(Ay, By), np.maximum(e0y, e1y))))
-        hit[ii] = np.any(cross & overlap, axis=1)
+    # the edge test is compiled (terrain/_los_kernels.py): the same sign and bounding-box
+    # expressions as the (segments × edges) matrices it replaced, stopping at the first edge
+    from ._los_kernels import segments_cross_edges
+    segments_cross_edges(np.ascontiguousarray(ax, float), np.ascontiguousarray(ay, float),
+                         np.ascontiguousarray(bx, float), np.ascontiguousarray(by, float),
+                         np.nonzero(rest)[0], slab.e0, slab.e1, hit)
     return hit
 
 
@@ -244,6 +229,9 @@ def blocked_by_terrain(p: np.ndarray, gx, gy, gz, dem: Dem, *,
     """Raster line of sight over the DEM: True where the bilinear ground rises above the
     segment p→g somewhere between the observer and half a post spacing before g."""
     px, py, pz = float(p[0]), float(p[1]), float(p[2])
+    gx = np.ascontiguousarray(gx, float)
+    gy = np.ascontiguousarray(gy, float)
+    gz = np.ascontiguousarray(gz, float)
     n = len(gx)
     blocked = np.zeros(n, bool)
     if n == 0:
@@ -261,21 +249,11 @@ def blocked_by_terrain(p: np.ndarray, gx, gy, gz, dem: Dem, *,
     todo = np.nonzero((end > 0) & (k1 >= k0))[0]
     if not len(todo):
         return blocked
-    count = k1[todo] - k0[todo] + 1
-    order = todo[np.argsort(count, kind="stable")]
-    # rays with similar sample counts go together so the sample matrix is mostly live
-    m = max(1, _CHUNK_SAMPLES // int(count.max()))
-    for i in range(0, len(order), m):
-        ii = order[i:i + m]
-        kk = int((k1[ii] - k0[ii]).max()) + 1
-        k = k0[ii, None] + np.arange(kk)[None, :]                 # (M, K) sample indices
-        valid = k <= k1[ii, None]
-        t = (step * k) / d[ii, None]                              # fraction along p→g
-        sx = px + t * (gx[ii, None] - px)
-        sy = py + t * (gy[ii, None] - py)
-        ray = pz + t * (gz[ii, None] - pz)
-        ground = dem.elevation(sx, sy)
-        blocked[ii] = np.any(valid & (ground > ray + 1e-6), axis=1)
+    # the per-sample loop is compiled (terrain/_los_kernels.py): the same expressions as
+    # the (rays × samples) numpy matrices it replaced, stopping at a ray's first block
+    from ._los_kernels import terrain_blocked
+    terrain_blocked(px, py, pz, gx, gy, gz, d, k0, k1, todo, float(step), dem.z_m,
+                    float(dem.x0_m), float(dem.y0_m), float(dem.res_m), blocked)
     return blocked
 
 
@@ -471,50 +449,22 @@ _SEARCH_STEPS = 20
 _GOLD = (math.sqrt(5.0) - 1.0) / 2.0
 
 
-def _point_segment_distance(px, py, ax, ay, bx, by):
-    dx, dy = bx - ax, by - ay
-    L2 = dx * dx + dy * dy
-    t = np.clip(((px - ax) * dx + (py - ay) * dy) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-    return np.hypot(px - (ax + t * dx), py - (ay + t * dy))
-
-
 def _disks_meet_edges(gx, gy, ux, uy, mu_lo, mu_hi, delta_m: float, slab: Slab) -> np.ndarray:
     """Does some disk (g + μu, μδ), μ ∈ [μ_lo, μ_hi], meet an edge of the slab's polygon?
 
     For an edge e, φ(μ) = dist(g + μu, e) − μδ is convex in μ (the distance from a point
     moving on a line to a convex set is convex), so a golden-section search finds its minimum; the
     answer is "yes" when the minimum found is within the search's error bound (the bracket
-    left × the slope bound |u| + δ) of 0, i.e. conservatively. Vectorised over rays × edges."""
-    e0x, e0y = slab.e0[None, :, 0], slab.e0[None, :, 1]
-    e1x, e1y = slab.e1[None, :, 0], slab.e1[None, :, 1]
+    left × the slope bound |u| + δ) of 0, i.e. conservatively. Over rays (arrays)."""
+    # compiled (terrain/_los_kernels.py): per ray and edge the same golden-section steps
+    # and expressions as the (rays × edges) numpy matrices it replaced, stopping at the
+    # first edge met
+    from ._los_kernels import disks_meet_edges
     out = np.zeros(len(gx), bool)
-    step = max(1, 200_000 // max(1, slab.e0.shape[0]))
-    for s0 in range(0, len(gx), step):
-        sl = slice(s0, s0 + step)
-        Gx, Gy, Ux, Uy = gx[sl, None], gy[sl, None], ux[sl, None], uy[sl, None]
-        lo = np.broadcast_to(mu_lo[sl, None], (len(Gx), e0x.shape[1])).copy()
-        hi = np.broadcast_to(mu_hi[sl, None], lo.shape).copy()
-
-        def phi(mu):
-            return _point_segment_distance(Gx + mu * Ux, Gy + mu * Uy, e0x, e0y, e1x,
-                                           e1y) - mu * delta_m
-        # golden-section search: one new evaluation per step
-        m1 = hi - _GOLD * (hi - lo)
-        m2 = lo + _GOLD * (hi - lo)
-        f1, f2 = phi(m1), phi(m2)
-        for _ in range(_SEARCH_STEPS):
-            left = f1 <= f2
-            hi = np.where(left, m2, hi)
-            lo = np.where(left, lo, m1)
-            m_new = np.where(left, hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo))
-            f_new = phi(m_new)
-            m2, f2 = np.where(left, m1, m2), np.where(left, f1, f2)
-            m1, f1 = np.where(left, m_new, m1), np.where(left, f_new, f1)
-            m1, m2 = np.where(left, m1, m2), np.where(left, m2, m_new)
-            f1, f2 = np.where(left, f1, f2), np.where(left, f2, f_new)
-        mid = 0.5 * (lo + hi)
-        slack = (hi - lo) * (np.hypot(Ux, Uy) + delta_m) + 1e-9
-        out[sl] = np.any(phi(mid) <= slack, axis=1)
+    disks_meet_edges(np.ascontiguousarray(gx, float), np.ascontiguousarray(gy, float),
+                     np.ascontiguousarray(ux, float), np.ascontiguousarray(uy, float),
+                     np.ascontiguousarray(mu_lo, float), np.ascontiguousarray(mu_hi, float),
+                     float(delta_m), slab.e0, slab.e1, _SEARCH_STEPS, _GOLD, out)
     return out
 
 
