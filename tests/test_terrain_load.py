@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from geometries import AREAS
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from pyproj import Geod, Proj
 from shapely.affinity import translate
@@ -259,13 +259,23 @@ def _geodesic_error_m(lon0, lat0, lon1, lat1) -> float:
     return float(np.max(GEOD.inv(lon0, lat0, lon1, lat1)[2]))
 
 
-@settings(max_examples=100, deadline=None)
+# 30 generated examples, not 100: most of the derandomized ones sit on a zone edge or the
+# equator (lon or lat ≈ 0), where the frame asks pyproj's database (~0.2 s each); the
+# explicit examples pin both polar fallbacks, the antimeridian, a zone edge and a zone's
+# interior, so every kind of frame is still round-tripped with the same 1 cm oracle
+@settings(max_examples=30, deadline=None)
 @given(
     lon=st.floats(-179.9, 179.9),
     lat=st.floats(-89.5, 89.5),
     dx=st.lists(st.floats(-0.02, 0.02), min_size=1, max_size=8),
     dy=st.lists(st.floats(-0.02, 0.02), min_size=1, max_size=8),
 )
+@example(lon=10.0, lat=89.5, dx=[0.02, -0.02, 0.0], dy=[0.0, -0.01, 0.02])
+@example(lon=-120.0, lat=-89.5, dx=[-0.02, 0.015], dy=[0.02, 0.0])
+@example(lon=179.9, lat=12.0, dx=[0.02, -0.02], dy=[0.01, -0.01])
+@example(lon=-179.9, lat=-45.0, dx=[-0.02, 0.02], dy=[0.0, 0.02])
+@example(lon=6.0, lat=0.01, dx=[-0.02, 0.02, 0.001], dy=[-0.02, 0.02, 0.0])
+@example(lon=151.3, lat=-33.7, dx=[0.0, 0.02], dy=[0.0, 0.02])
 def test_projection_round_trip_under_1cm(lon, lat, dx, dy):
     """lon/lat -> local metres -> lon/lat returns within 1 cm (geodesic), in every UTM zone
     and in the polar fallback frame."""
