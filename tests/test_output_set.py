@@ -21,6 +21,15 @@ REPO = Path(__file__).resolve().parents[1]
 TERRAIN = str(REPO / "examples" / "holed-area.geojson")
 
 
+def _small_terrain(folder: Path) -> str:
+    """A 240 × 160 m area with a hole: what a whole-set test needs of a plan (files written
+    and replaced) in a fraction of the shipped holed area's planning time."""
+    from terrain_files import box_m, collection, feature, polygon, write
+    folder.mkdir()
+    return str(write(folder, collection(feature(
+        polygon(box_m(0, 0, 240, 160), box_m(90, 60, 130, 90)), role="area"))))
+
+
 def _tree(root: Path) -> dict[str, bytes]:
     """Every file under root (relative path -> bytes; symlinks as their target text)."""
     out = {}
@@ -118,12 +127,13 @@ def test_read_only_file_system_is_refused(tmp_path, capsys, no_planning, monkeyp
 
 
 def test_symlink_to_a_plan_directory_is_followed(tmp_path, capsys):
+    src = _small_terrain(tmp_path / "in")
     real = tmp_path / "real"
     real.mkdir()
     (tmp_path / "link").symlink_to(real)
-    assert main([TERRAIN, "--fov", "90", "--out", str(tmp_path / "link"), "--quiet"]) == 0
+    assert main([src, "--fov", "90", "--out", str(tmp_path / "link"), "--quiet"]) == 0
     assert (tmp_path / "link").is_symlink() and (real / "report.json").is_file()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in", "link", "real"]
 
 
 # --------------------------------------------------------------- item 5: --signing-key
@@ -218,7 +228,13 @@ def test_valid_keys_read_both_forms(tmp_path):
 def plans():
     terrain = load_terrain(TERRAIN)
     cam = Camera(fov_deg=90)
-    return {k: plan_survey(terrain, camera=cam, uavs=k, fleet="partition") for k in (1, 3)}
+    one = plan_survey(terrain, camera=cam, uavs=1, fleet="partition")
+    # the vantage stage does not depend on the UAV count: the 3-UAV plan reuses the
+    # 1-UAV plan's certified vantage set (as `plan-survey resume` does) instead of
+    # planning it again; these tests are about the written set, not the vantage points
+    three = plan_survey(terrain, camera=cam, uavs=3, fleet="partition",
+                        vantage_set=(one.vantage, one.certificate))
+    return {1: one, 3: three}
 
 
 def _listed(out: Path) -> list[str]:
@@ -305,10 +321,11 @@ def test_write_refuses_a_directory_that_is_not_a_plan(tmp_path, plans):
 
 
 def test_plot_is_part_of_the_set(tmp_path, capsys):
+    src = _small_terrain(tmp_path / "in")
     out = tmp_path / "o"
-    assert main([TERRAIN, "--fov", "90", "--out", str(out), "--quiet", "--plot"]) == 0
+    assert main([src, "--fov", "90", "--out", str(out), "--quiet", "--plot"]) == 0
     assert "plan.png" in _listed(out)
-    assert main([TERRAIN, "--fov", "90", "--out", str(out), "--quiet"]) == 0
+    assert main([src, "--fov", "90", "--out", str(out), "--quiet"]) == 0
     assert "plan.png" not in os.listdir(out)  # the new set has no picture: the old one went
 
 
