@@ -58,31 +58,39 @@ def _pyramid_oracle(p, g, camera: Camera, yaw_deg):
     return inside, amb
 
 
+def _segments_meet_box(p, g, x0, y0, x1, y1, top):
+    """Closed form (slab clipping): does the segment p→g[i], p + t(g − p) with t ∈ [0, 1],
+    meet the closed box [x0, x1] × [y0, y1] × (−∞, top]? Per axis the t where the segment is
+    inside the slab is an interval; the segment meets the box iff the intervals overlap."""
+    lo = np.zeros(len(g))
+    hi = np.ones(len(g))
+    for axis, a0, a1 in ((0, x0, x1), (1, y0, y1), (2, -math.inf, top)):
+        d = g[:, axis] - p[axis]
+        flat = d == 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = (a0 - p[axis]) / d
+            tb = (a1 - p[axis]) / d
+        t0 = np.where(flat, np.where((a0 <= p[axis]) & (p[axis] <= a1), -np.inf, np.inf),
+                      np.minimum(ta, tb))
+        t1 = np.where(flat, np.where((a0 <= p[axis]) & (p[axis] <= a1), np.inf, -np.inf),
+                      np.maximum(ta, tb))
+        lo = np.maximum(lo, t0)
+        hi = np.minimum(hi, t1)
+    return lo <= hi
+
+
 def _boxes_oracle(p, g, boxes, eps):
     """(blocked, ambiguous) per segment p→g[i] against the boxes (x0, y0, x1, y1, top):
-    points every ≤ ε/2 along each segment, end points included."""
+    blocked when the segment meets a box shrunk by ε, ambiguous when it meets the box grown
+    by ε but no shrunk one (exact slab clipping per box, not the planner's polygon tests)."""
     blocked = np.zeros(len(g), bool)
-    amb = np.zeros(len(g), bool)
+    grown = np.zeros(len(g), bool)
     if not boxes or not len(g):
-        return blocked, amb
-    n = int(math.ceil(np.linalg.norm(g - p[None, :], axis=1).max() / (eps / 2))) + 1
-    t = np.linspace(0.0, 1.0, n + 1)[None, :]
-    for i in range(0, len(g), 200):
-        gg = g[i:i + 200]
-        x = p[0] + t * (gg[:, 0:1] - p[0])
-        y = p[1] + t * (gg[:, 1:2] - p[1])
-        z = p[2] + t * (gg[:, 2:3] - p[2])
-
-        def hits(grow):
-            out = np.zeros(len(gg), bool)
-            for x0, y0, x1, y1, top in boxes:
-                out |= np.any((x >= x0 - grow) & (x <= x1 + grow) & (y >= y0 - grow)
-                              & (y <= y1 + grow) & (z <= top + grow), axis=1)
-            return out
-        grown, shrunk = hits(eps), hits(-eps)
-        blocked[i:i + 200] = shrunk
-        amb[i:i + 200] = grown & ~shrunk
-    return blocked, amb
+        return blocked, grown
+    for x0, y0, x1, y1, top in boxes:
+        blocked |= _segments_meet_box(p, g, x0 + eps, y0 + eps, x1 - eps, y1 - eps, top - eps)
+        grown |= _segments_meet_box(p, g, x0 - eps, y0 - eps, x1 + eps, y1 + eps, top + eps)
+    return blocked, grown & ~blocked
 
 
 def _scene_boxes(data):
