@@ -181,6 +181,38 @@ def _reference_disks_meet_edges(gx, gy, ux, uy, mu_lo, mu_hi, delta_m, slab):
     return out
 
 
+def _reference_blocked_by_obstacles(p, gx, gy, gz, slabs):
+    """blocked_by_obstacles as it was: numpy masks per slab, then the 2-D test."""
+    px, py, pz = float(p[0]), float(p[1]), float(p[2])
+    blocked = np.zeros(len(gx), bool)
+    if not len(slabs) or not len(gx):
+        return blocked
+    sxmin = np.minimum(gx, px)
+    sxmax = np.maximum(gx, px)
+    symin = np.minimum(gy, py)
+    symax = np.maximum(gy, py)
+    dz = pz - gz
+    for slab in slabs:
+        bx0, by0, bx1, by1 = slab.bbox
+        cand = (~blocked & (sxmax >= bx0) & (sxmin <= bx1) & (symax >= by0) & (symin <= by1))
+        if not cand.any():
+            continue
+        c = np.nonzero(cand)[0]
+        d = dz[c]
+        ta = np.clip((pz - slab.z_hi_m) / d, 0.0, 1.0)
+        tb = (np.ones_like(d) if slab.z_lo_m == -math.inf
+              else np.clip((pz - slab.z_lo_m) / d, 0.0, 1.0))
+        live = ta <= tb
+        if not live.any():
+            continue
+        c, ta, tb = c[live], ta[live], tb[live]
+        ux, uy = gx[c] - px, gy[c] - py
+        hit = _reference_segments_hit_polygon(px + ta * ux, py + ta * uy, px + tb * ux,
+                                              py + tb * uy, slab)
+        blocked[c[hit]] = True
+    return blocked
+
+
 def _random_obstacles(rng, n):
     """Boxes, rotated rectangles, holed blocks, stars and frusta on a 60 m square; some
     vertices on integer metres so that rays graze corners and run along walls."""
@@ -244,6 +276,7 @@ def test_obstacle_kernels_agree_with_the_numpy_matrices(seed, monkeypatch):
     new_robust = vis.robust_blocked_by_obstacles(p, gx, gy, gz, occ.slabs, delta_m)
     monkeypatch.setattr(vis, "_segments_hit_polygon", _reference_segments_hit_polygon)
     monkeypatch.setattr(vis, "_disks_meet_edges", _reference_disks_meet_edges)
-    np.testing.assert_array_equal(new_point, vis.blocked_by_obstacles(p, gx, gy, gz, occ.slabs))
+    np.testing.assert_array_equal(new_point,
+                                  _reference_blocked_by_obstacles(p, gx, gy, gz, occ.slabs))
     np.testing.assert_array_equal(
         new_robust, vis.robust_blocked_by_obstacles(p, gx, gy, gz, occ.slabs, delta_m))

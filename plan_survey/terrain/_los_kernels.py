@@ -135,3 +135,39 @@ def disks_meet_edges(gx, gy, ux, uy, mu_lo, mu_hi, delta_m, e0, e1, steps, gold,
             if _phi(mid, Gx, Gy, Ux, Uy, e0x, e0y, e1x, e1y, delta_m) <= slack:
                 out[r] = True
                 break
+
+
+@njit(cache=True, error_model="numpy")
+def slab_candidates(px, py, pz, gx, gy, gz, bx0, by0, bx1, by1, z_lo, z_hi, blocked,
+                    out_idx, out_ta, out_tb):
+    """blocked_by_obstacles' filter for one slab: the rays p→g not yet blocked whose
+    bounding box meets the slab's, with the parameters [ta, tb] of their part within the
+    slab's heights (clipped to [0, 1]; z_lo = −inf: tb = 1), kept where ta ≤ tb. Writes
+    them to the out arrays in ray order; returns how many (numpy's division semantics)."""
+    n = 0
+    for i in range(gx.shape[0]):
+        if blocked[i]:
+            continue
+        x, y = gx[i], gy[i]
+        if max(x, px) >= bx0 and min(x, px) <= bx1 and max(y, py) >= by0 \
+                and min(y, py) <= by1:
+            d = pz - gz[i]
+            ta = (pz - z_hi) / d
+            if ta < 0.0:
+                ta = 0.0
+            if ta > 1.0:
+                ta = 1.0
+            if z_lo == -math.inf:
+                tb = 1.0
+            else:
+                tb = (pz - z_lo) / d
+                if tb < 0.0:
+                    tb = 0.0
+                if tb > 1.0:
+                    tb = 1.0
+            if ta <= tb:
+                out_idx[n] = i
+                out_ta[n] = ta
+                out_tb[n] = tb
+                n += 1
+    return n

@@ -180,16 +180,27 @@ def build_occluders(terrain: Terrain, *, k_slabs: int = FRUSTUM_SLABS,
 def _segments_hit_polygon(ax, ay, bx, by, slab: Slab) -> np.ndarray:
     """2-D: does segment A→B meet the closed polygon (end point inside/on it, or any edge
     met, touching included)? Vectorised over segments."""
-    hit = shapely.intersects_xy(slab.polygon, ax, ay) | shapely.intersects_xy(slab.polygon, bx, by)
-    rest = ~hit
-    if not rest.any():
-        return hit
-    # the edge test is compiled (terrain/_los_kernels.py): the same sign and bounding-box
-    # expressions as the (segments × edges) matrices it replaced, stopping at the first edge
+    ax, ay = np.ascontiguousarray(ax, float), np.ascontiguousarray(ay, float)
+    bx, by = np.ascontiguousarray(bx, float), np.ascontiguousarray(by, float)
+    # the edge test first, compiled (terrain/_los_kernels.py: the same sign and bounding-box
+    # expressions as the (segments × edges) matrices it replaced, stopping at the first
+    # edge); then shapely's end-point test for the segments that cross no edge (the same
+    # "or" of both tests as before, in the cheaper order)
     from ._los_kernels import segments_cross_edges
-    segments_cross_edges(np.ascontiguousarray(ax, float), np.ascontiguousarray(ay, float),
-                         np.ascontiguousarray(bx, float), np.ascontiguousarray(by, float),
-                         np.nonzero(rest)[0], slab.e0, slab.e1, hit)
+    hit = np.zeros(len(ax), bool)
+    segments_cross_edges(ax, ay, bx, by, np.arange(len(ax)), slab.e0, slab.e1, hit)
+    rest = np.nonzero(~hit)[0]
+    x0, y0, x1, y1 = slab.bbox
+    for px, py in ((ax, ay), (bx, by)):
+        if not len(rest):
+            break
+        # a point outside the polygon's bounds is not in it: only the others go to shapely
+        qx, qy = px[rest], py[rest]
+        box_in = (qx >= x0) & (qx <= x1) & (qy >= y0) & (qy <= y1)
+        r = rest[box_in]
+        if len(r):
+            hit[r] = shapely.intersects_xy(slab.polygon, px[r], py[r])
+            rest = rest[~hit[rest]]
     return hit
 
 
@@ -199,25 +210,24 @@ def blocked_by_obstacles(p: np.ndarray, gx, gy, gz, slabs: Sequence[Slab]) -> np
     blocked = np.zeros(len(gx), bool)
     if not len(slabs) or not len(gx):
         return blocked
-    sxmin = np.minimum(gx, px)
-    sxmax = np.maximum(gx, px)
-    symin = np.minimum(gy, py)
-    symax = np.maximum(gy, py)
-    dz = pz - gz
+    gx = np.ascontiguousarray(gx, float)
+    gy = np.ascontiguousarray(gy, float)
+    gz = np.ascontiguousarray(gz, float)
+    # per slab, the rays whose bounding box meets the slab's and their part within its
+    # heights are found by a compiled loop (terrain/_los_kernels.py: the same comparisons
+    # and clipped divisions as the numpy masks it replaced); the 2-D test stays here
+    from ._los_kernels import slab_candidates
+    idx = np.empty(len(gx), np.intp)
+    t_a = np.empty(len(gx))
+    t_b = np.empty(len(gx))
     for slab in slabs:
         bx0, by0, bx1, by1 = slab.bbox
-        cand = (~blocked & (sxmax >= bx0) & (sxmin <= bx1) & (symax >= by0) & (symin <= by1))
-        if not cand.any():
+        m = slab_candidates(px, py, pz, gx, gy, gz, float(bx0), float(by0), float(bx1),
+                            float(by1), float(slab.z_lo_m), float(slab.z_hi_m), blocked,
+                            idx, t_a, t_b)
+        if not m:
             continue
-        c = np.nonzero(cand)[0]
-        d = dz[c]
-        ta = np.clip((pz - slab.z_hi_m) / d, 0.0, 1.0)
-        tb = (np.ones_like(d) if slab.z_lo_m == -math.inf
-              else np.clip((pz - slab.z_lo_m) / d, 0.0, 1.0))
-        live = ta <= tb
-        if not live.any():
-            continue
-        c, ta, tb = c[live], ta[live], tb[live]
+        c, ta, tb = idx[:m].copy(), t_a[:m].copy(), t_b[:m].copy()
         ux, uy = gx[c] - px, gy[c] - py
         hit = _segments_hit_polygon(px + ta * ux, py + ta * uy, px + tb * ux, py + tb * uy, slab)
         blocked[c[hit]] = True
