@@ -605,7 +605,8 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
                 processes: bool = True, yaw_tolerance_deg: Optional[float] = None
                 ) -> SurveyPlan:
     """Plan a certified survey of ``terrain``; raise CoverageNotCertified if the coverage
-    cannot be certified, PathNotCertified if the flown path of a mission cannot.
+    cannot be certified, PathNotCertified if the flown path of a mission cannot,
+    PassHeadingNotHeld if a fixed wing's written pass leaves a rectangle's heading.
 
     Pure function of its inputs (no files touched). ``uavs`` ≥ 1; ``fleet`` is
     ``shared-loop`` (all UAVs on one loop, evenly spaced) or ``partition`` (one tour each).
