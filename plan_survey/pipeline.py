@@ -379,7 +379,7 @@ def plan_fleet(vantage: VantageSet, terrain: Terrain, vehicle: Vehicle, limits: 
         plan_one = _crossing_aware(plan_one, terrain, limits)
     if repair_paths and terrain.no_fly and isinstance(vehicle, FixedWing):
         plan_one = _no_fly_aware_fixed_wing(plan_one, terrain, vehicle, limits)
-    if isinstance(vehicle, FixedWing) and getattr(vantage, "yaw_deg", None) is not None:
+    if passes_on_footprint_heading(vehicle, vantage):
         plan_one = _on_footprint_heading(plan_one, vantage, vehicle)
     return fleet_stage.plan(vantage, terrain, vehicle, limits, plan_one=plan_one, uavs=uavs,
                             fleet=fleet, seed=seed, repair_paths=repair_paths)
@@ -410,6 +410,17 @@ def _no_fly_aware_fixed_wing(plan_one, terrain: Terrain, vehicle: FixedWing, lim
     return plan
 
 
+def passes_on_footprint_heading(vehicle: Vehicle, vantage: VantageSet) -> bool:
+    """Whether the tours must pass every vantage point on the footprints' heading: a fixed
+    wing (its camera faces the heading) flying rectangle footprints (a yaw per point)."""
+    return isinstance(vehicle, FixedWing) and getattr(vantage, "yaw_deg", None) is not None
+
+
+def pass_lead_m(vehicle: FixedWing) -> float:
+    """The straight flown before and after each pass (m): ``FIXED_WING_PASS_LEAD_RHO`` ρ."""
+    return FIXED_WING_PASS_LEAD_RHO * vehicle.min_turn_radius_m
+
+
 def _check_pass_headings(fleet_plan: FleetPlan, vantage: VantageSet, vehicle: FixedWing,
                          limits: Limits, camera: Camera) -> FleetPlan:
     """The written passes of a fixed wing's rectangle plan, checked after the path repair:
@@ -421,7 +432,7 @@ def _check_pass_headings(fleet_plan: FleetPlan, vantage: VantageSet, vehicle: Fi
     from .mission.tours.fixedwing.planners import pass_heading_errors_deg
 
     heading = pass_heading_rad(vantage)
-    lead = FIXED_WING_PASS_LEAD_RHO * vehicle.min_turn_radius_m - limits.delta_m
+    lead = pass_lead_m(vehicle) - limits.delta_m
     tours = []
     for k, tour in enumerate(fleet_plan.tours):
         errors = pass_heading_errors_deg(tour, heading, lead)
@@ -442,7 +453,7 @@ def _footprint_planner(vehicle: Vehicle, planner: str, vantage: VantageSet):
     """The tours registry's planner, on the footprints' heading for a fixed wing's
     rectangle plan (:func:`_on_footprint_heading`)."""
     _, plan_one = resolve_planner(vehicle, planner)
-    if isinstance(vehicle, FixedWing) and getattr(vantage, "yaw_deg", None) is not None:
+    if passes_on_footprint_heading(vehicle, vantage):
         plan_one = _on_footprint_heading(plan_one, vantage, vehicle)
     return plan_one
 
@@ -463,7 +474,7 @@ def _on_footprint_heading(plan_one, vantage: VantageSet, vehicle: FixedWing):
     """A fixed-wing planner that passes every vantage point on the footprints' heading or
     its reverse, straight for ``FIXED_WING_PASS_LEAD_RHO`` turn radii either side."""
     heading = pass_heading_rad(vantage)
-    lead_m = FIXED_WING_PASS_LEAD_RHO * vehicle.min_turn_radius_m
+    lead_m = pass_lead_m(vehicle)
 
     def plan(points_m, home_m, vehicle_, limits_, **kw):
         return plan_one(points_m, home_m, vehicle_, limits_, pass_heading_rad=heading,
@@ -695,7 +706,7 @@ def plan_survey(terrain: Terrain, *, camera: Camera = Camera(), vehicle: Vehicle
         fleet_plan = with_sorties(fleet_plan, vantage, terrain, vehicle, limits, uavs=uavs,
                                   swap_s=swap_s, planner=planner, seed=seed,
                                   alt_frame=alt_frame, repair_paths=repair_paths)
-    if isinstance(vehicle, FixedWing) and vantage.yaw_deg is not None:
+    if passes_on_footprint_heading(vehicle, vantage):
         fleet_plan = _check_pass_headings(fleet_plan, vantage, vehicle, limits, camera)
     # a fixed wing's yaw is its heading at the pass (the tours fly it): no yaw is commanded
     missions = build_missions(fleet_plan.tours, terrain, vehicle, limits, alt_frame=alt_frame,

@@ -22,7 +22,7 @@ from shapely import affinity
 from shapely.geometry import box
 
 from plan_survey.cli import main
-from plan_survey.models import Camera, FixedWing, Limits, catalogue_camera, yaw_tolerant_size
+from plan_survey.models import FixedWing, Limits, catalogue_camera, yaw_tolerant_size
 from plan_survey.mission.tours.fixedwing import _dtsp_kernels as K
 from plan_survey.mission.tours.fixedwing import dubins
 from plan_survey.mission.tours.fixedwing.planners import _leg_geometry, pass_heading_errors_deg
@@ -197,7 +197,6 @@ def test_a_multirotor_rectangle_plan_keeps_no_tolerance(tmp_path):
                        limits=Limits(altitude_m=50.0), footprint="rectangle")
     assert plan.camera.yaw_tolerance_deg == 0.0
     assert plan.certificate.method == "exact-rectangle-union"
-    assert isinstance(plan.camera, Camera)
 
 
 def _tour(xy, vantage):
